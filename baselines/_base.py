@@ -1,0 +1,58 @@
+"""The policy interface shared by scripted and learned policies."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def agent_names(n: int) -> list[str]:
+    return [f"robot_{i}" for i in range(n)]
+
+
+class BatchPolicy:
+    """Base class: implement ``act_batch``; ``act`` adapts PettingZoo dicts.
+
+    ``config`` (a :class:`~formation_env.core.FormationConfig`, an env, or
+    None) tells the policy which task it acts in.
+    """
+
+    def __init__(self, config=None):
+        self.config = _as_config(config)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget internal state before a new episode."""
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def act(self, observations: dict) -> dict:
+        """PettingZoo form: {agent: obs (D,)} → {agent: action (2,)}.
+
+        Agents must be named ``robot_<i>``; the policy sees all N of them.
+        """
+        if not observations:
+            return {}
+        names = sorted(observations, key=lambda a: int(a.rsplit("_", 1)[1]))
+        obs = np.stack([np.asarray(observations[a]) for a in names])[None]
+        act = self.act_batch(obs)[0]
+        return {a: act[i] for i, a in enumerate(names)}
+
+    __call__ = act
+
+
+def _as_config(config):
+    if config is None:
+        return None
+    from formation_env.core import FormationConfig
+
+    if isinstance(config, FormationConfig):
+        return config
+    for attr in ("config", "unwrapped"):
+        inner = getattr(config, attr, None)
+        if isinstance(inner, FormationConfig):
+            return inner
+        if inner is not None and isinstance(getattr(inner, "config", None), FormationConfig):
+            return inner.config
+    raise ValueError(
+        f"Expected a FormationConfig or a formation env, got {type(config).__name__}."
+    )

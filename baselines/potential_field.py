@@ -1,0 +1,171 @@
+"""The paper's controller as a scripted policy that acts from observations only.
+
+For each robot a reference cart is moved along the negative gradient of the
+robot's total potential (SPEC §2):
+
+* leader: ``k_o^L J_o + k_g J_g`` (with a goal; without one, e.g. in the
+  aggregation experiments, every agent including the leader follows
+  ``k_δ J_δ (+ k_α J_α for followers)``: the paper's "uniform agents");
+* followers: ``k_δ J_δ + k_α J_α + k_o^F J_o``;
+
+then eq. 21 normalises the cart speeds over all agents, eq. 22 integrates
+the carts and the Kanayama law (eq. 17) turns each cart into (v, ω) for its
+unicycle, converted to the env's normalised action. Material points
+(holonomic robots) are driven straight onto their carts.
+
+The policy's only state is its carts, initialised at the robots on the first
+observation of an episode (time = 0) or after :meth:`reset`.
+
+| parameter | default | meaning |
+|---|---|---|
+| k_delta, k_alpha, k_g, k_o_leader, k_o_follower | the variant's | potential weights |
+| delta_io | the variant's (2.2 m) | obstacle range [m] |
+| theta_ref | the variant's | formation orientation [rad]; None = not controlled |
+| k1, k2, k3 | 10, 64, 16 | Kanayama gains |
+| v_max | 0.6 m/s | eq. 21 speed |
+| gradient_at | ``"carts"`` | or ``"robots"``: where ∇J is evaluated |
+| speed_mode | ``"normalize"`` | eq. 21; or ``"saturate"``: v_r = min(saturation_gain·‖g‖, v_max) |
+| saturation_gain | 1.0 | [m/s per unit gradient] for ``"saturate"`` |
+| turn_feedforward | False | ω_r from the cart's turning rate instead of ω_r = 0 |
+| leader_uses_shape | None (= no goal) | whether the leader also follows J_δ |
+
+Every option is off by default, so the default is the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from formation_env.core import control, potentials
+from formation_env.core._math import wrap_angle
+from formation_env.core.world import ObservationLayout
+
+from ._base import BatchPolicy
+
+_GAIN_KEYS = ("k_delta", "k_alpha", "k_g", "k_o_leader", "k_o_follower", "delta_io",
+              "k1", "k2", "k3", "v_max")
+
+
+class PotentialFieldPolicy(BatchPolicy):
+    """The paper's potential-field + Kanayama controller (see module docs)."""
+
+    def __init__(
+        self,
+        config,
+        *,
+        theta_ref: float | None | str = "variant",
+        gradient_at: str = "carts",
+        speed_mode: str = "normalize",
+        saturation_gain: float = 1.0,
+        turn_feedforward: bool = False,
+        leader_uses_shape: bool | None = None,
+        **gains,
+    ):
+        super().__init__(config)
+        cfg = self.config
+        if cfg is None:
+            raise ValueError("PotentialFieldPolicy needs the variant's config or env.")
+        unknown = set(gains) - set(_GAIN_KEYS)
+        if unknown:
+            raise ValueError(f"Unknown gain(s) {sorted(unknown)}; valid ones are {list(_GAIN_KEYS)}.")
+        self.gains = cfg.gains.replace(**gains)  # validates: finite, non-negative
+        if gradient_at not in ("carts", "robots"):
+            raise ValueError(f"gradient_at must be 'carts' or 'robots', got {gradient_at!r}.")
+        if speed_mode not in ("normalize", "saturate"):
+            raise ValueError(f"speed_mode must be 'normalize' or 'saturate', got {speed_mode!r}.")
+        if not (np.isfinite(saturation_gain) and saturation_gain > 0):
+            raise ValueError(f"saturation_gain must be > 0, got {saturation_gain}.")
+        self.theta_ref = cfg.theta_ref if theta_ref == "variant" else theta_ref
+        self.gradient_at = gradient_at
+        self.speed_mode = speed_mode
+        self.saturation_gain = float(saturation_gain)
+        self.turn_feedforward = bool(turn_feedforward)
+        has_goal = cfg.trajectory is not None
+        self.leader_uses_shape = (not has_goal) if leader_uses_shape is None else bool(leader_uses_shape)
+        self.layout = ObservationLayout(cfg.n_agents, cfg.obstacle_slots)
+        self.dt = cfg.decision_dt
+        self._include = np.ones(cfg.n_agents, bool)
+        self._include[list(cfg.anchored)] = False
+        self.carts: np.ndarray | None = None  # (B, N, 3)
+        self.last_v_r: np.ndarray | None = None
+
+    def reset(self, seed: int | None = None) -> None:
+        self.carts = None
+
+    # ------------------------------------------------------------ maths
+    def gradients(self, points: np.ndarray, obs: dict) -> np.ndarray:
+        """∇J of every agent's total potential at ``points`` (B, N, 2) [m].
+
+        ``obs`` is the unpacked observation; obstacle points and the goal are
+        taken from it (they are observed relative to the robots).
+        """
+        g = self.gains
+        N = points.shape[-2]
+        pos = obs["position"]
+        others = self._others_idx(N)
+        off = points[:, None, :, :] - points[:, :, None, :]
+        off = off[:, np.arange(N)[:, None], others]  # (B, N, N−1, 2)
+        grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
+        if self.theta_ref is not None and g.k_alpha > 0:
+            to_leader = points[:, :1] - points
+            grad_a = potentials.orientation_gradient_from_offsets(
+                to_leader, obs["bearing"], self.theta_ref
+            )
+            grad_a[:, 0] = 0.0
+            grad = grad + g.k_alpha * grad_a
+        slots = obs["obstacles"]
+        obst_pts = pos[:, :, None, :] + slots[..., :2]
+        to_obst = obst_pts - points[:, :, None, :]
+        grad_o = potentials.obstacle_gradient_from_offsets(to_obst, slots[..., 2] > 0.5, g.delta_io)
+        k_o = np.full(N, g.k_o_follower)
+        k_o[0] = g.k_o_leader
+        grad = grad + k_o[None, :, None] * grad_o
+        if not self.leader_uses_shape:
+            goal = pos[:, 0] + obs["goal"][:, 0]
+            grad_g = potentials.goal_gradient_from_offset(goal - points[:, 0])
+            grad[:, 0] = g.k_o_leader * grad_o[:, 0] + g.k_g * grad_g
+        return grad
+
+    @staticmethod
+    def _others_idx(n: int) -> np.ndarray:
+        return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp)
+
+    def act_batch(self, obs_arr: np.ndarray) -> np.ndarray:
+        cfg, g = self.config, self.gains
+        obs_arr = np.asarray(obs_arr, dtype=float)
+        if obs_arr.ndim != 3 or obs_arr.shape[1:] != (cfg.n_agents, self.layout.size):
+            raise ValueError(
+                f"Expected observations of shape (B, {cfg.n_agents}, {self.layout.size}), "
+                f"got {obs_arr.shape}."
+            )
+        obs = self.layout.unpack(obs_arr)
+        B = obs_arr.shape[0]
+        pose = np.concatenate(
+            [obs["position"], np.arctan2(obs["heading"][..., 1], obs["heading"][..., 0])[..., None]], -1
+        )
+        if self.carts is None or self.carts.shape[0] != B:
+            self.carts = pose.copy()
+        fresh = obs["time"][:, 0] <= 0.0  # a new episode started in these envs
+        if np.any(fresh):
+            self.carts[fresh] = pose[fresh]
+        points = self.carts[..., :2] if self.gradient_at == "carts" else pose[..., :2]
+        grad = self.gradients(points, obs)
+        theta_r, v_r = control.cart_velocity(
+            grad, g.v_max, self.speed_mode, self._include[None], self.saturation_gain
+        )
+        # Where a cart has no gradient it keeps its heading.
+        still = v_r <= 0.0
+        theta_r = np.where(still, self.carts[..., 2], theta_r)
+        v_r = np.where(self._include[None], v_r, 0.0)
+        prev_heading = self.carts[..., 2].copy()
+        self.carts = control.advance_carts(self.carts, theta_r, v_r, self.dt)
+        self.last_v_r = v_r
+        if cfg.dynamics == "holonomic":
+            vel = (self.carts[..., :2] - pose[..., :2]) / self.dt
+            action = vel / cfg.v_limit
+        else:
+            omega_r = wrap_angle(theta_r - prev_heading) / self.dt if self.turn_feedforward else 0.0
+            v, w = control.kanayama_control(pose, self.carts, v_r, omega_r, g.k1, g.k2, g.k3)
+            action = np.stack([v / cfg.v_limit, w / cfg.omega_limit], -1)
+        action = np.where(self._include[None, :, None], action, 0.0)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)

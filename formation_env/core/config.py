@@ -1,0 +1,242 @@
+"""Frozen, validated configuration of one formation task (one registered variant).
+
+A variant is one :class:`FormationConfig`; per-episode changes go through
+``reset(options=...)``, and a changed copy is made with
+:meth:`FormationConfig.replace`, which validates again. Every field is listed
+below with its unit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from .formations import Formation, paper_triangle
+from .geometry import Obstacle
+from .trajectories import Trajectory
+
+
+def _check_number(owner: str, name: str, value, *, positive=False, nonneg=False) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{owner}.{name} must be a number, got {type(value).__name__}.")
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value}.")
+    if positive and not value > 0:
+        raise ValueError(f"{owner}.{name} must be > 0, got {value}.")
+    if nonneg and value < 0:
+        raise ValueError(f"{owner}.{name} must be >= 0, got {value}; gains and weights are non-negative.")
+
+
+def _replace(obj, **changes):
+    valid = [f.name for f in dataclasses.fields(obj)]
+    unknown = [k for k in changes if k not in valid]
+    if unknown:
+        raise ValueError(
+            f"Unknown {type(obj).__name__} key(s) {unknown}; valid keys are {valid}."
+        )
+    return dataclasses.replace(obj, **changes)
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """The paper's controller parameters for a variant (SPEC §2-4).
+
+    | field | meaning | unit |
+    |---|---|---|
+    | k_delta | weight of J_δ (shape) | 1 |
+    | k_alpha | weight of J_α (orientation) | 1 |
+    | k_g | weight of J_g (goal, leader) | 1 |
+    | k_o_leader, k_o_follower | weights of J_o (obstacles) | 1 |
+    | delta_io | obstacle detection range = desired clearance | m |
+    | k1, k2, k3 | Kanayama gains (eq. 17) | 1/s, 1/m², 1/m |
+    | v_max | speed of the fastest reference cart (eq. 21) | m/s |
+    """
+
+    k_delta: float = 10.0
+    k_alpha: float = 0.0
+    k_g: float = 100.0
+    k_o_leader: float = 0.0
+    k_o_follower: float = 0.0
+    delta_io: float = 2.2
+    k1: float = 10.0
+    k2: float = 64.0
+    k3: float = 16.0
+    v_max: float = 0.6
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _check_number("ControllerGains", f.name, getattr(self, f.name), nonneg=True)
+        _check_number("ControllerGains", "v_max", self.v_max, positive=True)
+        _check_number("ControllerGains", "delta_io", self.delta_io, positive=True)
+
+    def replace(self, **changes) -> ControllerGains:
+        return _replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the per-agent reward terms (each term is ≤ 0).
+
+    | field | term | unit of the term |
+    |---|---|---|
+    | formation | −mean_j abs(‖p_i − p_j‖ − δ_ij) | m |
+    | orientation | −abs(e_i), followers, when θ_ref is set | rad |
+    | tracking | −‖p_leader − p_goal‖, leader, when there is a goal | m |
+    | collision | −(agents overlapped + obstacles touched) | count |
+    | effort | −‖a‖² of the normalised action | 1 |
+    """
+
+    formation: float = 1.0
+    orientation: float = 0.5
+    tracking: float = 1.0
+    collision: float = 10.0
+    effort: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _check_number("RewardWeights", f.name, getattr(self, f.name), nonneg=True)
+
+    def replace(self, **changes) -> RewardWeights:
+        return _replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class FormationConfig:
+    """One formation task.
+
+    | field | meaning | unit / default |
+    |---|---|---|
+    | name | variant name | str |
+    | formation | desired shape, agent 0 is the leader | :class:`Formation` |
+    | dynamics | ``"unicycle"`` (eq. 15) or ``"holonomic"`` (material points) | |
+    | offset | unicycle reference point ahead of the axle, d | m, 0 |
+    | dt | integration step Δt | s, 0.01 (the paper's) |
+    | substeps | integration steps per ``step()`` (decision interval = substeps·dt) | 1 |
+    | max_cycles | decisions per episode before truncation | 3000 |
+    | v_limit | actuator limit: action 1 ↦ this speed | m/s |
+    | omega_limit | actuator limit: action 1 ↦ this turn rate (unicycles) | rad/s |
+    | theta_ref | desired formation orientation θ_ref, or None (not controlled) | rad |
+    | trajectory | the leader's goal p_g(t), or None (no goal) | :class:`Trajectory` |
+    | obstacles | static obstacles | tuple of :class:`Obstacle` |
+    | sensing_range | obstacles closer than this are observed | m, 3.0 |
+    | obstacle_slots | observed obstacles per agent (nearest first, padded) | 4 |
+    | robot_radius | robots are discs of this radius for collisions | m, 0.1 |
+    | arena_center, arena_half_size | leaving this square ends the episode | m |
+    | spawn_center, spawn_half_extent | initial positions uniform in this square | m |
+    | spawn_min_separation | minimum initial distance between robots | m |
+    | spawn_heading_range | initial headings uniform in (lo, hi) | rad, (−π, π) |
+    | anchored | agents held still (their actions are ignored) | indices |
+    | terminate_on_collision | end the episode on any collision | False |
+    | sensor_noise | std of Gaussian noise on observed positions | m, 0 |
+    | actuator_noise | std of multiplicative noise on (v, ω) | 1, 0 |
+    | random_obstacles | circles that appear during the episode near the goal path | count, 0 |
+    | random_obstacle_radius | their radius range (lo, hi) | m |
+    | failure_time | a follower fails (stops for good) at a time uniform in (lo, hi), or None | s |
+    | gains | the paper's controller parameters for this task | :class:`ControllerGains` |
+    | rewards | reward weights | :class:`RewardWeights` |
+    """
+
+    name: str = "custom"
+    formation: Formation = field(default_factory=paper_triangle)
+    dynamics: str = "unicycle"
+    offset: float = 0.0
+    dt: float = 0.01
+    substeps: int = 1
+    max_cycles: int = 3000
+    v_limit: float = 2.0
+    omega_limit: float = 20.0
+    theta_ref: float | None = None
+    trajectory: Trajectory | None = None
+    obstacles: tuple[Obstacle, ...] = ()
+    sensing_range: float = 3.0
+    obstacle_slots: int = 4
+    robot_radius: float = 0.1
+    arena_center: tuple[float, float] = (0.0, 0.0)
+    arena_half_size: float = 15.0
+    spawn_center: tuple[float, float] = (0.0, 0.0)
+    spawn_half_extent: float = 3.0
+    spawn_min_separation: float = 0.4
+    spawn_heading_range: tuple[float, float] = (-math.pi, math.pi)
+    anchored: tuple[int, ...] = ()
+    terminate_on_collision: bool = False
+    sensor_noise: float = 0.0
+    actuator_noise: float = 0.0
+    random_obstacles: int = 0
+    random_obstacle_radius: tuple[float, float] = (0.3, 0.6)
+    failure_time: tuple[float, float] | None = None
+    gains: ControllerGains = field(default_factory=ControllerGains)
+    rewards: RewardWeights = field(default_factory=RewardWeights)
+
+    def __post_init__(self) -> None:
+        own = "FormationConfig"
+        if not isinstance(self.formation, Formation):
+            raise ValueError(f"{own}.formation must be a Formation, got {type(self.formation).__name__}.")
+        if self.dynamics not in ("unicycle", "holonomic"):
+            raise ValueError(f"{own}.dynamics must be 'unicycle' or 'holonomic', got {self.dynamics!r}.")
+        _check_number(own, "offset", self.offset, nonneg=True)
+        _check_number(own, "dt", self.dt, positive=True)
+        for name in ("substeps", "max_cycles", "obstacle_slots"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{own}.{name} must be an integer >= 1, got {v!r}.")
+        for name in ("v_limit", "omega_limit", "sensing_range", "robot_radius", "arena_half_size"):
+            _check_number(own, name, getattr(self, name), positive=True)
+        for name in ("spawn_half_extent", "spawn_min_separation", "sensor_noise", "actuator_noise"):
+            _check_number(own, name, getattr(self, name), nonneg=True)
+        if self.theta_ref is not None:
+            _check_number(own, "theta_ref", self.theta_ref)
+        if self.trajectory is not None and not isinstance(self.trajectory, Trajectory):
+            raise ValueError(f"{own}.trajectory must be a Trajectory or None.")
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        for ob in self.obstacles:
+            if not isinstance(ob, Obstacle):
+                raise ValueError(f"{own}.obstacles must hold Obstacle objects, got {type(ob).__name__}.")
+        n = self.formation.n
+        object.__setattr__(self, "anchored", tuple(int(i) for i in self.anchored))
+        bad = [i for i in self.anchored if not 0 <= i < n]
+        if bad:
+            raise ValueError(f"{own}.anchored has indices {bad} outside 0..{n - 1}.")
+        if not isinstance(self.random_obstacles, int) or self.random_obstacles < 0:
+            raise ValueError(f"{own}.random_obstacles must be an integer >= 0.")
+        if self.random_obstacles and self.trajectory is None:
+            raise ValueError(f"{own}.random_obstacles need a trajectory to place them along.")
+        lo, hi = self.random_obstacle_radius
+        if not (0 < lo <= hi):
+            raise ValueError(f"{own}.random_obstacle_radius must be 0 < lo <= hi, got {(lo, hi)}.")
+        if self.failure_time is not None:
+            lo, hi = self.failure_time
+            if not (0 <= lo <= hi) or n < 2:
+                raise ValueError(f"{own}.failure_time must be (lo, hi) with 0 <= lo <= hi, got {(lo, hi)}.")
+        if not isinstance(self.gains, ControllerGains):
+            raise ValueError(f"{own}.gains must be ControllerGains.")
+        if not isinstance(self.rewards, RewardWeights):
+            raise ValueError(f"{own}.rewards must be RewardWeights.")
+        uses_obstacles = self.obstacles or self.random_obstacles
+        if uses_obstacles and self.sensing_range < self.gains.delta_io:
+            raise ValueError(
+                f"{own}.sensing_range ({self.sensing_range} m) is shorter than the obstacle "
+                f"range delta_io ({self.gains.delta_io} m); the controller could not see what it "
+                "must avoid. Raise sensing_range."
+            )
+
+    @property
+    def n_agents(self) -> int:
+        return self.formation.n
+
+    @property
+    def decision_dt(self) -> float:
+        """Seconds covered by one ``step()``."""
+        return self.dt * self.substeps
+
+    @property
+    def horizon(self) -> float:
+        """Episode length [s] at truncation."""
+        return self.max_cycles * self.decision_dt
+
+    def replace(self, **changes) -> FormationConfig:
+        """A validated copy with ``changes``; ``gains`` and ``rewards`` may be dicts of overrides."""
+        for key in ("gains", "rewards"):
+            if isinstance(changes.get(key), dict):
+                changes[key] = getattr(self, key).replace(**changes[key])
+        return _replace(self, **changes)

@@ -1,0 +1,96 @@
+"""Formation metrics, batched over (B, N, 2) positions.
+
+| metric | unit | definition |
+|---|---|---|
+| :func:`distance_error` | m | RMS over pairs i<j of ‖p_i−p_j‖ − δ_ij |
+| :func:`shape_error` | m | RMS position residual after the best rotation + translation (Procrustes, no mirror, no scale) |
+| :func:`formation_heading` | rad | rotation of that best fit: the formation's orientation |
+| :func:`orientation_error` | rad | abs(wrap(formation_heading − θ_ref)) |
+| :func:`bearing_error` | rad | RMS over followers of e_i = wrap(θ_ref + α_i1 − θ_i1) |
+| :func:`tracking_error` | m | ‖p_leader − p_goal‖ |
+| :func:`min_interagent_distance` | m | smallest ‖p_i − p_j‖ |
+| :func:`control_effort` | (m/s)² + (rad/s)² | Σ_i v_i² + ω_i² |
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._math import wrap_angle
+from .geometry import pairwise_distances
+from .potentials import bearing_errors_from_offsets
+
+
+def distance_error(p: np.ndarray, distances: np.ndarray) -> np.ndarray:
+    """(B,) RMS of |‖p_i − p_j‖ − δ_ij| over the pairs i < j [m]."""
+    n = p.shape[-2]
+    iu = np.triu_indices(n, 1)
+    d = pairwise_distances(p)[:, iu[0], iu[1]]
+    delta = np.broadcast_to(distances, d.shape[:-1] + (n, n))[..., iu[0], iu[1]]
+    return np.sqrt(np.mean((d - delta) ** 2, axis=-1))
+
+
+def per_agent_distance_error(p: np.ndarray, distances: np.ndarray) -> np.ndarray:
+    """(B, N) mean over j ≠ i of |‖p_i − p_j‖ − δ_ij| [m]."""
+    n = p.shape[-2]
+    err = np.abs(pairwise_distances(p) - distances)
+    return err.sum(-1) / (n - 1)
+
+
+def _procrustes(p: np.ndarray, coords: np.ndarray):
+    """Best rotation angle (B,) and RMS residual (B,) mapping ``coords`` onto ``p``."""
+    pc = p - p.mean(-2, keepdims=True)
+    cc = coords - coords.mean(-2, keepdims=True)
+    # 2-D rotation that best maps cc onto pc: angle of Σ (c × p, c · p).
+    dot = np.einsum("...nk,...nk->...", cc, pc)
+    crs = np.einsum("...n,...n->...", cc[..., 0], pc[..., 1]) - np.einsum(
+        "...n,...n->...", cc[..., 1], pc[..., 0]
+    )
+    ang = np.arctan2(crs, dot)
+    c, s = np.cos(ang)[..., None], np.sin(ang)[..., None]
+    fx = c * cc[..., 0] - s * cc[..., 1]
+    fy = s * cc[..., 0] + c * cc[..., 1]
+    res = (pc[..., 0] - fx) ** 2 + (pc[..., 1] - fy) ** 2
+    return ang, np.sqrt(res.mean(-1))
+
+
+def shape_error(p: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """(B,) RMS residual [m] after the best rotation and translation of the desired shape."""
+    return _procrustes(p, coords)[1]
+
+
+def formation_heading(p: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """(B,) the rotation [rad] of the best fit of the desired shape onto ``p``."""
+    return _procrustes(p, coords)[0]
+
+
+def orientation_error(p: np.ndarray, coords: np.ndarray, theta_ref) -> np.ndarray:
+    """(B,) |wrap(formation heading − θ_ref)| [rad]."""
+    return np.abs(wrap_angle(formation_heading(p, coords) - theta_ref))
+
+
+def bearing_error(p: np.ndarray, bearings: np.ndarray, theta_ref, leader: int = 0) -> np.ndarray:
+    """(B,) RMS over followers of the bearing error e_i [rad]."""
+    to_leader = p[..., leader : leader + 1, :] - p
+    e = bearing_errors_from_offsets(to_leader, bearings, np.asarray(theta_ref)[..., None])
+    e = np.delete(e, leader, axis=-1)
+    return np.sqrt(np.mean(e**2, axis=-1))
+
+
+def tracking_error(p: np.ndarray, goal: np.ndarray, leader: int = 0) -> np.ndarray:
+    """(B,) ‖p_leader − p_goal‖ [m]."""
+    d = p[..., leader, :] - goal
+    return np.sqrt(np.einsum("...k,...k->...", d, d))
+
+
+def min_interagent_distance(p: np.ndarray) -> np.ndarray:
+    """(B,) the smallest distance between two agents [m]."""
+    d = pairwise_distances(p)
+    n = p.shape[-2]
+    d[..., np.arange(n), np.arange(n)] = np.inf
+    return d.min(axis=(-1, -2))
+
+
+def control_effort(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """(B,) Σ_i v_i² + ω_i² for one instant; integrate over time for ∫(v²+ω²)dt."""
+    return np.sum(v * v + omega * omega, axis=-1)

@@ -1,0 +1,216 @@
+"""The PettingZoo ParallelEnv of the formation task.
+
+See :class:`FormationParallelEnv` for the manual.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from ..core import FormationConfig, FormationWorld
+from ._common import RenderMixin, build_config, check_action_array, check_render_mode
+
+
+class FormationParallelEnv(RenderMixin, ParallelEnv):
+    """A fleet of N robots forming a shape, following a goal and avoiding obstacles.
+
+    ## Description
+    The world of "Potential Field Based Formation Control in Trajectory
+    Tracking and Obstacle Avoidance Tasks": N unicycle robots (or material
+    points) in the plane; agent ``robot_0`` is the leader, which should follow
+    a time-indexed goal p_g(t); the followers should hold the desired
+    inter-agent distances δ_ij (and, if θ_ref is set, the formation's
+    orientation) while keeping clear of obstacles. The maths lives in the
+    batched core :class:`~formation_env.core.FormationWorld`; this class is a
+    thin adapter over a batch of one.
+
+    ## Action Space
+    Per agent ``Box(-1, 1, (2,), float32)``, scaled by the actuator limits:
+
+    | Num | Action (unicycle) | Action (material point) | Unit |
+    |---|---|---|---|
+    | 0 | forward speed v = a₀·v_limit | vx = a₀·v_limit | m/s |
+    | 1 | turn rate ω = a₁·omega_limit | vy = a₁·v_limit (speed capped at v_limit) | rad/s, m/s |
+
+    Values outside [-1, 1] are clipped; NaN or infinite values, a wrong shape,
+    unknown or finished agents raise ``ValueError``. Actions are held for
+    ``substeps`` integration steps of Δt.
+
+    ## Observation Space
+    Per agent a float32 ``Box`` of size ``6 + 3(N−1) + 2 + 4 + 3K + 3``
+    (K = ``obstacle_slots``); all positions in the world frame. For N = 6, K = 4:
+
+    {observation_table}
+
+    Values are clipped to the declared bounds (positions to the arena plus
+    2 m). This is everything the paper's controller needs: the scripted
+    baseline acts from it alone. ``state()`` gives the global state (x, y,
+    cos θ, sin θ, v, ω of every robot, goal, cos/sin θ_ref, time) for
+    centralised critics.
+
+    ## Rewards
+    Per agent, each term ≤ 0, weighted by ``config.rewards`` and reported in
+    ``infos[agent]["reward_terms"]``:
+
+    | term | value | who |
+    |---|---|---|
+    | formation | −mean_j abs(‖p_i − p_j‖ − δ_ij) [m] | all |
+    | orientation | −abs(e_i) [rad], e_i the bearing error | followers, when θ_ref is set |
+    | tracking | −‖p_leader − p_goal‖ [m] | leader, when there is a goal |
+    | collision | −(robots overlapped + obstacles touched) | all |
+    | effort | −‖a‖² | all |
+
+    ## Starting State
+    Positions uniform in the square ``spawn_center ± spawn_half_extent`` at
+    least ``spawn_min_separation`` apart, headings uniform in
+    ``spawn_heading_range``; appearing obstacles and follower failures are
+    drawn too. All draws come from the env's own generator, seeded by
+    ``reset(seed=...)``. ``reset(options=...)`` may set ``initial_poses``
+    (N, 3), ``obstacles`` (list of Obstacle), ``trajectory`` and ``failure``
+    ((agent, time [s]) or None).
+
+    ## Episode End
+    The team's episode ends for all agents at once: terminated when a robot
+    leaves the arena or (if ``terminate_on_collision``) on a collision;
+    truncated after ``max_cycles`` steps. Finished agents are removed from
+    ``agents``.
+
+    ## Arguments
+    | argument | meaning |
+    |---|---|
+    | config | a :class:`FormationConfig` (a registered variant gives its own) |
+    | render_mode | None, ``"rgb_array"`` or ``"human"`` |
+    | max_cycles | steps before truncation (overrides the config) |
+    | ``**overrides`` | any other config field, e.g. ``theta_ref=np.pi/2`` |
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {
+        "name": "formation_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 25,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        config: FormationConfig | None = None,
+        render_mode: str | None = None,
+        max_cycles: int | None = None,
+        **overrides,
+    ):
+        if max_cycles is not None:
+            overrides["max_cycles"] = max_cycles
+        self.config = build_config(config, overrides)
+        self.render_mode = check_render_mode(render_mode)
+        self.world = FormationWorld(self.config, batch_size=1)
+        n = self.config.n_agents
+        self.possible_agents = [f"robot_{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        low, high = self.world.observation_bounds()
+        self._observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.state_space = spaces.Box(-np.inf, np.inf, (self.world.state_dim,), dtype=np.float32)
+        self._last_obs: np.ndarray | None = None
+
+    # PettingZoo asks for the same object every time.
+    @functools.cache  # noqa: B019 - one entry per agent name
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent_name(agent)
+        return self._observation_space
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent_name(agent)
+        return self._action_space
+
+    def _check_agent_name(self, agent: str) -> None:
+        if agent not in self._index:
+            raise ValueError(
+                f"Unknown agent {agent!r}; this env has agents {self.possible_agents}."
+            )
+
+    # ---------------------------------------------------------------- API
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.world.rng = np.random.default_rng(seed)
+        self.world.reset(options=options)
+        self.agents = list(self.possible_agents)
+        obs = self.world.observe()[0]
+        self._last_obs = obs
+        self._reset_renderer()
+        return (
+            {a: obs[i] for i, a in enumerate(self.agents)},
+            {a: {} for a in self.agents},
+        )
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise ValueError("The episode is over (no live agents); call reset() before step().")
+        if not isinstance(actions, dict):
+            raise ValueError(
+                f"actions must be a dict {{agent: action}} for agents {self.agents}, "
+                f"got {type(actions).__name__}."
+            )
+        unknown = [a for a in actions if a not in self._index]
+        if unknown:
+            raise ValueError(f"Unknown agent(s) {unknown} in actions; valid agents are {self.agents}.")
+        finished = [a for a in actions if a not in self.agents]
+        if finished:
+            raise ValueError(f"Agent(s) {finished} are done and take no more actions.")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"Missing actions for agent(s) {missing}; give one (2,) action per live agent.")
+        arr = np.stack(
+            [check_action_array(actions[a], (2,), f"action of {a}") for a in self.possible_agents]
+        )
+        res = self.world.step(arr[None])
+        obs = self.world.observe()[0]
+        self._last_obs = obs
+        self._record_frame()
+        agents = self.agents
+        rew = res.rewards[0]
+        term = bool(res.terminated[0])
+        trunc = bool(res.truncated[0])
+        failed = self.world.failed()[0]
+        terms = {k: v[0] for k, v in res.terms.items()}
+        ah, oh = res.sense["agent_hits"][0], res.sense["obstacle_hits"][0]
+        infos = {}
+        for a in agents:
+            i = self._index[a]
+            infos[a] = {
+                "reward_terms": {k: float(v[i]) for k, v in terms.items()},
+                "agent_collisions": int(ah[i]),
+                "obstacle_collisions": int(oh[i]),
+                "failed": bool(failed[i]),
+                "left_arena": bool(res.left_arena[0]),
+            }
+        observations = {a: obs[self._index[a]] for a in agents}
+        rewards = {a: float(rew[self._index[a]]) for a in agents}
+        terminations = {a: term for a in agents}
+        truncations = {a: trunc for a in agents}
+        if term or trunc:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        return self.world.global_state()[0]
+
+    @property
+    def unwrapped(self):
+        return self
+
+
+FormationParallelEnv.__doc__ = FormationParallelEnv.__doc__.replace(
+    "{observation_table}",
+    "\n    ".join(
+        FormationWorld(FormationConfig(), 1).layout.table().replace("robot", "robot").splitlines()
+    ),
+)

@@ -1,0 +1,171 @@
+"""The registered variants: one frozen :class:`FormationConfig` each.
+
+``VARIANTS`` maps a variant name to a function returning its config; the
+registered ids are ``formation/<name>-v0``. Keyword arguments of ``make``
+override config fields (e.g. ``theta_ref``) and are validated.
+
+The paper's experiments (SPEC §4) use its gains, Δt = 0.01 s,
+v_max = 0.6 m/s and δ_io = 2.2 m. The paper gives neither its reference
+trajectory nor its obstacle's position; ours are chosen so that the
+behaviour the paper describes shows: the tracking path is a sine, and in
+Fig. 7 the leader's straight path runs beside a Π-shaped obstacle whose
+legs reach into the formation's width, so that the formation has to deform
+around it and re-form after it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from .core import ControllerGains, FormationConfig, Line, Obstacle, Sine, make_formation
+from .core.formations import paper_triangle
+
+VERSION = 0
+
+# ---------------------------------------------------------------- the paper
+_MATERIAL = dict(
+    dynamics="holonomic",
+    v_limit=0.6,
+    omega_limit=1.0,
+    max_cycles=2500,
+    spawn_center=(0.0, 0.0),
+    spawn_half_extent=3.0,
+    arena_half_size=15.0,
+)
+_UNICYCLE = dict(dynamics="unicycle", v_limit=2.0, omega_limit=20.0)
+
+TRACKING_PATH = Sine(start=(0.0, 0.0), heading=0.0, speed=0.25, amplitude=2.0, period=40.0)
+OBSTACLE_PATH = Line(start=(-4.0, 0.0), heading=0.0, speed=0.25)
+
+
+def paper_obstacle() -> Obstacle:
+    """The Π-shaped obstacle of Fig. 7: a 3 m bar at y = 3.6 m, legs down to y = 2.0 m."""
+    return Obstacle.pi_shape(center=(3.0, 3.6), width=3.0, depth=1.6, name="pi")
+
+
+def aggregation(**kw) -> FormationConfig:
+    """Fig. 4a: material points gather into the triangle under J_δ (k_δ = 1)."""
+    base = FormationConfig(
+        name="Aggregation", formation=paper_triangle(),
+        gains=ControllerGains(k_delta=1.0, k_alpha=0.0, k_g=0.0), **_MATERIAL,
+    )
+    return base.replace(**kw)
+
+
+def aggregation_anchored(**kw) -> FormationConfig:
+    """Fig. 4b: as 4a with agent 1 (the leader, index 0) held still."""
+    return aggregation(name="AggregationAnchored", anchored=(0,)).replace(**kw)
+
+
+def oriented_aggregation(theta_ref: float = 0.0, **kw) -> FormationConfig:
+    """Fig. 5: k_δ J_δ + k_α J_α with k_δ = 1, k_α = 20; θ_ref = 0 (5a) or π/2 (5b)."""
+    return aggregation(
+        name="OrientedAggregation", theta_ref=theta_ref,
+        gains=ControllerGains(k_delta=1.0, k_alpha=20.0, k_g=0.0),
+    ).replace(**kw)
+
+
+def tracking(**kw) -> FormationConfig:
+    """Fig. 6a: unicycles, the leader tracks a sine; k_δ = 10, k_g = 100, k_α = 0."""
+    base = FormationConfig(
+        name="Tracking", formation=paper_triangle(), trajectory=TRACKING_PATH,
+        max_cycles=6000, spawn_center=(-1.5, 0.0), spawn_half_extent=2.0,
+        arena_center=(7.5, 0.0), arena_half_size=12.0,
+        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0), **_UNICYCLE,
+    )
+    return base.replace(**kw)
+
+
+def oriented_tracking(theta_ref: float = 3 * math.pi / 4, **kw) -> FormationConfig:
+    """Fig. 6b: as 6a with k_α = 100 and θ_ref = 3π/4."""
+    return tracking(
+        name="OrientedTracking", theta_ref=theta_ref,
+        gains=ControllerGains(k_delta=10.0, k_alpha=100.0, k_g=100.0),
+    ).replace(**kw)
+
+
+def obstacle_tracking(**kw) -> FormationConfig:
+    """Fig. 7a: tracking beside a Π-shaped obstacle; k_o^L = 100, k_o^F = 3, δ_io = 2.2 m."""
+    base = FormationConfig(
+        name="ObstacleTracking", formation=paper_triangle(), trajectory=OBSTACLE_PATH,
+        obstacles=(paper_obstacle(),), max_cycles=6000,
+        spawn_center=(-5.5, 0.0), spawn_half_extent=1.5,
+        arena_center=(3.0, 0.0), arena_half_size=12.0,
+        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0, k_o_leader=100.0,
+                              k_o_follower=3.0, delta_io=2.2),
+        **_UNICYCLE,
+    )
+    return base.replace(**kw)
+
+
+def oriented_obstacle_tracking(theta_ref: float = -math.pi / 2, **kw) -> FormationConfig:
+    """Fig. 7b: as 7a with k_α = 100 and θ_ref = −π/2."""
+    return obstacle_tracking(
+        name="OrientedObstacleTracking", theta_ref=theta_ref,
+        gains=ControllerGains(k_delta=10.0, k_alpha=100.0, k_g=100.0, k_o_leader=100.0,
+                              k_o_follower=3.0, delta_io=2.2),
+    ).replace(**kw)
+
+
+# ------------------------------------------------------- beyond the paper
+_OBSTACLE_GAINS = ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0, k_o_leader=100.0,
+                                  k_o_follower=3.0, delta_io=2.2)
+
+
+def random_obstacles(**kw) -> FormationConfig:
+    """Tracking while 4 circular obstacles (r = 0.3-0.6 m) appear at random times near the path."""
+    return tracking(
+        name="RandomObstacles", random_obstacles=4, gains=_OBSTACLE_GAINS,
+    ).replace(**kw)
+
+
+def narrow_gap(**kw) -> FormationConfig:
+    """A straight path through a 2.4 m wide, 4 m long corridor: the 2 m wide triangle must squeeze."""
+    walls = (
+        Obstacle.segment((4.0, 1.2), (8.0, 1.2), name="wall_left"),
+        Obstacle.segment((4.0, -1.2), (8.0, -1.2), name="wall_right"),
+    )
+    return obstacle_tracking(
+        name="NarrowGap", obstacles=walls, gains=_OBSTACLE_GAINS,
+    ).replace(**kw)
+
+
+def swarm(**kw) -> FormationConfig:
+    """24 unicycles in a circle formation (1 m between neighbours) tracking a slow line."""
+    base = FormationConfig(
+        name="Swarm", formation=make_formation("circle", 24, spacing=1.0),
+        trajectory=Line(start=(0.0, 0.0), heading=0.0, speed=0.15), max_cycles=6000,
+        spawn_center=(-4.0, 0.0), spawn_half_extent=4.0, spawn_min_separation=0.5,
+        arena_center=(4.0, 0.0), arena_half_size=15.0,
+        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0), **_UNICYCLE,
+    )
+    return base.replace(**kw)
+
+
+def noisy_tracking(**kw) -> FormationConfig:
+    """Fig. 6a with noisy sensing (σ = 5 cm on observed positions) and actuation (σ = 10 % on v, ω)."""
+    return tracking(name="NoisyTracking", sensor_noise=0.05, actuator_noise=0.1).replace(**kw)
+
+
+def follower_failure(**kw) -> FormationConfig:
+    """Fig. 6a where one random follower's actuators fail for good between t = 15 s and 35 s."""
+    return tracking(name="FollowerFailure", failure_time=(15.0, 35.0)).replace(**kw)
+
+
+VARIANTS: dict[str, Callable[..., FormationConfig]] = {
+    "Aggregation": aggregation,
+    "AggregationAnchored": aggregation_anchored,
+    "OrientedAggregation": oriented_aggregation,
+    "Tracking": tracking,
+    "OrientedTracking": oriented_tracking,
+    "ObstacleTracking": obstacle_tracking,
+    "OrientedObstacleTracking": oriented_obstacle_tracking,
+    "RandomObstacles": random_obstacles,
+    "NarrowGap": narrow_gap,
+    "Swarm": swarm,
+    "NoisyTracking": noisy_tracking,
+    "FollowerFailure": follower_failure,
+}
+
+PAPER_VARIANTS = list(VARIANTS)[:7]

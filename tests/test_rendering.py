@@ -1,0 +1,41 @@
+import sys
+
+import numpy as np
+
+import formation_env
+from baselines import PotentialFieldPolicy
+from formation_env.rendering import record_episode
+
+
+def test_matplotlib_only_imported_when_rendering():
+    import subprocess
+
+    code = (
+        "import sys, formation_env; e = formation_env.make_parallel('ObstacleTracking'); "
+        "e.reset(seed=0); print('matplotlib' in sys.modules or 'pygame' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_rgb_array_frames_change_and_keep_their_shape():
+    env = formation_env.make_parallel("OrientedObstacleTracking", render_mode="rgb_array")
+    env.reset(seed=0)
+    f0 = env.render()
+    assert f0.dtype == np.uint8 and f0.ndim == 3 and f0.shape[2] == 3
+    for _ in range(30):
+        env.step({a: np.array([1.0, 0.5], np.float32) for a in env.agents})
+    f1 = env.render()
+    assert f1.shape == f0.shape and np.any(f1 != f0)
+    # The obstacle is drawn in dark grey, the leader in black.
+    assert (f1.sum(-1) < 100).sum() > 50
+    env.close()
+
+
+def test_record_episode_writes_gif(tmp_path):
+    env = formation_env.make_parallel("Tracking", render_mode="rgb_array", max_cycles=40)
+    path = record_episode(env, PotentialFieldPolicy(env), str(tmp_path / "ep.gif"), every=10)
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(path)
+    assert len(frames) == 5
