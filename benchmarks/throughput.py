@@ -1,0 +1,365 @@
+"""Throughput of formation-env against MPE2 and VMAS, in one run, on one thread.
+
+    python benchmarks/throughput.py [--quick] [--out results/throughput.json] [--repeats R]
+
+One table is printed and the same rows are written as JSON. Every figure
+is the median over ``--repeats`` timed repeats (each ~0.25 s, ~0.06 s with
+``--quick``) after a warm-up; rates are
+
+| column | meaning |
+|---|---|
+| env-steps/s | ``step()`` calls per second × B (envs advanced per second) |
+| agent-steps/s | env-steps/s × N |
+| ms/step | wall time of one ``step()`` call (all B envs) |
+| ratio | this row's agent-steps/s ÷ the peer row's (same B, N) |
+
+Rows (``group``):
+
+* ``single``: the PettingZoo ``ParallelEnv.step()`` of one env, N = 6, the
+  paper's obstacle-tracking variant (Π obstacle, observations, rewards,
+  infos), against MPE2's ``simple_formation_v1`` and ``simple_spread_v3``
+  parallel envs at N = 6 (continuous actions);
+* ``batched``: the core ``FormationWorld`` (step + observe + auto-reset) and
+  the training ``FormationVecEnv`` (if ``formation_env.vector`` exists and
+  stable-baselines3 is installed) at B = 1, 32, 1024, 4096 × N = 6,
+  against VMAS on the CPU (torch with one thread) ``navigation`` and
+  ``diff_drive`` with 6 agents at the same B;
+* ``kernel``: a bare numpy kernel of the pairwise shape gradient and an
+  Euler step (what the full env is compared with);
+* ``scaling``: the core at N = 24, 200, 1000 and B = 1, 32;
+* ``policy``: the scripted baseline's ``act_batch`` (B = 1, 1024) and
+  ``act`` (dicts, B = 1) next to the env step it drives;
+* ``render``: one ``rgb_array`` frame (ms/frame).
+
+The peers are the optional ``compare`` extra (``pip install -e '.[compare]'``,
+which ``make bench`` does); a missing one prints ``not installed``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+# One thread for every library, so that the comparison is per core.
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from formation_env.core import FormationWorld, make_formation  # noqa: E402
+from formation_env.envs.parallel import FormationParallelEnv  # noqa: E402
+from formation_env.variants import obstacle_tracking  # noqa: E402
+
+BATCHES = (1, 32, 1024, 4096)
+SCALING_N = (24, 200, 1000)
+N_SINGLE = 6
+
+
+# ------------------------------------------------------------------ timing
+def measure(fn, repeats: int, budget: float) -> float:
+    """Median seconds per call of ``fn`` over ``repeats`` repeats of about ``budget`` s each."""
+    fn()  # warm-up (and first-call allocations)
+    t0 = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t0, 1e-7)
+    calls = max(1, int(budget / one))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        times.append((time.perf_counter() - t0) / calls)
+    return float(np.median(times))
+
+
+def row(group, name, B, N, sec, peer=None, note=""):
+    return {"group": group, "name": name, "B": B, "N": N, "ms_per_step": sec * 1e3,
+            "env_steps_per_s": B / sec, "agent_steps_per_s": B * N / sec,
+            "peer": peer, "ratio": None, "note": note}
+
+
+def missing(group, name, B, N, why="not installed"):
+    return {"group": group, "name": name, "B": B, "N": N, "ms_per_step": None,
+            "env_steps_per_s": None, "agent_steps_per_s": None, "peer": None, "ratio": None,
+            "note": why}
+
+
+# ------------------------------------------------------------- our configs
+def paper_config(n: int, **kw):
+    """The paper's obstacle-tracking variant (Fig. 7a) with an n-robot triangle."""
+    if n <= 6:
+        return obstacle_tracking(formation=make_formation("triangle", n, spacing=1.0),
+                                 max_cycles=10**6, **kw)
+    half = max(1.5, 0.5 * np.sqrt(n))  # room to spawn n robots 0.4 m apart
+    return obstacle_tracking(
+        formation=make_formation("grid", n, spacing=1.0), max_cycles=10**6,
+        spawn_half_extent=float(half), arena_half_size=float(4 * half + 12.0), **kw
+    )
+
+
+def world_stepper(cfg, B: int, seed: int = 0):
+    world = FormationWorld(cfg, B, seed=seed)
+    world.reset()
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (8, B, cfg.n_agents, 2))
+    k = [0]
+
+    def step():
+        res = world.step(actions[k[0] % 8])
+        k[0] += 1
+        done = res.terminated | res.truncated
+        if done.any():
+            world.reset(env_ids=np.flatnonzero(done))
+        world.observe()
+
+    return step
+
+
+def ours_single(repeats, budget):
+    env = FormationParallelEnv(paper_config(N_SINGLE))
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
+            for _ in range(8)]
+    k = [0]
+
+    def step():
+        if not env.agents:
+            env.reset()
+        env.step(acts[k[0] % 8])
+        k[0] += 1
+
+    return row("single", "formation-env ParallelEnv (ObstacleTracking)", 1, N_SINGLE,
+               measure(step, repeats, budget))
+
+
+def mpe2_single(module_name: str, repeats, budget):
+    name = f"MPE2 {module_name}"
+    try:
+        import importlib
+
+        mod = importlib.import_module(f"mpe2.{module_name}")
+    except ImportError:
+        return missing("single", name, 1, N_SINGLE)
+    env = mod.parallel_env(N=N_SINGLE, continuous_actions=True, max_cycles=10**9)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = [{a: rng.uniform(0, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
+            for _ in range(8)]
+    k = [0]
+
+    def step():
+        if not env.agents:
+            env.reset()
+        env.step(acts[k[0] % 8])
+        k[0] += 1
+
+    return row("single", name, 1, N_SINGLE, measure(step, repeats, budget))
+
+
+def vmas_batched(scenario: str, B: int, repeats, budget):
+    name = f"VMAS {scenario} (torch CPU, 1 thread)"
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return missing("batched", name, B, N_SINGLE)
+    torch.set_num_threads(1)
+    env = vmas.make_env(scenario, num_envs=B, device="cpu", continuous_actions=True,
+                        n_agents=N_SINGLE, seed=0)
+    env.reset()
+    gen = torch.Generator().manual_seed(0)
+    acts = [[torch.rand(B, env.get_agent_action_size(a), generator=gen) * 2 - 1 for a in env.agents]
+            for _ in range(4)]
+    k = [0]
+
+    def step():
+        env.step(acts[k[0] % 4])
+        k[0] += 1
+
+    return row("batched", name, B, N_SINGLE, measure(step, repeats, budget))
+
+
+def vecenv_batched(B: int, repeats, budget):
+    name = "formation-env FormationVecEnv (SB3)"
+    try:
+        from formation_env.vector import FormationVecEnv
+
+        env = FormationVecEnv(paper_config(N_SINGLE), n_envs=B, seed=0)
+    except (ImportError, ValueError) as exc:
+        return missing("batched", name, B, N_SINGLE, f"not available: {exc}")
+    env.reset()
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (8, B * N_SINGLE, 2)).astype(np.float32)
+    k = [0]
+
+    def step():
+        env.step_async(acts[k[0] % 8])
+        env.step_wait()
+        k[0] += 1
+
+    return row("batched", name, B, N_SINGLE, measure(step, repeats, budget))
+
+
+def bare_kernel(B: int, N: int, repeats, budget):
+    """The pairwise gradient of J_δ and an Euler step, float64 numpy, nothing else."""
+    rng = np.random.default_rng(0)
+    p = rng.uniform(-3, 3, (B, N, 2))
+    d = make_formation("triangle", N, spacing=1.0).distances
+    d2 = d * d
+
+    def step():
+        off = p[:, None, :, :] - p[:, :, None, :]
+        w = np.einsum("bijk,bijk->bij", off, off) - d2
+        g = -np.einsum("bijk,bij->bik", off, w)
+        p[:] = p - 1e-4 * g
+
+    return row("kernel", "bare numpy pairwise-gradient kernel", B, N, measure(step, repeats, budget))
+
+
+def policy_rows(repeats, budget):
+    from baselines import PotentialFieldPolicy
+
+    out = []
+    cfg = paper_config(N_SINGLE)
+    for B in (1, 1024):
+        world = FormationWorld(cfg, B, seed=0)
+        world.reset()
+        obs = world.observe()
+        pol = PotentialFieldPolicy(cfg)
+        pol.act_batch(obs)
+        r = row("policy", "PotentialFieldPolicy.act_batch", B, N_SINGLE,
+                measure(lambda pol=pol, obs=obs: pol.act_batch(obs), repeats, budget))
+        r["note"] = "policy only"
+        out.append(r)
+    env = FormationParallelEnv(cfg)
+    obs, _ = env.reset(seed=0)
+    pol = PotentialFieldPolicy(env)
+    out.append(row("policy", "PotentialFieldPolicy.act (dicts)", 1, N_SINGLE,
+                   measure(lambda: pol.act(obs), repeats, budget), note="policy only"))
+    return out
+
+
+def render_row(repeats, budget):
+    env = FormationParallelEnv(paper_config(N_SINGLE), render_mode="rgb_array")
+    env.reset(seed=0)
+    acts = {a: np.zeros(2, np.float32) for a in env.possible_agents}
+    for _ in range(50):
+        env.step(acts)
+    env.render()
+    sec = measure(env.render, repeats, budget)
+    env.close()
+    r = row("render", "rgb_array frame (ParallelEnv.render)", 1, N_SINGLE, sec)
+    r["note"] = "ms per frame"
+    return r
+
+
+# ------------------------------------------------------------------- table
+def add_ratios(rows):
+    """Ratio of each of our rows to every peer row of the same group, B and N."""
+    peers = [r for r in rows if r["name"].startswith(("MPE2", "VMAS")) and r["agent_steps_per_s"]]
+    for r in rows:
+        if r["name"].startswith(("MPE2", "VMAS")) or not r["agent_steps_per_s"]:
+            continue
+        ratios = {p["name"]: r["agent_steps_per_s"] / p["agent_steps_per_s"] for p in peers
+                  if p["group"] == r["group"] and p["B"] == r["B"] and p["N"] == r["N"]}
+        if ratios:
+            r["ratio"] = ratios
+
+
+def fmt_rate(x):
+    if x is None:
+        return "-"
+    if x >= 1e6:
+        return f"{x / 1e6:.2f} M"
+    if x >= 1e3:
+        return f"{x / 1e3:.1f} k"
+    return f"{x:.0f}"
+
+
+def print_table(rows):
+    head = "| group | what | B | N | ms/step | env-steps/s | agent-steps/s | ratio to peers |"
+    print(head)
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        ms = "-" if r["ms_per_step"] is None else f"{r['ms_per_step']:.3f}"
+        ratio = ""
+        if r["ratio"]:
+            ratio = "; ".join(f"{v:.1f}x {k.split(' (')[0]}" for k, v in r["ratio"].items())
+        elif r["note"]:
+            ratio = r["note"]
+        print(f"| {r['group']} | {r['name']} | {r['B']} | {r['N']} | {ms} | "
+              f"{fmt_rate(r['env_steps_per_s'])} | {fmt_rate(r['agent_steps_per_s'])} | {ratio} |")
+
+
+def machine_info():
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    info = {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "platform": platform.platform()}
+    for mod in ("torch", "vmas", "mpe2", "pettingzoo", "numba", "scipy"):
+        try:
+            m = __import__(mod)
+            info[mod] = getattr(m, "__version__", "?")
+        except ImportError:
+            info[mod] = None
+    return info
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer, shorter repeats; no B = 4096, N = 1000")
+    ap.add_argument("--repeats", type=int, default=None, help="timed repeats per row (median)")
+    ap.add_argument("--out", default="results/throughput.json", help="where to write the JSON")
+    args = ap.parse_args(argv)
+    repeats = args.repeats or (3 if args.quick else 7)
+    if repeats < 1:
+        raise ValueError(f"--repeats must be >= 1, got {repeats}.")
+    budget = 0.06 if args.quick else 0.25
+    batches = BATCHES[:3] if args.quick else BATCHES
+    scaling = SCALING_N[:2] if args.quick else SCALING_N
+
+    rows = [ours_single(repeats, budget)]
+    rows += [mpe2_single(m, repeats, budget) for m in ("simple_formation_v1", "simple_spread_v3")]
+    for B in batches:
+        rows.append(row("batched", "formation-env FormationWorld (core)", B, N_SINGLE,
+                        measure(world_stepper(paper_config(N_SINGLE), B), repeats, budget)))
+        rows.append(vecenv_batched(B, repeats, budget))
+        rows += [vmas_batched(s, B, repeats, budget) for s in ("navigation", "diff_drive")]
+    rows.append(bare_kernel(1024, N_SINGLE, repeats, budget))
+    for N in scaling:
+        for B in (1, 32):
+            rows.append(row("scaling", "formation-env FormationWorld (core)", B, N,
+                            measure(world_stepper(paper_config(N), B), max(1, repeats // 2),
+                                    budget)))
+    rows += policy_rows(repeats, budget)
+    rows.append(render_row(repeats, budget))
+    add_ratios(rows)
+    print_table(rows)
+    info = machine_info()
+    print(f"\nmachine: {info['cpu']}, {info['cores']} cores; numpy {info['numpy']}, "
+          f"torch {info['torch']}; medians of {repeats} repeats")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"machine": info, "repeats": repeats, "quick": args.quick,
+                               "rows": rows}, indent=2))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
