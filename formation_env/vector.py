@@ -1,0 +1,481 @@
+"""Vectorized training envs over the batched core: one row per (env, robot).
+
+:class:`FormationVecEnv` is a natively vectorized stable-baselines3 ``VecEnv``:
+B worlds live in one :class:`~formation_env.core.FormationWorld` of batch B
+and step in one numpy call. Each robot of each world is one row, so one
+policy is shared by all robots (parameter sharing):
+
+| quantity | shape | meaning |
+|---|---|---|
+| observations | (B·N, D) float32 | row ``b·N + i`` is robot i of world b (env-major) |
+| actions | (B·N, 2) in [-1, 1] | the same rows |
+| rewards | (B·N,) float32 | that robot's own reward (see the ParallelEnv's Rewards) |
+| dones | (B·N,) bool | all N rows of a world end together |
+
+It follows SB3's contract: a finished world is reset automatically, the
+rows' infos then hold ``terminal_observation`` and ``TimeLimit.truncated``
+(True when the episode hit ``max_cycles`` rather than terminating), seeds
+given to :meth:`FormationVecEnv.seed` are applied at the next ``reset()``,
+and it has a ``render_mode`` attribute, so ``VecNormalize`` and
+``VecMonitor`` (per-row episode statistics) wrap it.
+
+With ``residual=True`` the env adds the paper's controller to the action:
+the applied action is ``clip(baseline(obs) + a, -1, 1)``, where the
+baseline (:class:`baselines.PotentialFieldPolicy`) acts on the observation
+the policy saw; an all-zero learned action is exactly the classical
+controller.
+
+:class:`FormationGymVectorEnv` is the same core behind Gymnasium's 1.x
+``VectorEnv`` API (for libraries other than SB3), and
+:func:`make_supersuit_vec_env` builds the SuperSuit path
+(``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) on the
+ParallelEnv with its seeding fixed; see its docstring for what that path
+still gets wrong.
+
+stable-baselines3 is an optional dependency (the ``train`` extra): this
+module imports without it; only constructing :class:`FormationVecEnv` needs it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .core import FormationConfig, FormationWorld
+
+try:  # SB3 is the optional ``train`` extra.
+    from stable_baselines3.common.vec_env import VecEnv as _SB3VecEnv
+    from stable_baselines3.common.vec_env import VecEnvWrapper as _SB3VecEnvWrapper
+
+    _HAVE_SB3 = True
+except ImportError:  # pragma: no cover - exercised only without the extra
+    _SB3VecEnv = object
+    _SB3VecEnvWrapper = object
+    _HAVE_SB3 = False
+
+
+def _need_sb3(what: str) -> None:
+    if not _HAVE_SB3:
+        raise ImportError(
+            f"{what} needs stable-baselines3; install the training extra: pip install 'formation-env[train]'."
+        )
+
+
+def resolve_config(config_or_variant, overrides: dict | None = None) -> FormationConfig:
+    """A :class:`FormationConfig` from a config, a variant name or a registered id, with overrides."""
+    overrides = dict(overrides or {})
+    if isinstance(config_or_variant, FormationConfig):
+        return config_or_variant.replace(**overrides) if overrides else config_or_variant
+    if isinstance(config_or_variant, str):
+        from .registration import make_config
+
+        return make_config(config_or_variant, **overrides)
+    raise ValueError(
+        "Expected a FormationConfig, a variant name (e.g. 'OrientedAggregation') or an id "
+        f"(e.g. 'formation/OrientedAggregation-v0'), got {type(config_or_variant).__name__}."
+    )
+
+
+def _check_n_envs(n_envs) -> int:
+    if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        raise ValueError(f"n_envs (the number of worlds) must be an integer >= 1, got {n_envs!r}.")
+    return int(n_envs)
+
+
+class _BatchedRows:
+    """What both vector envs share: the world, the row layout, the residual baseline."""
+
+    def __init__(self, config: FormationConfig, n_envs: int, seed: int | None, residual: bool):
+        self.config = config
+        self.n_worlds = _check_n_envs(n_envs)
+        self.n_agents = config.n_agents
+        self.world = FormationWorld(config, self.n_worlds, seed=seed)
+        self.n_rows = self.n_worlds * self.n_agents
+        low, high = self.world.observation_bounds()
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.residual = bool(residual)
+        self.baseline = None
+        if self.residual:
+            from baselines import PotentialFieldPolicy
+
+            self.baseline = PotentialFieldPolicy(config)
+        self.obs = np.zeros((self.n_worlds, self.n_agents, self.world.obs_dim), np.float32)
+
+    def reset_all(self, seed: int | None, options: dict | None) -> np.ndarray:
+        if seed is not None:
+            self.world.rng = np.random.default_rng(seed)
+        self.world.reset(options=options)
+        if self.baseline is not None:
+            self.baseline.reset()
+        self.obs = self.world.observe()
+        return self.obs
+
+    def applied_action(self, actions) -> np.ndarray:
+        """(B, N, 2) action the world applies for the policy's (B·N, 2) rows."""
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"actions must be a numeric array of shape ({self.n_rows}, 2).") from exc
+        if a.size != self.n_rows * 2:
+            raise ValueError(
+                f"actions must have shape ({self.n_rows}, 2) (B = {self.n_worlds} worlds x "
+                f"N = {self.n_agents} robots, 2 each), got {a.shape}."
+            )
+        a = a.reshape(self.n_worlds, self.n_agents, 2)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions contain NaN or infinite values; actions must be finite.")
+        if self.baseline is not None:
+            # Called every step on every world, in order: the baseline's reference carts
+            # advance here and re-initialise where the observation's time is 0.
+            a = self.baseline.act_batch(self.obs) + a
+        return np.clip(a, -1.0, 1.0)
+
+    def step_worlds(self, actions):
+        res = self.world.step(self.applied_action(actions))
+        self.obs = self.world.observe()
+        return res
+
+
+class FormationVecEnv(_SB3VecEnv):
+    """SB3 ``VecEnv`` over B worlds of one variant, one row per robot (see module docs).
+
+    ## Arguments
+    | argument | meaning |
+    |---|---|
+    | config | a :class:`FormationConfig`, a variant name or a registered id |
+    | n_envs | B, the number of worlds (rows = B·N) |
+    | seed | seed of the world's generator at construction (``seed()`` reseeds at the next reset) |
+    | residual | add the paper's controller's action to the learned one |
+    | render_mode | None or ``"rgb_array"`` (draws world 0) |
+    | ``**overrides`` | config fields, e.g. ``substeps=10, max_cycles=250`` |
+
+    ## Infos
+    Per row, empty while the episode runs; at the end of a world's episode
+    its N rows get ``terminal_observation`` (D,), ``TimeLimit.truncated``
+    (bool) and ``episode_metrics`` (the world's final ``distance_error`` [m],
+    ``collisions`` over the episode [count]).
+
+    ``set_options(options)`` applies ``options`` (the first row's, all worlds
+    share them) at the next explicit ``reset()``; automatic resets use none.
+    """
+
+    def __init__(self, config, n_envs: int = 8, *, seed: int | None = None, residual: bool = False,
+                 render_mode: str | None = None, **overrides):
+        _need_sb3("FormationVecEnv")
+        from .envs._common import check_render_mode
+
+        cfg = resolve_config(config, overrides)
+        self.core = _BatchedRows(cfg, n_envs, seed, residual)
+        self.config = cfg
+        self.render_mode = check_render_mode(render_mode)
+        if self.render_mode == "human":
+            raise ValueError("FormationVecEnv renders only render_mode='rgb_array' (or None).")
+        self._renderer = None
+        self._pending_seed: int | None = None
+        self._actions = None
+        self._collisions = np.zeros(self.core.n_worlds, np.int64)
+        super().__init__(self.core.n_rows, self.core.single_observation_space,
+                         self.core.single_action_space)
+
+    # -------------------------------------------------------------- API
+    @property
+    def world(self) -> FormationWorld:
+        return self.core.world
+
+    @property
+    def n_worlds(self) -> int:
+        return self.core.n_worlds
+
+    @property
+    def residual(self) -> bool:
+        return self.core.residual
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Store ``seed``; the next ``reset()`` restarts the world's generator from it.
+
+        Unlike SB3's default, ``seed(None)`` draws nothing (no global RNG is used).
+        """
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+                raise ValueError(f"seed must be an int or None, got {seed!r}.")
+            self._pending_seed = int(seed)
+        return [self._pending_seed] * self.num_envs
+
+    def reset(self):
+        options = self._options[0] if self._options and self._options[0] else None
+        obs = self.core.reset_all(self._pending_seed, options)
+        self._pending_seed = None
+        self._reset_seeds()
+        self._reset_options()
+        self._collisions[:] = 0
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        if self._renderer is not None:
+            self._renderer.reset(self.world)
+        return obs.reshape(self.num_envs, -1).copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        if self._actions is None:
+            raise ValueError("step_wait() called without step_async(actions).")
+        core, N = self.core, self.core.n_agents
+        res = core.step_worlds(self._actions)
+        self._actions = None
+        self._collisions += (res.sense["agent_hits"].sum(-1) // 2 + res.sense["obstacle_hits"].sum(-1))
+        done = res.terminated | res.truncated
+        obs = core.obs
+        rewards = res.rewards.reshape(-1).astype(np.float32)
+        dones = np.repeat(done, N)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if np.any(done):
+            from .core import metrics
+
+            ids = np.flatnonzero(done)
+            d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances)
+            for k, b in enumerate(ids):
+                ep = {"distance_error": float(d_err[k]), "collisions": int(self._collisions[b])}
+                trunc = bool(res.truncated[b] and not res.terminated[b])
+                for i in range(N):
+                    infos[b * N + i] = {"terminal_observation": obs[b, i].copy(),
+                                        "TimeLimit.truncated": trunc, "episode_metrics": ep}
+            self.world.reset(env_ids=ids)
+            self._collisions[ids] = 0
+            core.obs = obs = self.world.observe()
+        if self._renderer is not None:
+            if done[0]:
+                self._renderer.reset(self.world)
+            else:
+                self._renderer.record(self.world)
+        return obs.reshape(self.num_envs, -1).copy(), rewards, dones, infos
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def get_images(self) -> list[np.ndarray]:
+        if self.render_mode != "rgb_array":
+            return []
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.config)
+            self._renderer.reset(self.world)
+        return [self._renderer.draw(self.world)]
+
+    def render(self, mode: str | None = None):
+        if (mode or self.render_mode) is None:
+            import warnings
+
+            warnings.warn("render() called with render_mode=None; pass render_mode='rgb_array'.",
+                          stacklevel=2)
+            return None
+        imgs = self.get_images()
+        return imgs[0] if imgs else None
+
+    # One object serves every row: attributes are the env's own.
+    def _rows(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, (int, np.integer)):
+            return [int(indices)]
+        return list(indices)
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(self._rows(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        out = getattr(self, method_name)(*method_args, **method_kwargs)
+        return [out] * len(self._rows(indices))
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._rows(indices))
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d["_renderer"] = None
+        return d
+
+
+# ---------------------------------------------------------------- Gymnasium
+def _gym_vector_base():
+    import gymnasium.vector
+
+    return gymnasium.vector.VectorEnv
+
+
+class FormationGymVectorEnv(_gym_vector_base()):
+    """Gymnasium 1.x ``VectorEnv`` over B worlds, one sub-env per robot row (B·N sub-envs).
+
+    Rows, rewards and the residual option are as in :class:`FormationVecEnv`.
+    ``metadata["autoreset_mode"]`` declares the autoreset: ``NEXT_STEP``
+    (Gymnasium's default: the step after a world ends resets it and returns
+    its first observation with reward 0) or ``SAME_STEP`` (the world is
+    reset in the step that ends it; ``infos["final_obs"]`` and
+    ``infos["final_info"]`` hold the last observation, masked by
+    ``infos["_final_obs"]``). ``reset(seed=s)`` restarts the world's
+    generator from ``s``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25, "autoreset_mode": None}
+
+    def __init__(self, config, n_envs: int = 8, *, seed: int | None = None, residual: bool = False,
+                 autoreset_mode: str | Any = "NextStep", render_mode: str | None = None, **overrides):
+        from gymnasium.vector import AutoresetMode
+        from gymnasium.vector.utils import batch_space
+
+        from .envs._common import check_render_mode
+
+        names = {"nextstep": AutoresetMode.NEXT_STEP, "next_step": AutoresetMode.NEXT_STEP,
+                 "samestep": AutoresetMode.SAME_STEP, "same_step": AutoresetMode.SAME_STEP}
+        mode = autoreset_mode
+        if not isinstance(mode, AutoresetMode):
+            mode = names.get(str(autoreset_mode).lower())
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(
+                "autoreset_mode must be AutoresetMode.NEXT_STEP / 'NextStep' or "
+                f"AutoresetMode.SAME_STEP / 'SameStep', got {autoreset_mode!r}."
+            )
+        cfg = resolve_config(config, overrides)
+        self.config = cfg
+        self.core = _BatchedRows(cfg, n_envs, seed, residual)
+        self.render_mode = check_render_mode(render_mode)
+        if self.render_mode == "human":
+            raise ValueError("FormationGymVectorEnv renders only render_mode='rgb_array' (or None).")
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.num_envs = self.core.n_rows
+        self.single_observation_space = self.core.single_observation_space
+        self.single_action_space = self.core.single_action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._autoreset = np.zeros(self.core.n_worlds, bool)
+        self._renderer = None
+
+    @property
+    def world(self) -> FormationWorld:
+        return self.core.world
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
+            raise ValueError(f"seed must be an int or None (one seed for the whole batch), got {seed!r}.")
+        obs = self.core.reset_all(seed, options)
+        self._autoreset[:] = False
+        return obs.reshape(self.num_envs, -1).copy(), {}
+
+    def step(self, actions):
+        from gymnasium.vector import AutoresetMode
+
+        core, N = self.core, self.core.n_agents
+        pending = self._autoreset.copy()
+        res = core.step_worlds(actions)
+        obs = core.obs
+        rewards = res.rewards.astype(np.float64)
+        term, trunc = res.terminated.copy(), res.truncated.copy()
+        infos: dict[str, Any] = {}
+        if np.any(pending):  # NEXT_STEP: these worlds ended last step; this step only resets them
+            ids = np.flatnonzero(pending)
+            self.world.reset(env_ids=ids)
+            core.obs = obs = self.world.observe()
+            rewards[ids] = 0.0
+            term[ids] = False
+            trunc[ids] = False
+        done = term | trunc
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
+            if np.any(done):
+                ids = np.flatnonzero(done)
+                final = np.repeat(done, N)
+                final_obs = np.empty(self.num_envs, object)
+                final_obs[:] = [None] * self.num_envs
+                rows = obs.reshape(self.num_envs, -1)
+                for r in np.flatnonzero(final):
+                    final_obs[r] = rows[r].copy()
+                infos = {"final_obs": final_obs, "_final_obs": final,
+                         "final_info": {}, "_final_info": final}
+                self.world.reset(env_ids=ids)
+                core.obs = obs = self.world.observe()
+            self._autoreset[:] = False
+        else:
+            self._autoreset = done
+        return (obs.reshape(self.num_envs, -1).copy(), rewards.reshape(-1),
+                np.repeat(term, N), np.repeat(trunc, N), infos)
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.config)
+            self._renderer.reset(self.world)
+        return self._renderer.draw(self.world)
+
+    def close_extras(self, **kwargs) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+# ---------------------------------------------------------------- SuperSuit
+class _SuperSuitSeeding(_SB3VecEnvWrapper):
+    """Gives SuperSuit's SB3 wrapper the ``seed()`` SB3 calls (stored, applied at the next reset)."""
+
+    def __init__(self, venv):
+        self.render_mode = venv.render_mode
+        super().__init__(venv)
+        self._pending_seed: int | None = None
+
+    def get_attr(self, attr_name: str, indices=None):
+        if attr_name == "render_mode":
+            return [self.render_mode] * self.num_envs
+        return self.venv.get_attr(attr_name, indices)
+
+    def seed(self, seed: int | None = None):
+        if seed is not None:
+            self._pending_seed = int(seed)
+        return [self._pending_seed] * self.num_envs
+
+    def reset(self):
+        seed, self._pending_seed = self._pending_seed, None
+        # SuperSuit's own reset(seed=...) calls the missing seed(); go to its ConcatVecEnv.
+        obs, infos = self.venv.venv.reset(seed=seed)
+        self.venv.reset_infos = infos
+        return obs
+
+    def step_wait(self):
+        return self.venv.step_wait()
+
+
+def make_supersuit_vec_env(config, n_envs: int = 8, *, seed: int | None = 0, **overrides):
+    """The SuperSuit path: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(ParallelEnv), n_envs)``.
+
+    Returns an SB3 ``VecEnv`` of n_envs·N rows in the same env-major order as
+    :class:`FormationVecEnv`. What this helper fixes and what it cannot:
+
+    | problem of the plain SuperSuit path | here |
+    |---|---|
+    | its ``ConcatVecEnv`` has no ``seed()``: ``PPO(..., seed=s)`` raises ``AttributeError`` | fixed: a wrapper stores the seed and passes it to the next reset (copy k gets s + k) |
+    | the copies are pickled clones with identical generators: unseeded, all n_envs worlds play the same episodes | fixed by seeding the first reset with ``seed`` (default 0) |
+    | truncation is merged into ``done`` without ``TimeLimit.truncated``: SB3 treats the time limit as a terminal state and does not bootstrap the value there | **not fixed** (the info is lost inside SuperSuit) |
+    | one Python ``step()`` per world, dicts per agent: slower | inherent |
+
+    Prefer :class:`FormationVecEnv` for training; this path exists because
+    users try it and to measure the difference.
+    """
+    _need_sb3("make_supersuit_vec_env")
+    import supersuit as ss
+
+    from .envs import FormationParallelEnv
+
+    par = FormationParallelEnv(resolve_config(config, overrides))
+    vec = ss.pettingzoo_env_to_vec_env_v1(par)
+    vec = ss.concat_vec_envs_v1(vec, _check_n_envs(n_envs), num_cpus=0, base_class="stable_baselines3")
+    out = _SuperSuitSeeding(vec)
+    out.seed(seed)
+    return out

@@ -1,0 +1,67 @@
+"""The evaluation callback: benchmark metrics on the evaluation split, beside the baseline's."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from .evaluate import baseline_scores, evaluate, model_policy
+from .recipe import Recipe
+
+
+class FormationEvalCallback(BaseCallback):
+    """Every ``eval_freq`` env-steps: score the model, log ``eval/<metric>`` and ``baseline/<metric>``.
+
+    The baseline is scored once, on the same episodes and settings
+    (``recipe.eval_config()``). The model with the lowest
+    ``recipe.best_metric`` is saved as ``best_model.zip`` (with its sidecar),
+    and each evaluation is appended to ``evaluations.jsonl``.
+    """
+
+    def __init__(self, recipe: Recipe, out_dir: str | Path, eval_freq: int, verbose: int = 0):
+        super().__init__(verbose)
+        self.recipe = recipe
+        self.out = Path(out_dir)
+        self.eval_freq = int(eval_freq)
+        self.config = recipe.eval_config()
+        self.baseline: dict | None = None
+        self.best = math.inf
+        self._last = 0
+        self.history: list[dict] = []
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps
+        if self.baseline is None:
+            self.baseline = baseline_scores(self.config, self.recipe.eval_episodes)
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last >= self.eval_freq:
+            self._last = self.num_timesteps
+            self.run_evaluation()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps > self._last:
+            self.run_evaluation()
+
+    def run_evaluation(self) -> dict:
+        from .train import save_model
+
+        scores = evaluate(model_policy(self.model, self.config, self.recipe.residual), self.config,
+                          self.recipe.eval_episodes)
+        for k, v in scores.items():
+            self.logger.record(f"eval/{k}", v)
+            self.logger.record(f"baseline/{k}", self.baseline[k])
+        self.logger.dump(self.num_timesteps)
+        key = scores.get(self.recipe.best_metric, math.nan)
+        if not math.isnan(key) and key < self.best:
+            self.best = key
+            save_model(self.model, self.out / "best_model.zip", self.recipe)
+        row = {"timesteps": int(self.num_timesteps), "eval": scores, "baseline": self.baseline}
+        self.history.append(row)
+        with open(self.out / "evaluations.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
+        return scores

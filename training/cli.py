@@ -1,0 +1,61 @@
+"""The ``formation-train`` command: train a recipe, resume it, or list the recipes.
+
+    formation-train training/configs/ppo_oriented_aggregation.yaml --out runs/ppo_oa
+    formation-train training/configs/ppo_oriented_aggregation.yaml --out runs/ppo_oa \\
+        --resume runs/ppo_oa/checkpoints/model_200000_steps.zip
+    formation-train recipe.yaml --out runs/quick --set total_timesteps=20000 --set n_envs=4
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="formation-train", description=__doc__.splitlines()[0])
+    parser.add_argument("recipe", nargs="?", help="a YAML recipe, or the name of one in training/configs")
+    parser.add_argument("--out", help="run directory (default: runs/<recipe name>)")
+    parser.add_argument("--resume", help="checkpoint zip to continue from")
+    parser.add_argument("--timesteps", type=int, help="override total_timesteps")
+    parser.add_argument("--seed", type=int, help="override seed")
+    parser.add_argument("--n-envs", type=int, help="override n_envs (worlds)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override any recipe key (value parsed as YAML); repeatable")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--list", action="store_true", help="list the shipped recipes")
+    args = parser.parse_args(argv)
+
+    if args.list or args.recipe is None:
+        for p in sorted(CONFIG_DIR.glob("*.yaml")):
+            print(p)
+        return 0
+
+    from .recipe import load_recipe, parse_override
+    from .train import train
+
+    path = Path(args.recipe)
+    if not path.is_file() and (CONFIG_DIR / f"{args.recipe}.yaml").is_file():
+        path = CONFIG_DIR / f"{args.recipe}.yaml"
+    try:
+        recipe = load_recipe(path)
+        changes = dict(parse_override(s) for s in args.set)
+        for key, value in (("total_timesteps", args.timesteps), ("seed", args.seed),
+                           ("n_envs", args.n_envs)):
+            if value is not None:
+                changes[key] = value
+        if changes:
+            recipe = recipe.replace(**changes)
+    except ValueError as exc:
+        parser.error(str(exc))
+    out = Path(args.out or Path("runs") / path.stem)
+    final = train(recipe, out, resume=args.resume, progress_bar=not args.no_progress)
+    print(final)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

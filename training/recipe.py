@@ -1,0 +1,169 @@
+"""Training recipes: one YAML file per (algorithm, variant) with every setting of a run.
+
+A recipe is a frozen :class:`Recipe`; :func:`load_recipe` reads it from YAML
+(unknown keys are an error) and :meth:`Recipe.replace` applies command-line
+overrides. The recipe used is saved as ``config.yaml`` next to the run.
+
+| key | meaning | default |
+|---|---|---|
+| variant | registered variant name or id | (required) |
+| algo | ``ppo`` or ``sac`` | ppo |
+| total_timesteps | env-steps (rows: one robot's decision is one step) | 200000 |
+| n_envs | worlds stepped together (rows = n_envs · N) | 16 |
+| env_overrides | config overrides for training, e.g. ``{substeps: 10, max_cycles: 250}`` | {} |
+| eval_overrides | config overrides for evaluation; ``null`` = the variant's standard split settings | null |
+| residual | learn a correction added to the paper's controller (learned part starts at 0) | false |
+| bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
+| bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
+| net_arch | hidden layer sizes of actor and critic | [64, 64] |
+| learning_rate | Adam step size | 3e-4 |
+| seed | seeds torch, the env and the eval | 0 |
+| torch_threads | ``torch.set_num_threads`` (1 on a shared CPU) | 1 |
+| normalize_reward | ``VecNormalize(norm_obs=False)``: reward scaling only, so a saved model needs no statistics | true |
+| gamma | discount | 0.99 |
+| log_std_init | initial log std of PPO's Gaussian / SAC's | -0.5 |
+| algo_kwargs | other keyword arguments of the SB3 algorithm (n_steps, batch_size, ...) | {} |
+| eval_freq | env-steps between evaluations (0 = never) | 50000 |
+| eval_episodes | episodes of the variant's evaluation split per evaluation | 5 |
+| best_metric | metric kept minimal for ``best_model.zip`` | final_distance_error |
+| checkpoint_freq | env-steps between checkpoints (0 = never) | 50000 |
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ALGOS = ("ppo", "sac")
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """All settings of one training run (see the module table)."""
+
+    variant: str
+    algo: str = "ppo"
+    total_timesteps: int = 200_000
+    n_envs: int = 16
+    env_overrides: dict = field(default_factory=dict)
+    eval_overrides: dict | None = None
+    residual: bool = False
+    bc_steps: int = 0
+    bc_epochs: int = 10
+    bc_lr: float = 1e-3
+    bc_batch_size: int = 1024
+    net_arch: tuple[int, ...] = (64, 64)
+    learning_rate: float = 3e-4
+    seed: int = 0
+    torch_threads: int = 1
+    normalize_reward: bool = True
+    gamma: float = 0.99
+    log_std_init: float = -0.5
+    algo_kwargs: dict = field(default_factory=dict)
+    eval_freq: int = 50_000
+    eval_episodes: int = 5
+    best_metric: str = "final_distance_error"
+    checkpoint_freq: int = 50_000
+
+    def __post_init__(self) -> None:
+        from formation_env.registration import variant_name
+
+        object.__setattr__(self, "variant", variant_name(str(self.variant)))
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}.")
+        for name in ("total_timesteps", "n_envs", "torch_threads", "eval_episodes", "bc_epochs",
+                     "bc_batch_size"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"recipe {name} must be an integer >= 1, got {v!r}.")
+        for name in ("bc_steps", "eval_freq", "checkpoint_freq", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"recipe {name} must be an integer >= 0, got {v!r}.")
+        for name in ("learning_rate", "bc_lr"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise ValueError(f"recipe {name} must be a number > 0, got {v!r}.")
+        if not (0.0 < float(self.gamma) <= 1.0):
+            raise ValueError(f"recipe gamma must be in (0, 1], got {self.gamma!r}.")
+        arch = tuple(self.net_arch)
+        if not arch or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in arch):
+            raise ValueError(f"recipe net_arch must be a list of positive layer sizes, got {self.net_arch!r}.")
+        object.__setattr__(self, "net_arch", arch)
+        for name in ("env_overrides", "algo_kwargs"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"recipe {name} must be a mapping, got {getattr(self, name)!r}.")
+        if self.eval_overrides is not None and not isinstance(self.eval_overrides, dict):
+            raise ValueError(f"recipe eval_overrides must be a mapping or null, got {self.eval_overrides!r}.")
+        if self.residual and self.bc_steps:
+            raise ValueError("residual and bc_steps exclude each other: a residual policy already "
+                             "starts at the baseline; set bc_steps: 0.")
+        from .evaluate import REPORTED
+
+        if self.best_metric not in REPORTED:
+            raise ValueError(f"recipe best_metric must be one of {list(REPORTED)}, got {self.best_metric!r}.")
+        # The overrides must make a valid config (fails early with the config's own message).
+        self.train_config()
+        self.eval_config()
+
+    # ----------------------------------------------------------- configs
+    def train_config(self):
+        from formation_env import make_config
+
+        return make_config(self.variant, **self.env_overrides)
+
+    def eval_config(self):
+        from formation_env import make_config
+
+        return make_config(self.variant, **(self.eval_overrides or {}))
+
+    def replace(self, **changes) -> Recipe:
+        valid = [f.name for f in dataclasses.fields(self)]
+        unknown = [k for k in changes if k not in valid]
+        if unknown:
+            raise ValueError(f"Unknown recipe key(s) {unknown}; valid keys are {valid}.")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+
+def recipe_from_dict(data: dict) -> Recipe:
+    if not isinstance(data, dict):
+        raise ValueError(f"A recipe must be a mapping of keys to values, got {type(data).__name__}.")
+    valid = [f.name for f in dataclasses.fields(Recipe)]
+    unknown = [k for k in data if k not in valid]
+    if unknown:
+        raise ValueError(f"Unknown recipe key(s) {unknown}; valid keys are {valid}.")
+    if "variant" not in data:
+        raise ValueError("A recipe needs a 'variant' (e.g. variant: OrientedAggregation).")
+    return Recipe(**data)
+
+
+def load_recipe(path: str | Path) -> Recipe:
+    """Read a YAML recipe (see the module table)."""
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"Recipe file {str(p)!r} does not exist; see training/configs/ for examples.")
+    return recipe_from_dict(yaml.safe_load(p.read_text()) or {})
+
+
+def save_recipe(recipe: Recipe, path: str | Path) -> None:
+    import yaml
+
+    Path(path).write_text(yaml.safe_dump(recipe.to_dict(), sort_keys=False))
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``"key=value"`` (value parsed as YAML) → (key, value), for ``--set``."""
+    import yaml
+
+    if "=" not in text:
+        raise ValueError(f"--set expects key=value (e.g. learning_rate=1e-4), got {text!r}.")
+    key, value = text.split("=", 1)
+    return key.strip(), yaml.safe_load(value)

@@ -1,0 +1,233 @@
+"""Train an SB3 agent on a variant from a :class:`~training.recipe.Recipe`.
+
+:func:`train` builds the native :class:`~formation_env.vector.FormationVecEnv`
+(parameter sharing: one policy for every robot), wrapped in ``VecMonitor``
+and, if asked, ``VecNormalize(norm_obs=False)`` (reward scaling only, so
+the saved model needs no statistics to act), then:
+
+1. residual mode: zeroes the policy's last layer so the learned action starts at 0
+   (the env adds the paper's controller);
+2. behaviour cloning: fits the policy to the baseline's actions (``bc_steps > 0``);
+3. ``model.learn`` with checkpoints, the evaluation callback and a progress bar.
+
+A run directory holds:
+
+| file | content |
+|---|---|
+| ``config.yaml`` | the recipe used |
+| ``tb/`` | TensorBoard logs (SB3's and ``eval/*``, ``baseline/*``) |
+| ``checkpoints/model_<steps>_steps.zip`` (+ ``vecnormalize_<steps>_steps.pkl``) | checkpoints |
+| ``best_model.zip``, ``final_model.zip`` (+ ``.json`` sidecars) | loadable by the benchmark: ``--policy run/final_model.zip`` |
+| ``evaluations.jsonl`` | one line per evaluation: steps, metrics, baseline's metrics |
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .recipe import Recipe, save_recipe
+
+
+def make_env(recipe: Recipe, seed: int | None = None):
+    """The training VecEnv of a recipe (monitored; reward-normalised if asked)."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from formation_env.vector import FormationVecEnv
+
+    env = FormationVecEnv(recipe.train_config(), recipe.n_envs, residual=recipe.residual,
+                          seed=recipe.seed if seed is None else seed)
+    env = VecMonitor(env)
+    if recipe.normalize_reward:
+        env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)
+    return env
+
+
+def _algo_class(recipe: Recipe):
+    from stable_baselines3 import PPO, SAC
+
+    return {"ppo": PPO, "sac": SAC}[recipe.algo]
+
+
+def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
+    """A fresh SB3 model for ``recipe`` on ``env`` (residual: learned part initialised at zero)."""
+    import torch
+
+    kwargs = dict(recipe.algo_kwargs)
+    policy_kwargs = dict(net_arch=list(recipe.net_arch), log_std_init=recipe.log_std_init)
+    if recipe.algo == "ppo":
+        kwargs.setdefault("n_steps", 128)
+        kwargs.setdefault("batch_size", 2048)
+    model = _algo_class(recipe)(
+        "MlpPolicy", env, learning_rate=recipe.learning_rate, gamma=recipe.gamma,
+        seed=recipe.seed, device="cpu", verbose=0, tensorboard_log=tensorboard_log,
+        policy_kwargs=policy_kwargs, **kwargs,
+    )
+    if recipe.residual:
+        with torch.no_grad():
+            zero_mean_action(model)
+    return model
+
+
+def zero_mean_action(model) -> None:
+    """Zero the layer producing the mean action: a residual policy starts as the baseline."""
+    pol = model.policy
+    if hasattr(pol, "action_net"):  # PPO / A2C
+        layer = pol.action_net
+    else:  # SAC: the actor's mean head
+        layer = pol.actor.mu
+    layer.weight.zero_()
+    layer.bias.zero_()
+
+
+# ------------------------------------------------------------ behaviour cloning
+def collect_baseline(recipe: Recipe, n_decisions: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(obs (M, D), action (M, 2)) of the paper's controller acting in the training env.
+
+    ``n_decisions`` steps of the batch, so M = n_decisions · n_envs · N rows.
+    """
+    from baselines import PotentialFieldPolicy
+    from formation_env.vector import FormationVecEnv
+
+    cfg = recipe.train_config()
+    env = FormationVecEnv(cfg, recipe.n_envs, seed=seed)
+    policy = PotentialFieldPolicy(cfg)
+    B, N = env.n_worlds, cfg.n_agents
+    obs = env.reset()
+    xs, ys = [], []
+    for _ in range(n_decisions):
+        act = policy.act_batch(obs.reshape(B, N, -1)).reshape(B * N, 2)
+        xs.append(obs)
+        ys.append(act)
+        obs, _, _, _ = env.step(act)
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def behaviour_clone(model, obs: np.ndarray, actions: np.ndarray, epochs: int, lr: float,
+                    batch_size: int, seed: int) -> list[float]:
+    """Fit the policy's deterministic action to ``actions`` by MSE; returns the loss per epoch.
+
+    PPO: the Gaussian's mean (before clipping); SAC: the actor's squashed action.
+    """
+    import torch
+
+    pol = model.policy
+    if hasattr(pol, "action_net"):
+        params = (list(pol.features_extractor.parameters()) + list(pol.mlp_extractor.parameters())
+                  + list(pol.action_net.parameters()))
+
+        def mean_action(x):
+            latent_pi = pol.mlp_extractor.forward_actor(pol.extract_features(x, pol.pi_features_extractor))
+            return pol.action_net(latent_pi)
+    else:
+        params = list(pol.actor.parameters())
+
+        def mean_action(x):
+            return pol.actor(x, deterministic=True)
+
+    opt = torch.optim.Adam(params, lr=lr)
+    x_all = torch.as_tensor(obs, dtype=torch.float32)
+    y_all = torch.as_tensor(actions, dtype=torch.float32)
+    gen = torch.Generator().manual_seed(seed)
+    losses = []
+    for _ in range(epochs):
+        perm = torch.randperm(len(x_all), generator=gen)
+        total = 0.0
+        for i in range(0, len(perm), batch_size):
+            idx = perm[i : i + batch_size]
+            loss = torch.nn.functional.mse_loss(mean_action(x_all[idx]), y_all[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+        losses.append(total / len(perm))
+    return losses
+
+
+# ----------------------------------------------------------------- saving
+def sidecar(recipe: Recipe) -> dict:
+    """What the benchmark reads next to a model (``<model>.json``; only the keys it accepts).
+
+    The variant and the settings it was trained at are in the run's ``config.yaml``.
+    """
+    return {"algorithm": recipe.algo.upper(), "residual": bool(recipe.residual)}
+
+
+def save_model(model, path: Path, recipe: Recipe) -> Path:
+    path = Path(path)
+    model.save(str(path.with_suffix("")))
+    path.with_suffix(".json").write_text(json.dumps(sidecar(recipe), indent=2))
+    return path.with_suffix(".zip")
+
+
+# ----------------------------------------------------------------- callbacks
+def _callbacks(recipe: Recipe, out: Path):
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
+    from .callbacks import FormationEvalCallback
+
+    cbs = []
+    rows = recipe.n_envs * recipe.train_config().n_agents
+    if recipe.checkpoint_freq:
+        cbs.append(CheckpointCallback(max(1, recipe.checkpoint_freq // rows), str(out / "checkpoints"),
+                                      name_prefix="model", save_vecnormalize=True))
+    if recipe.eval_freq:
+        cbs.append(FormationEvalCallback(recipe, out, recipe.eval_freq))
+    return CallbackList(cbs)
+
+
+def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = None,
+          progress_bar: bool = True) -> Path:
+    """Run ``recipe``, writing into ``out_dir``; returns the path of ``final_model.zip``.
+
+    ``resume``: a checkpoint zip of this run (its ``vecnormalize_*.pkl`` beside it is
+    loaded too); training continues up to ``total_timesteps`` from its step count.
+    """
+    import torch
+
+    torch.set_num_threads(recipe.torch_threads)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_recipe(recipe, out / "config.yaml")
+    tb = str(out / "tb")
+    env = make_env(recipe)
+    if resume is not None:
+        model, env = _load_for_resume(recipe, Path(resume), env, tb)
+        remaining = max(0, recipe.total_timesteps - model.num_timesteps)
+        reset_steps = False
+    else:
+        model = make_model(recipe, env, tensorboard_log=tb)
+        if recipe.bc_steps:
+            t0 = time.time()
+            x, y = collect_baseline(recipe, recipe.bc_steps, seed=recipe.seed + 1)
+            losses = behaviour_clone(model, x, y, recipe.bc_epochs, recipe.bc_lr,
+                                     recipe.bc_batch_size, recipe.seed)
+            (out / "bc.json").write_text(json.dumps(
+                {"rows": len(x), "epochs": recipe.bc_epochs, "mse_per_epoch": losses,
+                 "seconds": time.time() - t0}, indent=2))
+        remaining = recipe.total_timesteps
+        reset_steps = True
+    model.learn(remaining, callback=_callbacks(recipe, out), progress_bar=progress_bar,
+                reset_num_timesteps=reset_steps, tb_log_name="run")
+    final = save_model(model, out / "final_model.zip", recipe)
+    if recipe.normalize_reward:
+        env.save(str(out / "final_vecnormalize.pkl"))
+    env.close()
+    return final
+
+
+def _load_for_resume(recipe: Recipe, ckpt: Path, env, tb: str):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if not ckpt.is_file():
+        raise ValueError(f"Checkpoint {str(ckpt)!r} does not exist; pass a checkpoints/model_<n>_steps.zip.")
+    if recipe.normalize_reward:
+        stem = ckpt.stem.replace("model_", "model_vecnormalize_", 1)
+        stats = ckpt.with_name(stem + ".pkl")
+        if stats.is_file():
+            env = VecNormalize.load(str(stats), env.venv)
+    model = _algo_class(recipe).load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)
+    return model, env
