@@ -186,12 +186,17 @@ def nearest_points(
     dist_axis = np.sqrt(np.einsum("...k,...k->...", pq, pq))
     dist = dist_axis - r
     dist = np.where(part_mask[:, None], dist, np.inf)
-    k = np.argmin(dist, axis=-1)  # (B,N,O)
-    d = np.take_along_axis(dist, k[..., None], -1)[..., 0]
-    qk = np.take_along_axis(q, k[..., None, None], -2)[..., 0, :]
-    pqk = np.take_along_axis(pq, k[..., None, None], -2)[..., 0, :]
-    rk = np.take_along_axis(r, k[..., None], -1)[..., 0]
-    dak = np.take_along_axis(dist_axis, k[..., None], -1)[..., 0]
+    # Gather the nearest part of each (agent, obstacle) with one flat index: the same values
+    # as ``take_along_axis`` on each array, for a fraction of its per-call cost at small B.
+    S = dist.shape[-1]
+    k = np.argmin(dist, axis=-1).ravel()  # (B·N·O,)
+    flat = np.arange(k.size) * S + k
+    out_shape = dist.shape[:-1]
+    d = dist.reshape(-1)[flat].reshape(out_shape)
+    qk = q.reshape(-1, 2)[flat].reshape(out_shape + (2,))
+    pqk = pq.reshape(-1, 2)[flat].reshape(out_shape + (2,))
+    rk = np.broadcast_to(r, dist.shape).reshape(-1)[flat].reshape(out_shape)
+    dak = dist_axis.reshape(-1)[flat].reshape(out_shape)
     # Move from the axis to the rim along the agent's direction.
     unit = pqk / np.where(dak > 0, dak, 1.0)[..., None]
     nearest = qk + rk[..., None] * unit

@@ -370,8 +370,7 @@ class FormationWorld:
             return self._cache
         cfg = self.config
         pos = self.pose[..., :2]
-        off = pos[:, None, :, :] - pos[:, :, None, :]  # p_j − p_i
-        others = off[:, self._rows, self._others]  # (B, N, N−1, 2)
+        others = pos[:, self._others] - pos[:, :, None, :]  # p_j − p_i: (B, N, N−1, 2)
         dist = np.sqrt(np.einsum("bnmk,bnmk->bnm", others, others))
         active = self.active_obstacles()
         if self._n_obstacles:
@@ -425,23 +424,36 @@ class FormationWorld:
         return total, terms
 
     def observe(self) -> np.ndarray:
-        """(B, N, D) float32 observations; see :class:`ObservationLayout`."""
+        """(B, N, D) float32 observations; see :class:`ObservationLayout`.
+
+        Values are computed in float64 and written into one float32 buffer whose constant
+        fields come from a template, then clipped in place. This gives the same numbers as
+        clipping in float64 and casting (rounding to float32 is monotone and the bounds are
+        float32 values).
+        """
         cfg, sl = self.config, self._slices
         sense = self._sense()
         B, N = self.batch_size, self.n_agents
         pos = self.pose[..., :2]
-        obs = np.zeros((B, N, self.obs_dim))
         noise = cfg.sensor_noise
-        obs[..., sl["position"]] = pos
-        obs[..., sl["heading"]] = np.stack([np.cos(self.pose[..., 2]), np.sin(self.pose[..., 2])], -1)
+        obs = np.empty((B, N, self.obs_dim), np.float32)
+        obs[:] = self._obs_template()
+        o_pos, o_others, o_leader = pos, sense["others"].reshape(B, N, -1), pos[:, :1] - pos
+        o_goal = sense["goal"][:, None, :] - pos if self._has_goal else None
+        if noise > 0:
+            rng = self.rng
+            o_pos = o_pos + noise * rng.standard_normal(o_pos.shape)
+            o_others = o_others + noise * rng.standard_normal(o_others.shape)
+            o_leader = o_leader + noise * rng.standard_normal(o_leader.shape)
+            goal_noise = noise * rng.standard_normal((B, N, 2))
+            o_goal = goal_noise if o_goal is None else o_goal + goal_noise
+        obs[..., sl["position"]] = o_pos
+        th = self.pose[..., 2]
+        obs[..., sl["heading"].start] = np.cos(th)
+        obs[..., sl["heading"].start + 1] = np.sin(th)
         obs[..., sl["command"]] = self.command
-        obs[..., sl["others"]] = sense["others"].reshape(B, N, -1)
-        obs[..., sl["leader"]] = pos[:, :1] - pos
-        obs[..., sl["desired_distances"]] = self._desired_rows
-        obs[..., sl["bearing"]] = cfg.formation.bearings[:, None]
-        if cfg.theta_ref is not None:
-            obs[..., sl["theta_ref"]] = (np.cos(cfg.theta_ref), np.sin(cfg.theta_ref))
-        obs[:, 0, sl["is_leader"]] = 1.0
+        obs[..., sl["others"]] = o_others
+        obs[..., sl["leader"]] = o_leader
         K = cfg.obstacle_slots
         if self._n_obstacles:
             d = sense["obstacle_dist"]
@@ -449,23 +461,36 @@ class FormationWorld:
             dk = np.take_along_axis(d, order, -1)
             pk = np.take_along_axis(sense["nearest"], order[..., None], -2) - pos[:, :, None, :]
             valid = dk < cfg.sensing_range
-            slots = np.zeros((B, N, K, 3))
             m = order.shape[-1]
+            slots = np.zeros((B, N, K, 3))
             slots[:, :, :m, :2] = np.where(valid[..., None], pk, 0.0)
             slots[:, :, :m, 2] = valid
+            if noise > 0:
+                slots[..., :2] += noise * self.rng.standard_normal(slots[..., :2].shape) * slots[..., 2:3]
             obs[..., sl["obstacles"]] = slots.reshape(B, N, 3 * K)
-        if self._has_goal:
-            obs[..., sl["goal"]] = sense["goal"][:, None, :] - pos
-        obs[..., sl["time"]] = self.time()[:, None, None]
-        if noise > 0:
-            for name in ("position", "others", "leader", "goal"):
-                s = sl[name]
-                obs[..., s] += noise * self.rng.standard_normal(obs[..., s].shape)
-            slots = obs[..., sl["obstacles"]].reshape(B, N, K, 3)
-            slots[..., :2] += noise * self.rng.standard_normal(slots[..., :2].shape) * slots[..., 2:3]
-            obs[..., sl["obstacles"]] = slots.reshape(B, N, 3 * K)
+        elif noise > 0:  # the draws the reference path makes for empty slots
+            self.rng.standard_normal((B, N, K, 2))
+        if o_goal is not None:
+            obs[..., sl["goal"]] = o_goal
+        obs[..., sl["time"].start] = self.time()[:, None]
         low, high = self.observation_bounds()
-        return np.clip(obs, low, high).astype(np.float32)
+        return np.clip(obs, low, high, out=obs)  # the template's fields are inside already
+
+    def _obs_template(self) -> np.ndarray:
+        """(N, D) float32: the observation fields that do not change during an episode."""
+        t = getattr(self, "_template", None)
+        if t is not None:
+            return t
+        cfg, sl, N = self.config, self._slices, self.n_agents
+        t = np.zeros((N, self.obs_dim))
+        t[:, sl["desired_distances"]] = self._desired_rows
+        t[:, sl["bearing"]] = cfg.formation.bearings[:, None]
+        if cfg.theta_ref is not None:
+            t[:, sl["theta_ref"]] = (np.cos(cfg.theta_ref), np.sin(cfg.theta_ref))
+        t[0, sl["is_leader"]] = 1.0
+        low, high = self.observation_bounds()
+        self._template = np.clip(t, low, high).astype(np.float32)
+        return self._template
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(D,) low and high of one agent's observation; observations are clipped to them."""

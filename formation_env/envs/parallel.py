@@ -168,37 +168,55 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"Missing actions for agent(s) {missing}; give one (2,) action per live agent.")
-        arr = np.stack(
-            [check_action_array(actions[a], (2,), f"action of {a}") for a in self.possible_agents]
-        )
+        arr = self._action_array(actions)
         res = self.world.step(arr[None])
         obs = self.world.observe()[0]
         self._last_obs = obs
         self._record_frame()
         agents = self.agents
-        rew = res.rewards[0]
         term = bool(res.terminated[0])
         trunc = bool(res.truncated[0])
-        failed = self.world.failed()[0]
-        terms = {k: v[0] for k, v in res.terms.items()}
-        ah, oh = res.sense["agent_hits"][0], res.sense["obstacle_hits"][0]
+        left = bool(res.left_arena[0])
+        # Every per-agent value comes from one array converted once (``tolist``), not from
+        # N·(terms + 4) numpy scalar conversions.
+        rew = res.rewards[0].tolist()
+        names = list(res.terms)
+        term_rows = np.stack([res.terms[k][0] for k in names], -1).tolist()  # (N, terms)
+        ah = res.sense["agent_hits"][0].tolist()
+        oh = res.sense["obstacle_hits"][0].tolist()
+        failed = self.world.failed()[0].tolist()
+        index = self._index
         infos = {}
         for a in agents:
-            i = self._index[a]
+            i = index[a]
             infos[a] = {
-                "reward_terms": {k: float(v[i]) for k, v in terms.items()},
-                "agent_collisions": int(ah[i]),
-                "obstacle_collisions": int(oh[i]),
-                "failed": bool(failed[i]),
-                "left_arena": bool(res.left_arena[0]),
+                "reward_terms": dict(zip(names, term_rows[i])),
+                "agent_collisions": ah[i],
+                "obstacle_collisions": oh[i],
+                "failed": failed[i],
+                "left_arena": left,
             }
-        observations = {a: obs[self._index[a]] for a in agents}
-        rewards = {a: float(rew[self._index[a]]) for a in agents}
-        terminations = {a: term for a in agents}
-        truncations = {a: trunc for a in agents}
+        rows = list(obs)  # (D,) views of the one observation array
+        observations = {a: rows[index[a]] for a in agents}
+        rewards = {a: rew[index[a]] for a in agents}
+        terminations = dict.fromkeys(agents, term)
+        truncations = dict.fromkeys(agents, trunc)
         if term or trunc:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
+
+    def _action_array(self, actions: dict) -> np.ndarray:
+        """(N, 2) float64 actions in agent order; one conversion, per-agent checks only on error."""
+        try:
+            arr = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (len(self.possible_agents), 2) or not np.isfinite(arr).all():
+            # The slow path finds the culprit and says what is wrong with it.
+            arr = np.stack(
+                [check_action_array(actions[a], (2,), f"action of {a}") for a in self.possible_agents]
+            )
+        return arr
 
     def state(self) -> np.ndarray:
         return self.world.global_state()[0]
