@@ -32,7 +32,10 @@ EXPERIMENTS: dict[str, tuple[str, dict, str]] = {
     "6b": ("OrientedTracking", {}, "tracking, θ_ref = 3π/4"),
     "7a": ("ObstacleTracking", {}, "tracking beside a Π obstacle, k_α = 0"),
     "7b": ("OrientedObstacleTracking", {}, "tracking beside a Π obstacle, θ_ref = −π/2"),
+    # Not in the paper: what SPEC §5 predicts the method does badly.
+    "x1": ("BlockedPath", {}, "not in the paper: a wall across the path"),
 }
+PAPER_EXPERIMENTS = [e for e in EXPERIMENTS if not e.startswith("x")]
 
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 LAST_WINDOW = 5.0  # [s] the window of "steady state" figures
@@ -139,7 +142,11 @@ def summarize(r: Rollout) -> dict[str, float]:
         "min_clearance": float(s["clearance"].min()),
         "peak_distance_error_near_obstacle": float("nan"),
         "obstacle_collision": bool(s["clearance"].min() < cfg.robot_radius),
+        "first_obstacle_contact_s": float("nan"),
     }
+    touching = np.flatnonzero(s["clearance"] < cfg.robot_radius)
+    if touching.size:
+        out["first_obstacle_contact_s"] = float(r.time[touching[0]])
     if "orientation_error" in s:
         out["orientation_error_deg"] = float(np.degrees(s["orientation_error"][-last:].mean()))
     if "tracking_error" in s:
@@ -154,6 +161,8 @@ def summarize(r: Rollout) -> dict[str, float]:
 
 def check_targets(row: dict, experiment: str, scale: float = 1.0) -> dict[str, bool]:
     """Which of the issue's targets a summary meets (``scale`` loosens them for short runs)."""
+    if experiment not in PAPER_EXPERIMENTS:
+        return {}
     ok = {"distance": row["final_distance_error"] <= TARGETS["final_distance_error"] * scale}
     if not math.isnan(row["orientation_error_deg"]):
         ok["orientation"] = row["orientation_error_deg"] <= TARGETS["orientation_error_deg"] * scale
@@ -197,11 +206,19 @@ def plot_trajectories(r: Rollout, path: Path, title: str) -> None:
     ax.scatter(fin[1:, 0], fin[1:, 1], s=55, facecolors="white", edgecolors="black", zorder=4)
     ax.scatter(fin[:1, 0], fin[:1, 1], s=55, color="black", zorder=5, label="leader")
     ax.set_aspect("equal")
+    # Fit the figure to the data so that tall and wide scenes both fill it.
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    ratio = float(np.clip((y1 - y0) / max(x1 - x0, 1e-9), 0.45, 2.2))
+    if ratio > 1:
+        fig.set_size_inches(1.5 + 5.0 / ratio, 6.4)
+    else:
+        fig.set_size_inches(6.4, 1.2 + 5.2 * ratio)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3, fontsize=7, frameon=False)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -220,9 +237,13 @@ def plot_errors(r: Rollout, path: Path, title: str) -> None:
     axes[0].set_ylabel("distance err. [m]")
     if "orientation_error" in s:
         axes[1].semilogy(t, np.maximum(np.degrees(s["orientation_error"]), 1e-4))
+    else:
+        axes[1].text(0.5, 0.5, "θ_ref not set", transform=axes[1].transAxes, ha="center", va="center")
     axes[1].set_ylabel("orientation err. [°]")
     if "tracking_error" in s:
         axes[2].plot(t, s["tracking_error"])
+    else:
+        axes[2].text(0.5, 0.5, "no goal", transform=axes[2].transAxes, ha="center", va="center")
     axes[2].set_ylabel("leader tracking [m]")
     axes[3].plot(t, s["min_interagent_distance"], label="min robot-robot")
     if np.isfinite(s["clearance"]).any():
@@ -249,6 +270,7 @@ COLUMNS = [
     ("min_interagent_distance", "min robot-robot [m]", "{:.3f}"),
     ("steady_abs_omega", "mean abs(ω) last 5 s [rad/s]", "{:.2f}"),
     ("max_abs_omega", "max abs(ω) [rad/s]", "{:.1f}"),
+    ("first_obstacle_contact_s", "first obstacle contact [s]", "{:.1f}"),
 ]
 
 
@@ -282,9 +304,8 @@ def write_tables(rows: list[dict], out: Path) -> tuple[Path, Path]:
             else:
                 cells.append(f"{_fmt(float(np.nanmean(vals)), fmt)} (max {_fmt(float(np.nanmax(vals)), fmt)})")
         met = [all(check_targets(r, exp).values()) for r in rs]
-        lines.append(
-            f"| {exp} | {rs[0]['variant']} | {len(rs)} | " + " | ".join(cells) + f" | {sum(met)}/{len(met)} |"
-        )
+        verdict = f"{sum(met)}/{len(met)}" if exp in PAPER_EXPERIMENTS else "n/a"
+        lines.append(f"| {exp} | {rs[0]['variant']} | {len(rs)} | " + " | ".join(cells) + f" | {verdict} |")
     md_path = out / "scores.md"
     md_path.write_text(
         "Baseline (the paper's controller) on the paper's experiments: mean over seeds "
@@ -318,7 +339,7 @@ def reproduce(out: str | Path = "results", n_seeds: int | None = None, horizon_s
             row.update({f"target_{k_}": v for k_, v in check_targets(row, exp).items()})
             rows.append(row)
             if k == 0:
-                title = f"Fig. {exp}: {caption} (seed {seed})"
+                title = f"Fig. {exp} (seed {seed})\n{caption}"
                 plot_trajectories(r, out / f"fig{exp}_trajectories.png", title)
                 plot_errors(r, out / f"fig{exp}_errors.png", title)
             if verbose:

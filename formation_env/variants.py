@@ -35,13 +35,52 @@ _MATERIAL = dict(
 )
 _UNICYCLE = dict(dynamics="unicycle", v_limit=2.0, omega_limit=20.0)
 
-TRACKING_PATH = Sine(start=(0.0, 0.0), heading=0.0, speed=0.25, amplitude=2.0, period=40.0)
-OBSTACLE_PATH = Line(start=(-4.0, 0.0), heading=0.0, speed=0.25)
+def _rot(p, a: float) -> tuple[float, float]:
+    """``p`` turned by ``a`` [rad] about the origin."""
+    c, s = math.cos(a), math.sin(a)
+    return (c * p[0] - s * p[1], s * p[0] + c * p[1])
+
+
+def tracking_scene(heading: float = 0.0) -> dict:
+    """Fig. 6 scene: a sine along ``heading`` from the origin; robots spawn 1.5 m behind its start.
+
+    With an orientation target the scene is turned to run along θ_ref, so the
+    formation travels apex (leader) first. Run sideways or backwards, the
+    leader has to drive through its followers while they swing round it, and
+    a follower gets trapped on the leader (J_α's gradient ∝ e/r blows up as
+    r → 0 and eq. 21 then slows everyone else, the leader included).
+    """
+    return dict(
+        trajectory=Sine(start=(0.0, 0.0), heading=heading, speed=0.25, amplitude=2.0, period=40.0),
+        spawn_center=_rot((-1.5, 0.0), heading), spawn_half_extent=2.0,
+        arena_center=_rot((7.5, 0.0), heading), arena_half_size=12.0,
+    )
+
+
+def obstacle_scene(heading: float = 0.0) -> dict:
+    """Fig. 7 scene, turned by ``heading`` about the origin (θ_ref in 7b, for the reason above).
+
+    Unturned: the leader's goal runs along y = 0 from (−4, 0) at 0.25 m/s;
+    the Π (a 3 m bar at y = 2.1 m, 1.6 m legs, opening toward the path)
+    reaches to 0.5 m of the path: inside δ_io of the leader and across the
+    formation's ±1 m width, so the formation deforms around it and re-forms.
+    """
+    return dict(
+        trajectory=Line(start=_rot((-4.0, 0.0), heading), heading=heading, speed=0.25),
+        obstacles=(Obstacle.pi_shape(center=_rot((3.0, 2.1), heading), width=3.0, depth=1.6,
+                                     heading=heading, name="pi"),),
+        spawn_center=_rot((-5.5, 0.0), heading), spawn_half_extent=1.5,
+        arena_center=_rot((3.0, 0.0), heading), arena_half_size=12.0,
+    )
+
+
+TRACKING_PATH = tracking_scene(0.0)["trajectory"]
+OBSTACLE_PATH = obstacle_scene(0.0)["trajectory"]
 
 
 def paper_obstacle() -> Obstacle:
-    """The Π-shaped obstacle of Fig. 7: a 3 m bar at y = 3.6 m, legs down to y = 2.0 m."""
-    return Obstacle.pi_shape(center=(3.0, 3.6), width=3.0, depth=1.6, name="pi")
+    """The Π-shaped obstacle of Fig. 7a (our placement: bar at y = 2.1 m, legs down to y = 0.5 m)."""
+    return obstacle_scene(0.0)["obstacles"][0]
 
 
 def aggregation(**kw) -> FormationConfig:
@@ -69,42 +108,41 @@ def oriented_aggregation(theta_ref: float = 0.0, **kw) -> FormationConfig:
 def tracking(**kw) -> FormationConfig:
     """Fig. 6a: unicycles, the leader tracks a sine; k_δ = 10, k_g = 100, k_α = 0."""
     base = FormationConfig(
-        name="Tracking", formation=paper_triangle(), trajectory=TRACKING_PATH,
-        max_cycles=6000, spawn_center=(-1.5, 0.0), spawn_half_extent=2.0,
-        arena_center=(7.5, 0.0), arena_half_size=12.0,
-        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0), **_UNICYCLE,
+        name="Tracking", formation=paper_triangle(), max_cycles=6000,
+        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0),
+        **tracking_scene(0.0), **_UNICYCLE,
     )
     return base.replace(**kw)
 
 
 def oriented_tracking(theta_ref: float = 3 * math.pi / 4, **kw) -> FormationConfig:
-    """Fig. 6b: as 6a with k_α = 100 and θ_ref = 3π/4."""
+    """Fig. 6b: as 6a with k_α = 100 and θ_ref = 3π/4; the scene is turned to run along θ_ref."""
     return tracking(
         name="OrientedTracking", theta_ref=theta_ref,
         gains=ControllerGains(k_delta=10.0, k_alpha=100.0, k_g=100.0),
+        **tracking_scene(theta_ref),
     ).replace(**kw)
+
+
+_FIG7_GAINS = dict(k_delta=10.0, k_g=100.0, k_o_leader=100.0, k_o_follower=3.0, delta_io=2.2)
 
 
 def obstacle_tracking(**kw) -> FormationConfig:
     """Fig. 7a: tracking beside a Π-shaped obstacle; k_o^L = 100, k_o^F = 3, δ_io = 2.2 m."""
     base = FormationConfig(
-        name="ObstacleTracking", formation=paper_triangle(), trajectory=OBSTACLE_PATH,
-        obstacles=(paper_obstacle(),), max_cycles=6000,
-        spawn_center=(-5.5, 0.0), spawn_half_extent=1.5,
-        arena_center=(3.0, 0.0), arena_half_size=12.0,
-        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0, k_o_leader=100.0,
-                              k_o_follower=3.0, delta_io=2.2),
-        **_UNICYCLE,
+        name="ObstacleTracking", formation=paper_triangle(), max_cycles=6000,
+        gains=ControllerGains(k_alpha=0.0, **_FIG7_GAINS),
+        **obstacle_scene(0.0), **_UNICYCLE,
     )
     return base.replace(**kw)
 
 
 def oriented_obstacle_tracking(theta_ref: float = -math.pi / 2, **kw) -> FormationConfig:
-    """Fig. 7b: as 7a with k_α = 100 and θ_ref = −π/2."""
+    """Fig. 7b: as 7a with k_α = 100 and θ_ref = −π/2; the scene is turned to run along θ_ref."""
     return obstacle_tracking(
         name="OrientedObstacleTracking", theta_ref=theta_ref,
-        gains=ControllerGains(k_delta=10.0, k_alpha=100.0, k_g=100.0, k_o_leader=100.0,
-                              k_o_follower=3.0, delta_io=2.2),
+        gains=ControllerGains(k_alpha=100.0, **_FIG7_GAINS),
+        **obstacle_scene(theta_ref),
     ).replace(**kw)
 
 
@@ -128,6 +166,17 @@ def narrow_gap(**kw) -> FormationConfig:
     )
     return obstacle_tracking(
         name="NarrowGap", obstacles=walls, gains=_OBSTACLE_GAINS,
+    ).replace(**kw)
+
+
+def blocked_path(**kw) -> FormationConfig:
+    """Fig. 7a's scene with a 3 m wall straight across the leader's path at x = 3 m.
+
+    SPEC §5 predicts that the repulsion loses to the cubic goal pull once the
+    goal runs far enough past the wall: the baseline collides here.
+    """
+    return obstacle_tracking(
+        name="BlockedPath", obstacles=(Obstacle.segment((3.0, -1.5), (3.0, 1.5), name="wall"),),
     ).replace(**kw)
 
 
@@ -163,6 +212,7 @@ VARIANTS: dict[str, Callable[..., FormationConfig]] = {
     "OrientedObstacleTracking": oriented_obstacle_tracking,
     "RandomObstacles": random_obstacles,
     "NarrowGap": narrow_gap,
+    "BlockedPath": blocked_path,
     "Swarm": swarm,
     "NoisyTracking": noisy_tracking,
     "FollowerFailure": follower_failure,
