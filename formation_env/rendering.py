@@ -15,7 +15,7 @@ import numpy as np
 
 from .core import FormationConfig, FormationWorld
 
-_TRAIL = 4000  # positions kept per robot for the trails
+_TRAIL = 2000  # positions kept per robot for the trails (thinned as the episode grows)
 
 
 class Renderer:
@@ -47,9 +47,11 @@ class Renderer:
         self.human = human
         self.config = config
         self.view = view
-        self.ax = self.fig.add_axes((0.11, 0.08, 0.86, 0.89))
+        self.ax = self.fig.add_axes((0.13, 0.08, 0.85, 0.89))
         self._trail = np.zeros((_TRAIL, config.n_agents, 2))
         self._n = 0
+        self._stride = 1  # record every _stride-th call; doubled whenever the buffer fills
+        self._calls = 0
         self._background = None
         self._build_artists()
 
@@ -103,7 +105,7 @@ class Renderer:
         self._obstacle_state = None
 
     def reset(self, world: FormationWorld) -> None:
-        self._n = 0
+        self._n, self._stride, self._calls = 0, 1, 0
         x0, x1, y0, y1 = self._extent(world)
         self.ax.set_xlim(x0, x1)
         self.ax.set_ylim(y0, y1)
@@ -118,9 +120,15 @@ class Renderer:
         self.record(world)
 
     def record(self, world: FormationWorld) -> None:
-        if self._n >= _TRAIL:  # keep the newest half
-            self._trail[: _TRAIL // 2] = self._trail[_TRAIL // 2 :]
+        """Append the robots' positions; a full buffer keeps every other point, so the
+        trails always span the whole episode."""
+        self._calls += 1
+        if (self._calls - 1) % self._stride:
+            return
+        if self._n >= _TRAIL:
+            self._trail[: _TRAIL // 2] = self._trail[:_TRAIL:2]
             self._n = _TRAIL // 2
+            self._stride *= 2
         self._trail[self._n] = world.pose[0, :, :2]
         self._n += 1
 
