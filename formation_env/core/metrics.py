@@ -94,3 +94,51 @@ def min_interagent_distance(p: np.ndarray) -> np.ndarray:
 def control_effort(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """(B,) Σ_i v_i² + ω_i² for one instant; integrate over time for ∫(v²+ω²)dt."""
     return np.sum(v * v + omega * omega, axis=-1)
+
+
+# ------------------------------------------------- over a whole trajectory
+# The functions below take a time axis first: arrays shaped (T, ...).
+
+
+def path_length(positions: np.ndarray) -> np.ndarray:
+    """(..., N) length [m] of each agent's path; ``positions`` is (T, ..., N, 2)."""
+    steps = np.diff(np.asarray(positions, dtype=float), axis=0)
+    return np.sqrt(np.einsum("t...k,t...k->t...", steps, steps)).sum(axis=0)
+
+
+def settling_time(errors: np.ndarray, tolerance: float, dt: float) -> float:
+    """First time [s] from which ``errors`` (T,) stay ≤ ``tolerance`` to the end; NaN if never.
+
+    Sample k is at time k·dt; if the last sample is above the tolerance the
+    series has not settled and the result is NaN.
+    """
+    e = np.asarray(errors, dtype=float)
+    if e.ndim != 1 or len(e) == 0:
+        raise ValueError(f"settling_time needs a non-empty (T,) series, got shape {e.shape}.")
+    above = np.flatnonzero(~(e <= tolerance))
+    if len(above) == 0:
+        return 0.0
+    last = int(above[-1])
+    return float("nan") if last == len(e) - 1 else (last + 1) * dt
+
+
+def count_onsets(active: np.ndarray) -> int:
+    """Number of times a condition switches on: ``active`` is (T, ...) bool over time.
+
+    Each element (e.g. a pair of robots) counts once per contiguous run of
+    True; a run already on at t = 0 counts once. Used for collisions: two
+    robots overlapping for many steps are one collision.
+    """
+    a = np.asarray(active, dtype=bool)
+    if a.ndim == 0 or len(a) == 0:
+        return 0
+    starts = a[0].sum() + (a[1:] & ~a[:-1]).sum()
+    return int(starts)
+
+
+def overlapping_pairs(p: np.ndarray, radius: float) -> np.ndarray:
+    """(..., N, N) bool: i < j and the discs of ``radius`` [m] around p_i and p_j overlap."""
+    d = pairwise_distances(p)
+    n = p.shape[-2]
+    upper = np.triu(np.ones((n, n), bool), 1)
+    return (d < 2 * radius) & upper

@@ -1,0 +1,294 @@
+"""Benchmark output: Markdown and CSV tables, per-episode JSON, plots, trajectories and replays.
+
+``write_all(result, out)`` writes
+
+| file | contents |
+|---|---|
+| ``summary.md`` | headline table (variant × policy) and, per variant, every metric with its 95 % CI and the ratio to the reference policy |
+| ``summary.csv`` | one row per (policy, variant, metric): mean, std, ci_low, ci_high, n, ratio |
+| ``episodes.json`` | the settings and every episode's metrics (NaN written as null) |
+| ``plots/<metric>.png`` | a bar chart per metric: variants on x, one bar per policy, 95 % CI whiskers |
+| ``plots/curves_<variant>.png`` | errors over time: mean per policy, 10-90 % band over episodes |
+| ``trajectories/<policy>/<variant>/episode_<k>.npz`` | the episode's arrays (see :func:`save_trajectory`) |
+| ``gifs/<policy>_<variant>_<k>.gif`` | replays of the first ``render`` episodes |
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .episode import CURVES, METRIC_UNITS, METRICS
+
+HEADLINE = ("success", "final_shape_error", "mean_distance_error", "settling_time",
+            "agent_collisions", "obstacle_collisions", "min_clearance", "control_effort", "return")
+
+
+# ------------------------------------------------------------ trajectories
+def save_trajectory(path, episode, overrides: dict | None = None) -> str:
+    """Write ``episode.trajectory`` plus what is needed to rebuild its config (compressed npz)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"variant": episode.variant, "policy": episode.policy, "index": episode.index,
+            "seed": str(episode.seed), "overrides": overrides or {}}
+    np.savez_compressed(path, meta=np.array(json.dumps(meta)), **episode.trajectory)
+    return str(path)
+
+
+def load_trajectory(path) -> tuple[dict, dict]:
+    """(meta, arrays) of a saved episode."""
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        arrays = {k: z[k] for k in z.files if k != "meta"}
+    return meta, arrays
+
+
+def replay_episode(path, out_path, n_frames: int = 60, fps: int = 20) -> str:
+    """Render a saved episode (npz) to a GIF/MP4 with :class:`formation_env.rendering.Renderer`.
+
+    The world is rebuilt from the variant's config and the saved obstacles,
+    failures and poses; about ``n_frames`` frames evenly spaced in time.
+    """
+    from ..core import FormationWorld
+    from ..registration import make_config
+    from ..rendering import Renderer, save_animation
+
+    meta, a = load_trajectory(path)
+    cfg = make_config(meta["variant"], **meta["overrides"])
+    world = FormationWorld(cfg, 1, seed=0)
+    world.reset()
+    world.parts = a["parts"][None].astype(float)
+    world.part_mask = a["part_mask"][None].astype(bool)
+    world.appear_step = a["appear_step"][None].astype(np.int64)
+    world.fail_step = a["fail_step"][None].astype(np.int64)
+    world._n_obstacles = world.parts.shape[1]
+    pose = a["pose"].astype(float)
+    renderer = Renderer(cfg)
+    every = max(1, len(pose) // max(1, n_frames))
+    frames = []
+    for t in range(len(pose)):
+        world.pose[0] = pose[t]
+        world.steps[0] = t * cfg.substeps
+        world._cache = None
+        if t == 0:
+            renderer.reset(world)
+        else:
+            renderer.record(world)
+        if t % every == 0 or t == len(pose) - 1:
+            frames.append(renderer.draw(world))
+    renderer.close()
+    Path(out_path).parent.mkdir(parents=True, exist_ok=True)
+    return save_animation(frames, str(out_path), fps)
+
+
+# ------------------------------------------------------------------ tables
+def fmt(x: float, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    if x == 0:
+        return "0"
+    if abs(x) >= 1000 or abs(x) < 1e-3:
+        return f"{x:.{digits - 1}e}"
+    return f"{x:.{digits}g}"
+
+
+def _cell(s: dict) -> str:
+    if s["n"] == 0:
+        return "—"
+    return f"{fmt(s['mean'])} [{fmt(s['ci_low'])}, {fmt(s['ci_high'])}]"
+
+
+def markdown_report(result) -> str:
+    """The Markdown tables of a :class:`~formation_env.benchmark.api.BenchmarkResult`."""
+    st = result.settings
+    lines = [
+        "# Benchmark results",
+        "",
+        f"{st['episodes']} episodes per variant (the first of each variant's split, version "
+        f"v{st['version']}); success: final shape error ≤ {st['shape_tol']} m"
+        f" (and orientation error ≤ {math.degrees(st['orientation_tol']):.3g}° when θ_ref is set),"
+        " no collision, stayed in the arena. Cells: mean [95 % bootstrap CI].",
+        "",
+        "## Headline",
+        "",
+        "| variant | policy | " + " | ".join(HEADLINE) + " |",
+        "|---|---|" + "---|" * len(HEADLINE),
+    ]
+    for v in result.variants:
+        for p in result.policies:
+            s = result.summary[(p, v)]
+            lines.append(f"| {v} | {p} | " + " | ".join(_cell(s[m]) for m in HEADLINE) + " |")
+    multi = len(result.policies) > 1
+    ref = result.reference
+    for v in result.variants:
+        lines += ["", f"## {v} (horizon {st['max_cycles'][v]} decisions)", ""]
+        head = "| metric | unit | " + " | ".join(result.policies)
+        sep = "|---|---|" + "---|" * len(result.policies)
+        if multi:
+            others = [p for p in result.policies if p != ref]
+            head += " | " + " | ".join(f"{p} / {ref}" for p in others)
+            sep += "---|" * len(others)
+        lines += [head + " |", sep]
+        for m in METRICS:
+            row = f"| {m} | {METRIC_UNITS[m]} | " + " | ".join(
+                _cell(result.summary[(p, v)][m]) + f" ± {fmt(result.summary[(p, v)][m]['std'], 2)} sd"
+                if result.summary[(p, v)][m]["n"] else "—" for p in result.policies)
+            if multi:
+                row += " | " + " | ".join(fmt(result.ratio_to_reference(p, v, m), 3) for p in others)
+            lines.append(row + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(result, path) -> str:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["policy", "variant", "metric", "unit", "mean", "std", "ci_low", "ci_high", "n",
+                    f"ratio_to_{result.reference}"])
+        for v in result.variants:
+            for p in result.policies:
+                for m in METRICS:
+                    s = result.summary[(p, v)][m]
+                    w.writerow([p, v, m, METRIC_UNITS[m], s["mean"], s["std"], s["ci_low"], s["ci_high"],
+                                s["n"], result.ratio_to_reference(p, v, m)])
+    return str(path)
+
+
+def _clean(x):
+    if isinstance(x, float):
+        return None if not math.isfinite(x) else x
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        return _clean(x.item())
+    return x
+
+
+def episodes_json(result) -> dict:
+    return _clean({
+        "settings": result.settings,
+        "policies": result.policies,
+        "variants": result.variants,
+        "metric_units": METRIC_UNITS,
+        "episodes": [
+            {"policy": e.policy, "variant": e.variant, "index": e.index, "seed": str(e.seed),
+             "metrics": e.metrics,
+             "trajectory": f"trajectories/{e.policy}/{e.variant}/episode_{e.index:04d}.npz"}
+            for e in result.episodes
+        ],
+    })
+
+
+# ------------------------------------------------------------------- plots
+def plot_bars(result, out_dir) -> list[str]:
+    """One grouped bar chart per metric (mean, 95 % CI whiskers)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    V, P = result.variants, result.policies
+    x = np.arange(len(V))
+    width = 0.8 / len(P)
+    for m in METRICS:
+        if all(result.summary[(p, v)][m]["n"] == 0 for p in P for v in V):
+            continue
+        fig = Figure(figsize=(max(5.0, 0.9 * len(V) + 2), 3.6), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        for i, p in enumerate(P):
+            s = [result.summary[(p, v)][m] for v in V]
+            mean = np.array([q["mean"] for q in s])
+            err = np.array([[q["mean"] - q["ci_low"] for q in s], [q["ci_high"] - q["mean"] for q in s]])
+            ax.bar(x + (i - (len(P) - 1) / 2) * width, np.nan_to_num(mean), width,
+                   yerr=np.nan_to_num(err), capsize=2, label=p)
+        ax.set_xticks(x, V, rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel(f"{m} [{METRIC_UNITS[m]}]")
+        ax.grid(True, axis="y", alpha=0.3)
+        if len(P) > 1:
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out_dir / f"{m}.png"
+        fig.savefig(path)
+        paths.append(str(path))
+    return paths
+
+
+def plot_curves(result, out_dir) -> list[str]:
+    """Per variant, the errors over time: mean per policy and the 10-90 % band over episodes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    units = {"distance_error": "m", "shape_error": "m", "orientation_error": "rad", "tracking_error": "m"}
+    for v in result.variants:
+        eps = [e for e in result.episodes if e.variant == v]
+        names = [c for c in CURVES if any(np.isfinite(e.curves[c]).any() for e in eps)]
+        if not names:
+            continue
+        fig = Figure(figsize=(4.0 * len(names), 3.2), dpi=100)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(1, len(names), squeeze=False)[0]
+        for ax, c in zip(axes, names):
+            for p in result.policies:
+                mine = [e for e in eps if e.policy == p]
+                if not mine:
+                    continue
+                Y = np.stack([e.curves[c] for e in mine]).astype(float)
+                ok = np.isfinite(Y).any(0)
+                if not ok.any():
+                    continue
+                t = np.arange(Y.shape[1]) * mine[0].curve_stride * result_dt(result, v)
+                # Every kept column has a finite value, so these raise no all-NaN warnings.
+                mean = np.nanmean(Y[:, ok], 0)
+                lo, hi = np.nanpercentile(Y[:, ok], [10, 90], axis=0)
+                (line,) = ax.plot(t[ok], mean, lw=1.2, label=p)
+                ax.fill_between(t[ok], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+            ax.set_title(c.replace("_", " "), fontsize=9)
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(units[c])
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(v, fontsize=10)
+        fig.tight_layout()
+        path = out_dir / f"curves_{v}.png"
+        fig.savefig(path)
+        paths.append(str(path))
+    return paths
+
+
+def result_dt(result, variant: str) -> float:
+    from ..registration import make_config
+
+    return make_config(variant).decision_dt
+
+
+def write_all(result, out, render: int = 0) -> dict:
+    """Write every output file under ``out``; returns {kind: path or list of paths}."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    (out / "summary.md").write_text(markdown_report(result))
+    paths["markdown"] = str(out / "summary.md")
+    paths["csv"] = write_csv(result, out / "summary.csv")
+    (out / "episodes.json").write_text(json.dumps(episodes_json(result), indent=1))
+    paths["json"] = str(out / "episodes.json")
+    paths["bars"] = plot_bars(result, out / "plots")
+    paths["curves"] = plot_curves(result, out / "plots")
+    gifs = []
+    for p in result.policies:
+        for v in result.variants:
+            for k in range(min(int(render), result.settings["episodes"])):
+                npz = out / "trajectories" / p / v / f"episode_{k:04d}.npz"
+                if npz.is_file():
+                    gifs.append(replay_episode(npz, out / "gifs" / f"{p}_{v}_{k}.gif"))
+    paths["gifs"] = gifs
+    return paths
