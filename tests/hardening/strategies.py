@@ -1,0 +1,100 @@
+"""Hypothesis strategies for random formation tasks, layouts, obstacles and action sequences."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import assume
+from hypothesis import strategies as st
+
+from formation_env.core import (
+    ControllerGains,
+    Formation,
+    FormationConfig,
+    Line,
+    Obstacle,
+    Sine,
+    StaticGoal,
+    make_formation,
+)
+
+finite = dict(allow_nan=False, allow_infinity=False)
+coord = st.floats(-6.0, 6.0, **finite)
+
+
+@st.composite
+def formations(draw) -> Formation:
+    n = draw(st.integers(2, 8))
+    if draw(st.booleans()):
+        name = draw(st.sampled_from(["triangle", "line", "column", "wedge", "diamond", "circle", "grid"]))
+        return make_formation(name, n, spacing=draw(st.floats(0.5, 2.0)))
+    pts = draw(st.lists(st.tuples(coord, coord), min_size=n, max_size=n))
+    pts = np.array(pts, float)
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(-1)) + np.eye(n) * 10
+    assume(d.min() >= 0.2)  # a formation needs every robot in its own place
+    return Formation(pts)
+
+
+@st.composite
+def obstacle(draw) -> Obstacle:
+    kind = draw(st.sampled_from(["segment", "circle", "pi", "polygon"]))
+    cx, cy = draw(coord), draw(coord)
+    if kind == "segment":
+        ang = draw(st.floats(-math.pi, math.pi))
+        length = draw(st.floats(0.1, 4.0))
+        return Obstacle.segment((cx, cy), (cx + length * math.cos(ang), cy + length * math.sin(ang)))
+    if kind == "circle":
+        return Obstacle.circle((cx, cy), draw(st.floats(0.05, 1.5)))
+    if kind == "pi":
+        return Obstacle.pi_shape((cx, cy), draw(st.floats(0.5, 4.0)), draw(st.floats(0.3, 2.0)),
+                                 draw(st.floats(-math.pi, math.pi)))
+    r = draw(st.floats(0.3, 1.5))
+    k = draw(st.integers(3, 6))
+    a = np.linspace(0, 2 * math.pi, k, endpoint=False)
+    return Obstacle.polygon(np.stack([cx + r * np.cos(a), cy + r * np.sin(a)], -1))
+
+
+@st.composite
+def configs(draw) -> FormationConfig:
+    f = draw(formations())
+    traj = draw(st.sampled_from([None, "static", "line", "sine"]))
+    trajectory = {
+        None: None,
+        "static": StaticGoal((draw(coord), draw(coord))),
+        "line": Line((draw(coord), draw(coord)), draw(st.floats(-3.1, 3.1)), draw(st.floats(0.05, 1.0))),
+        "sine": Sine((draw(coord), draw(coord)), 0.3, 0.25, 1.0, 20.0),
+    }[traj]
+    obstacles = tuple(draw(st.lists(obstacle(), max_size=3)))
+    gains = ControllerGains(
+        k_delta=draw(st.floats(0.0, 20.0)), k_alpha=draw(st.floats(0.0, 100.0)),
+        k_g=draw(st.floats(0.0, 200.0)), k_o_leader=draw(st.floats(0.0, 100.0)),
+        k_o_follower=draw(st.floats(0.0, 10.0)),
+    )
+    return FormationConfig(
+        formation=f,
+        dynamics=draw(st.sampled_from(["unicycle", "holonomic"])),
+        offset=draw(st.sampled_from([0.0, 0.1])),
+        substeps=draw(st.integers(1, 3)),
+        max_cycles=draw(st.integers(1, 40)),
+        theta_ref=draw(st.one_of(st.none(), st.floats(-math.pi, math.pi))),
+        trajectory=trajectory,
+        obstacles=obstacles,
+        obstacle_slots=draw(st.integers(1, 4)),
+        arena_half_size=draw(st.floats(3.0, 30.0)),
+        spawn_half_extent=draw(st.floats(0.5, 3.0)),
+        spawn_min_separation=0.0,
+        sensor_noise=draw(st.sampled_from([0.0, 0.05])),
+        actuator_noise=draw(st.sampled_from([0.0, 0.1])),
+        random_obstacles=draw(st.integers(0, 2)) if trajectory is not None else 0,
+        gains=gains,
+    )
+
+
+def action_sequences(n_agents: int, steps: int):
+    # Out-of-range values are legal (they are clipped); NaN is not and is tested elsewhere.
+    return st.lists(
+        st.lists(st.tuples(st.floats(-3, 3, **finite), st.floats(-3, 3, **finite)),
+                 min_size=n_agents, max_size=n_agents),
+        min_size=steps, max_size=steps,
+    )
