@@ -30,6 +30,12 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | leader_uses_shape | None (= no goal) | whether the leader also follows J_δ |
 
 Every option is off by default, so the default is the paper.
+
+**Neighbour-limited variants** (``config.neighbours = k``): each robot
+observes only its k nearest others, so J_δ is restricted to them: robot i's
+shape gradient sums over its k observed neighbours j (their carts, picked by
+the observed ``neighbours`` indices) instead of all N − 1. This is a local
+approximation of the paper's all-pairs J_δ (exact when k = N − 1).
 """
 
 from __future__ import annotations
@@ -82,7 +88,7 @@ class PotentialFieldPolicy(BatchPolicy):
         self.turn_feedforward = bool(turn_feedforward)
         has_goal = cfg.trajectory is not None
         self.leader_uses_shape = (not has_goal) if leader_uses_shape is None else bool(leader_uses_shape)
-        self.layout = ObservationLayout(cfg.n_agents, cfg.obstacle_slots)
+        self.layout = ObservationLayout(cfg.n_agents, cfg.obstacle_slots, cfg.neighbours)
         self.dt = cfg.decision_dt
         self._include = np.ones(cfg.n_agents, bool)
         self._include[list(cfg.anchored)] = False
@@ -102,9 +108,13 @@ class PotentialFieldPolicy(BatchPolicy):
         g = self.gains
         N = points.shape[-2]
         pos = obs["position"]
-        others = self._others_idx(N)
-        off = points[:, None, :, :] - points[:, :, None, :]
-        off = off[:, np.arange(N)[:, None], others]  # (B, N, N−1, 2)
+        if self.layout.neighbours is None:
+            others = self._others_idx(N)
+            off = points[:, None, :, :] - points[:, :, None, :]
+            off = off[:, np.arange(N)[:, None], others]  # (B, N, N−1, 2)
+        else:  # only the observed neighbours' carts: a local J_δ (see module docs)
+            idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
+            off = points[np.arange(points.shape[0])[:, None, None], idx] - points[:, :, None, :]
         grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
         if self.theta_ref is not None and g.k_alpha > 0:
             to_leader = points[:, :1] - points

@@ -121,6 +121,7 @@ class FormationConfig:
     | obstacles | static obstacles | tuple of :class:`Obstacle` |
     | sensing_range | obstacles closer than this are observed | m, 3.0 |
     | obstacle_slots | observed obstacles per agent (nearest first, padded) | 4 |
+    | neighbours | None: every agent observes all N−1 others (the paper); k: only its k nearest others (large swarms) | count, None |
     | robot_radius | robots are discs of this radius for collisions | m, 0.1 |
     | arena_center, arena_half_size | leaving this square ends the episode | m |
     | spawn_center, spawn_half_extent | initial positions uniform in this square | m |
@@ -151,6 +152,7 @@ class FormationConfig:
     obstacles: tuple[Obstacle, ...] = ()
     sensing_range: float = 3.0
     obstacle_slots: int = 4
+    neighbours: int | None = None
     robot_radius: float = 0.1
     arena_center: tuple[float, float] = (0.0, 0.0)
     arena_half_size: float = 15.0
@@ -180,6 +182,13 @@ class FormationConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{own}.{name} must be an integer >= 1, got {v!r}.")
+        if self.neighbours is not None:
+            k = self.neighbours
+            if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= self.formation.n - 1:
+                raise ValueError(
+                    f"{own}.neighbours must be None (observe all others) or an integer "
+                    f"1 <= k <= N - 1 = {self.formation.n - 1}, got {k!r}."
+                )
         for name in ("v_limit", "omega_limit", "sensing_range", "robot_radius", "arena_half_size"):
             _check_number(own, name, getattr(self, name), positive=True)
         for name in ("spawn_half_extent", "spawn_min_separation", "sensor_noise", "actuator_noise"):

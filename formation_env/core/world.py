@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import accel
 from .config import FormationConfig
 from .dynamics import holonomic_step, scale_holonomic_action, scale_unicycle_action, unicycle_step
 from .geometry import Obstacle, nearest_points, pack_obstacles
@@ -34,6 +35,9 @@ from .potentials import bearing_errors_from_offsets
 from .trajectories import Trajectory
 
 _NEVER = np.iinfo(np.int64).max // 2
+# From this many agents on, the neighbour search uses a k-d tree instead of all pairs.
+_KDTREE_MIN_AGENTS = 128
+_REWARD_NAMES = ("formation", "orientation", "tracking", "collision", "effort")
 
 
 @dataclass(frozen=True)
@@ -41,21 +45,38 @@ class ObservationLayout:
     """Where each quantity sits in an agent's observation vector.
 
     Each entry is a ``slice``; :meth:`table` renders the documentation table.
+    With ``neighbours = k`` (the config's neighbour-limited mode) ``others`` and
+    ``desired_distances`` hold the k nearest other agents (nearest first) and a
+    ``neighbours`` field gives their agent indices.
     """
 
     n_agents: int
     obstacle_slots: int
+    neighbours: int | None = None
+
+    @property
+    def observed_agents(self) -> int:
+        """How many other agents an agent observes: N − 1, or k in neighbour mode."""
+        return self.n_agents - 1 if self.neighbours is None else self.neighbours
 
     @property
     def fields(self) -> list[tuple[str, int, str, str]]:
-        n, k = self.n_agents, self.obstacle_slots
-        return [
+        m, k = self.observed_agents, self.obstacle_slots
+        if self.neighbours is None:
+            who = "every other agent j in index order"
+        else:
+            who = f"each of the {m} nearest other agents j, nearest first"
+        out = [
             ("position", 2, "own x, y (world frame)", "m"),
             ("heading", 2, "own cos θ, sin θ", "1"),
             ("command", 2, "last applied (v, ω) for unicycles, (vx, vy) for points", "m/s, rad/s"),
-            ("others", 2 * (n - 1), "p_j − p_i for every other agent j in index order", "m"),
+            ("others", 2 * m, f"p_j − p_i for {who}", "m"),
             ("leader", 2, "p_leader − p_i (zero for the leader)", "m"),
-            ("desired_distances", n - 1, "δ_ij for every other agent j in index order", "m"),
+            ("desired_distances", m, f"δ_ij for {who}", "m"),
+        ]
+        if self.neighbours is not None:
+            out.append(("neighbours", m, "index j of each of those agents (as a float)", "1"))
+        out += [
             ("bearing", 1, "α_i1, desired bearing to the leader (0 for the leader)", "rad"),
             ("theta_ref", 2, "cos θ_ref, sin θ_ref; (0, 0) when not controlled", "1"),
             ("is_leader", 1, "1 for the leader, else 0", "1"),
@@ -63,6 +84,7 @@ class ObservationLayout:
             ("goal", 2, "p_goal − p_i (zero when there is no goal)", "m"),
             ("time", 1, "time since reset", "s"),
         ]
+        return out
 
     @property
     def slices(self) -> dict[str, slice]:
@@ -79,16 +101,17 @@ class ObservationLayout:
     def unpack(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Split observations (..., D) into named views; multi-value fields get a trailing shape.
 
-        ``others`` → (..., N−1, 2), ``obstacles`` → (..., K, 3), scalars → (...).
+        ``others`` → (..., M, 2) (M = N−1 or k), ``obstacles`` → (..., K, 3),
+        ``desired_distances`` and ``neighbours`` → (..., M), scalars → (...).
         """
         out = {}
         for name, s in self.slices.items():
             v = obs[..., s]
             if name == "others":
-                v = v.reshape(obs.shape[:-1] + (self.n_agents - 1, 2))
+                v = v.reshape(obs.shape[:-1] + (self.observed_agents, 2))
             elif name == "obstacles":
                 v = v.reshape(obs.shape[:-1] + (self.obstacle_slots, 3))
-            elif s.stop - s.start == 1:
+            elif s.stop - s.start == 1 and name not in ("desired_distances", "neighbours"):
                 v = v[..., 0]
             out[name] = v
         return out
@@ -121,7 +144,7 @@ class FormationWorld:
         self.batch_size = B = int(batch_size)
         self.n_agents = N = config.n_agents
         self.rng = np.random.default_rng(seed)
-        self.layout = ObservationLayout(N, config.obstacle_slots)
+        self.layout = ObservationLayout(N, config.obstacle_slots, config.neighbours)
         self._slices = self.layout.slices
         self.obs_dim = self.layout.size
         self.state_dim = 6 * N + 5
@@ -129,6 +152,12 @@ class FormationWorld:
         self._rows = np.arange(N)[:, None]
         f = config.formation
         self._desired_rows = f.distances[self._rows, self._others]
+        # The same as (1, N, N−1) arrays, the form the kernels take (one row per env or one for all).
+        self._nbr_all = np.ascontiguousarray(self._others[None])
+        self._desired_all = np.ascontiguousarray(self._desired_rows[None])
+        self._distances = np.ascontiguousarray(f.distances, dtype=float)
+        w = config.rewards
+        self._reward_weights = np.array([w.formation, w.orientation, w.tracking, w.collision, w.effort])
         self._pos_bound = config.arena_half_size + 2.0
         self._static_obstacles = tuple(config.obstacles)
         n_obst = len(self._static_obstacles) + config.random_obstacles
@@ -331,9 +360,26 @@ class FormationWorld:
         """
         cfg = self.config
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        fast = accel._enabled and cfg.dynamics == "unicycle"
+        if fast:
+            kern = accel.kernels()
+            shape = (self.batch_size, self.n_agents, 2)
+            if a.shape != shape or not a.flags.c_contiguous:
+                a = np.ascontiguousarray(np.broadcast_to(a, shape))
         for _ in range(cfg.substeps):
             frozen = self._anchored[None, :] | self.failed()
-            if cfg.dynamics == "unicycle":
+            if fast:
+                noise = cfg.actuator_noise
+                if noise > 0:  # the draws of the numpy path, in its order
+                    zv = self.rng.standard_normal(frozen.shape)
+                    zw = self.rng.standard_normal(frozen.shape)
+                else:
+                    zv = zw = frozen.astype(float)  # unused
+                self.pose = kern.unicycle_substep(self.pose, a, float(cfg.v_limit),
+                                                  float(cfg.omega_limit), float(cfg.dt),
+                                                  float(cfg.offset), frozen, zv, zw, float(noise),
+                                                  self.command)
+            elif cfg.dynamics == "unicycle":
                 v, w = scale_unicycle_action(a, cfg.v_limit, cfg.omega_limit)
                 if cfg.actuator_noise > 0:
                     v = v * (1.0 + cfg.actuator_noise * self.rng.standard_normal(v.shape))
@@ -358,35 +404,95 @@ class FormationWorld:
         hi = np.asarray(cfg.arena_center) + cfg.arena_half_size
         pos = self.pose[..., :2]
         outside = np.any((pos < lo) | (pos > hi), axis=(-1, -2))
-        collided = np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
-        terminated = outside | (collided if cfg.terminate_on_collision else False)
+        if cfg.terminate_on_collision:
+            collided = np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
+            terminated = outside | collided
+        else:
+            terminated = outside
         truncated = (self.cycles >= cfg.max_cycles) & ~terminated
         return StepResult(rewards, terms, terminated, truncated, outside, sense)
 
     # ----------------------------------------------------------- sensing
+    def _neighbour_indices(self, pos: np.ndarray) -> np.ndarray:
+        """(B, N, k) intp: each agent's k nearest other agents, nearest first (neighbour mode).
+
+        All pairs and ``argpartition`` for N < 128; a ``scipy.spatial.cKDTree`` per env
+        from N = 128 on. Ties between equally distant agents are broken
+        deterministically (the same positions give the same neighbours).
+        """
+        k = self.config.neighbours
+        B, N = pos.shape[:2]
+        if N >= _KDTREE_MIN_AGENTS:
+            from scipy.spatial import cKDTree
+
+            out = np.empty((B, N, k), np.intp)
+            me = np.arange(N)[:, None]
+            for b in range(B):
+                _, idx = cKDTree(pos[b]).query(pos[b], k=k + 1)
+                drop = idx == me
+                # Robots on the same spot may push an agent's own index out of its k + 1
+                # nearest; then its farthest hit is dropped instead.
+                drop[~drop.any(1), -1] = True
+                out[b] = idx[~drop].reshape(N, k)
+            return out
+        diff = pos[:, None, :, :] - pos[:, :, None, :]
+        d2 = np.einsum("bijk,bijk->bij", diff, diff)
+        d2[:, np.arange(N), np.arange(N)] = np.inf
+        part = np.argpartition(d2, k - 1, axis=-1)[..., :k]
+        order = np.argsort(np.take_along_axis(d2, part, -1), axis=-1, kind="stable")
+        return np.take_along_axis(part, order, -1)
+
     def _sense(self) -> dict:
-        """Distances and nearest points shared by observations, rewards and metrics."""
+        """Distances and nearest points shared by observations, rewards and metrics.
+
+        | key | shape | meaning |
+        |---|---|---|
+        | others | (B, N, M, 2) | p_j − p_i of the observed agents (M = N−1, or k nearest) |
+        | dist | (B, N, M) | their distances [m] |
+        | neighbours, desired | (1 or B, N, M) | their indices and δ_ij [m] |
+        | nearest, obstacle_dist | (B, N, O, 2), (B, N, O) | nearest point of each obstacle, distance [m] (inf: absent) |
+        | obstacle_hits, agent_hits | (B, N) int | obstacles touched, robots overlapped (in neighbour mode: among the k nearest) |
+        | clearance | (B, N) | nearest obstacle distance [m] |
+        | goal | (B, 2) | the goal point [m] |
+        """
         if self._cache is not None:
             return self._cache
         cfg = self.config
         pos = self.pose[..., :2]
-        others = pos[:, self._others] - pos[:, :, None, :]  # p_j − p_i: (B, N, N−1, 2)
-        dist = np.sqrt(np.einsum("bnmk,bnmk->bnm", others, others))
-        active = self.active_obstacles()
-        if self._n_obstacles:
-            nearest, d = nearest_points(pos, self.parts, self.part_mask)
-            d = np.where(active[:, None, :], d, np.inf)
-            obstacle_hits = (d < cfg.robot_radius).sum(-1)
-            clearance = d.min(-1) if d.shape[-1] else np.full(pos.shape[:2], np.inf)
+        if cfg.neighbours is None:
+            nbr, desired = self._nbr_all, self._desired_all
         else:
-            nearest = np.zeros(pos.shape[:2] + (0, 2))
-            d = np.zeros(pos.shape[:2] + (0,))
-            obstacle_hits = np.zeros(pos.shape[:2], np.int64)
-            clearance = np.full(pos.shape[:2], np.inf)
-        hits = (dist < 2 * cfg.robot_radius).sum(-1)
+            nbr = self._neighbour_indices(pos)
+            desired = self._distances[self._rows[None], nbr]
+        active = self.active_obstacles()
+        if accel._enabled:
+            others, dist, nearest, d, obstacle_hits, hits, clearance, ferr = accel.kernels().sense(
+                self.pose, nbr, desired, self.parts, self.part_mask, active,
+                bool(self._n_obstacles), float(cfg.robot_radius))
+        else:
+            if cfg.neighbours is None:
+                others = pos[:, self._others] - pos[:, :, None, :]  # p_j − p_i: (B, N, N−1, 2)
+            else:
+                others = pos[np.arange(pos.shape[0])[:, None, None], nbr] - pos[:, :, None, :]
+            dist = np.sqrt(np.einsum("bnmk,bnmk->bnm", others, others))
+            ferr = None
+            if self._n_obstacles:
+                nearest, d = nearest_points(pos, self.parts, self.part_mask)
+                d = np.where(active[:, None, :], d, np.inf)
+                obstacle_hits = (d < cfg.robot_radius).sum(-1)
+                clearance = d.min(-1) if d.shape[-1] else np.full(pos.shape[:2], np.inf)
+            else:
+                nearest = np.zeros(pos.shape[:2] + (0, 2))
+                d = np.zeros(pos.shape[:2] + (0,))
+                obstacle_hits = np.zeros(pos.shape[:2], np.int64)
+                clearance = np.full(pos.shape[:2], np.inf)
+            hits = (dist < 2 * cfg.robot_radius).sum(-1)
         self._cache = {
             "others": others,
             "dist": dist,
+            "neighbours": nbr,
+            "desired": desired,
+            "formation_error": ferr,
             "nearest": nearest,
             "obstacle_dist": d,
             "obstacle_hits": obstacle_hits,
@@ -399,14 +505,19 @@ class FormationWorld:
     def _rewards(self, sense: dict, a: np.ndarray):
         cfg, w = self.config, self.config.rewards
         pos = self.pose[..., :2]
-        formation = -np.abs(sense["dist"] - self._desired_rows).mean(-1)
         if cfg.theta_ref is not None:
             to_leader = pos[:, :1] - pos
             e = bearing_errors_from_offsets(to_leader, self.config.formation.bearings, cfg.theta_ref)
             orientation = -np.abs(e)
             orientation[:, 0] = 0.0
         else:
-            orientation = np.zeros_like(formation)
+            orientation = np.zeros(pos.shape[:2])
+        if sense["formation_error"] is not None:  # the numba path
+            terms_arr, total = accel.kernels().rewards(
+                self.pose, a, sense["formation_error"], orientation, sense["agent_hits"],
+                sense["obstacle_hits"], sense["goal"], self._has_goal, self._reward_weights)
+            return total, dict(zip(_REWARD_NAMES, terms_arr))
+        formation = -np.abs(sense["dist"] - sense["desired"]).mean(-1)
         tracking = np.zeros_like(formation)
         if self._has_goal:
             d = pos[:, 0] - sense["goal"]
@@ -434,8 +545,16 @@ class FormationWorld:
         cfg, sl = self.config, self._slices
         sense = self._sense()
         B, N = self.batch_size, self.n_agents
-        pos = self.pose[..., :2]
         noise = cfg.sensor_noise
+        if accel._enabled and noise == 0:
+            low, high = self.observation_bounds()
+            obs = np.empty((B, N, self.obs_dim), np.float32)
+            return accel.kernels().observe(
+                obs, self._obs_template(), self.pose, self.command, sense["others"],
+                sense["neighbours"], sense["desired"], cfg.neighbours is not None, sense["goal"],
+                self._has_goal, self.time(), sense["nearest"], sense["obstacle_dist"],
+                cfg.obstacle_slots, float(cfg.sensing_range), low, high, self._field_starts())
+        pos = self.pose[..., :2]
         obs = np.empty((B, N, self.obs_dim), np.float32)
         obs[:] = self._obs_template()
         o_pos, o_others, o_leader = pos, sense["others"].reshape(B, N, -1), pos[:, :1] - pos
@@ -454,6 +573,9 @@ class FormationWorld:
         obs[..., sl["command"]] = self.command
         obs[..., sl["others"]] = o_others
         obs[..., sl["leader"]] = o_leader
+        if cfg.neighbours is not None:
+            obs[..., sl["desired_distances"]] = sense["desired"]
+            obs[..., sl["neighbours"]] = sense["neighbours"]
         K = cfg.obstacle_slots
         if self._n_obstacles:
             d = sense["obstacle_dist"]
@@ -476,6 +598,16 @@ class FormationWorld:
         low, high = self.observation_bounds()
         return np.clip(obs, low, high, out=obs)  # the template's fields are inside already
 
+    def _field_starts(self) -> np.ndarray:
+        """(10,) int64 start index of each field the observation kernel writes (−1: absent)."""
+        f = getattr(self, "_starts", None)
+        if f is None:
+            sl = self._slices
+            names = ("position", "heading", "command", "others", "leader", "desired_distances",
+                     "neighbours", "obstacles", "goal", "time")
+            f = self._starts = np.array([sl[n].start if n in sl else -1 for n in names], np.int64)
+        return f
+
     def _obs_template(self) -> np.ndarray:
         """(N, D) float32: the observation fields that do not change during an episode."""
         t = getattr(self, "_template", None)
@@ -483,7 +615,8 @@ class FormationWorld:
             return t
         cfg, sl, N = self.config, self._slices, self.n_agents
         t = np.zeros((N, self.obs_dim))
-        t[:, sl["desired_distances"]] = self._desired_rows
+        if cfg.neighbours is None:  # in neighbour mode they change with the neighbours
+            t[:, sl["desired_distances"]] = self._desired_rows
         t[:, sl["bearing"]] = cfg.formation.bearings[:, None]
         if cfg.theta_ref is not None:
             t[:, sl["theta_ref"]] = (np.cos(cfg.theta_ref), np.sin(cfg.theta_ref))
@@ -517,6 +650,8 @@ class FormationWorld:
         put("others", -2 * P, 2 * P)
         put("leader", -2 * P, 2 * P)
         put("desired_distances", 0.0, float(cfg.formation.distances.max()))
+        if cfg.neighbours is not None:
+            put("neighbours", 0.0, float(self.n_agents - 1))
         put("bearing", -np.pi, np.pi)
         put("theta_ref", -1.0, 1.0)
         put("is_leader", 0.0, 1.0)
@@ -546,6 +681,7 @@ class FormationWorld:
         d = self.__dict__.copy()
         d["_cache"] = None
         return d
+
 
 
 @dataclass

@@ -1,0 +1,323 @@
+"""numba kernels of the world's hot per-step maths (see :mod:`formation_env.core.accel`).
+
+Each kernel does what a stretch of numpy code in :mod:`formation_env.core.world`
+does, in the same floating-point order (sums of reductions follow numpy's
+pairwise summation), one loop over (env, agent) instead of dozens of numpy
+calls. Imported only when numba is installed and enabled.
+
+The on-disk cache records the module's import name, so it is used only when
+this module is imported as ``formation_env.core._numba_kernels`` (a copy of
+the core loaded under another name compiles afresh instead of reading, or
+overwriting, a cache that points at the package).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_CACHE = __name__ == "formation_env.core._numba_kernels"
+_SMALL_TURN = 1e-6  # as in dynamics.py
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=_CACHE, inline="always")
+def _wrap(a):
+    """numpy's ``wrap_angle``: mod(a + π, 2π) − π with Python/numpy modulo signs, −π ↦ π."""
+    w = (a + _PI) % _TWO_PI - _PI  # numba's float % follows Python's (= numpy's) signs
+    if w == -_PI:
+        return _PI
+    return w
+
+
+@njit(cache=_CACHE, inline="always")
+def _pairwise_leaf(a, lo, n):
+    """numpy's pairwise summation of ``a[lo:lo+n]`` for n <= 128 (one block)."""
+    if n < 8:
+        res = -0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    stop = n - (n % 8)
+    while i < stop:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=_CACHE, inline="always")
+def _reduce_sum(a, n):
+    """``np.add.reduce`` of a contiguous ``a[:n]``: bit-identical up to n = 128.
+
+    Longer sums add 128-element blocks left to right where numpy splits them
+    recursively (numba cannot cache a recursive function): the same value to
+    round-off.
+    """
+    if n <= 128:
+        return _pairwise_leaf(a, 0, n)
+    res = 0.0
+    lo = 0
+    while lo < n:
+        m = min(128, n - lo)
+        res += _pairwise_leaf(a, lo, m)
+        lo += m
+    return res
+
+
+@njit(cache=_CACHE)
+def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise, w_noise,
+                     actuator_noise, command):
+    """One integration step of every unicycle; returns the new pose, writes ``command``.
+
+    ``a`` (B, N, 2) already clipped; ``v_noise``/``w_noise`` (B, N) standard normals
+    (ignored when ``actuator_noise`` is 0); ``frozen`` (B, N) robots get (0, 0).
+    """
+    B, N = pose.shape[0], pose.shape[1]
+    out = np.empty((B, N, 3))
+    noisy = actuator_noise > 0.0
+    for b in range(B):
+        for i in range(N):
+            v = a[b, i, 0] * v_limit
+            w = a[b, i, 1] * omega_limit
+            if noisy:
+                v = v * (1.0 + actuator_noise * v_noise[b, i])
+                w = w * (1.0 + actuator_noise * w_noise[b, i])
+            if frozen[b, i]:
+                v = 0.0
+                w = 0.0
+            x, y, th = pose[b, i, 0], pose[b, i, 1], pose[b, i, 2]
+            c0, s0 = math.cos(th), math.sin(th)
+            ax = x - offset * c0
+            ay = y - offset * s0
+            dth = w * dt
+            th1 = th + dth
+            c1, s1 = math.cos(th1), math.sin(th1)
+            if abs(dth) < _SMALL_TURN:
+                fx = c0 - 0.5 * dth * s0
+                fy = s0 + 0.5 * dth * c0
+            else:
+                fx = (s1 - s0) / dth
+                fy = (c0 - c1) / dth
+            ax = ax + v * dt * fx
+            ay = ay + v * dt * fy
+            out[b, i, 0] = ax + offset * c1
+            out[b, i, 1] = ay + offset * s1
+            out[b, i, 2] = _wrap(th1)
+            command[b, i, 0] = v
+            command[b, i, 1] = w
+    return out
+
+
+@njit(cache=_CACHE)
+def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_radius):
+    """Offsets to the observed agents, distances, nearest obstacle points, hits, formation error.
+
+    | arg | shape |
+    |---|---|
+    | pose | (B, N, 3) |
+    | nbr | (1 or B, N, M) indices of the observed agents |
+    | desired | (1 or B, N, M) their δ_ij |
+    | parts, part_mask, active | (B, O, S, 5), (B, O, S), (B, O) |
+
+    Returns ``others (B,N,M,2), dist (B,N,M), nearest (B,N,O',2), obstacle_dist (B,N,O'),
+    obstacle_hits (B,N), agent_hits (B,N), clearance (B,N), formation_error (B,N)`` with
+    O' = O if ``use_obstacles`` else 0.
+    """
+    B, N = pose.shape[0], pose.shape[1]
+    M = nbr.shape[2]
+    O = parts.shape[1] if use_obstacles else 0
+    S = parts.shape[2]
+    others = np.empty((B, N, M, 2))
+    dist = np.empty((B, N, M))
+    nearest = np.empty((B, N, O, 2))
+    od = np.empty((B, N, O))
+    ohits = np.zeros((B, N), np.int64)
+    ahits = np.zeros((B, N), np.int64)
+    clearance = np.empty((B, N))
+    ferr = np.empty((B, N))
+    err = np.empty(max(M, 1))
+    two_r = 2.0 * robot_radius
+    bn = nbr.shape[0] > 1
+    bd = desired.shape[0] > 1
+    for b in range(B):
+        nb = b if bn else 0
+        db = b if bd else 0
+        for i in range(N):
+            px, py = pose[b, i, 0], pose[b, i, 1]
+            hits = 0
+            for m in range(M):
+                j = nbr[nb, i, m]
+                dx = pose[b, j, 0] - px
+                dy = pose[b, j, 1] - py
+                others[b, i, m, 0] = dx
+                others[b, i, m, 1] = dy
+                r = math.sqrt(dx * dx + dy * dy)
+                dist[b, i, m] = r
+                if r < two_r:
+                    hits += 1
+                err[m] = abs(r - desired[db, i, m])
+            ahits[b, i] = hits
+            ferr[b, i] = _reduce_sum(err, M) / M if M > 0 else np.nan
+            clear = np.inf
+            oh = 0
+            for o in range(O):
+                best = 0
+                bdist = np.inf
+                bqx = bqy = bpx = bpy = br = bdax = 0.0
+                for s in range(S):
+                    ax, ay = parts[b, o, s, 0], parts[b, o, s, 1]
+                    abx, aby = parts[b, o, s, 2] - ax, parts[b, o, s, 3] - ay
+                    rad = parts[b, o, s, 4]
+                    apx, apy = px - ax, py - ay
+                    ab2 = abx * abx + aby * aby
+                    t = (apx * abx + apy * aby) / (ab2 if ab2 > 0 else 1.0)
+                    if t < 0.0:
+                        t = 0.0
+                    elif t > 1.0:
+                        t = 1.0
+                    qx, qy = ax + t * abx, ay + t * aby
+                    pqx, pqy = px - qx, py - qy
+                    dax = math.sqrt(pqx * pqx + pqy * pqy)
+                    d = dax - rad if part_mask[b, o, s] else np.inf
+                    if s == 0 or d < bdist:
+                        best = s
+                        bdist, bqx, bqy, bpx, bpy, br, bdax = d, qx, qy, pqx, pqy, rad, dax
+                _ = best
+                den = bdax if bdax > 0 else 1.0
+                nearest[b, i, o, 0] = bqx + br * (bpx / den)
+                nearest[b, i, o, 1] = bqy + br * (bpy / den)
+                d = bdist if active[b, o] else np.inf
+                od[b, i, o] = d
+                if d < robot_radius:
+                    oh += 1
+                if d < clear:
+                    clear = d
+            ohits[b, i] = oh
+            clearance[b, i] = clear
+    return others, dist, nearest, od, ohits, ahits, clearance, ferr
+
+
+@njit(cache=_CACHE)
+def rewards(pose, a, ferr, orientation, ahits, ohits, goal, has_goal, weights):
+    """The weighted reward terms (5, B, N) (formation, orientation, tracking, collision,
+    effort) and their sum (B, N), as ``FormationWorld._rewards`` computes them.
+
+    ``orientation`` (B, N) is the unweighted −abs(e_i) term, computed by the caller
+    with numpy's ``arctan2`` (numba's differs from it in the last bit).
+    """
+    B, N = pose.shape[0], pose.shape[1]
+    wf, wo, wt, wc, we = weights[0], weights[1], weights[2], weights[3], weights[4]
+    terms = np.empty((5, B, N))
+    total = np.empty((B, N))
+    for b in range(B):
+        lx, ly = pose[b, 0, 0], pose[b, 0, 1]
+        for i in range(N):
+            f = wf * -ferr[b, i]
+            o = wo * orientation[b, i]
+            t = 0.0
+            if has_goal and i == 0:
+                dx, dy = lx - goal[b, 0], ly - goal[b, 1]
+                t = -math.sqrt(dx * dx + dy * dy)
+            t = wt * t
+            c = wc * -float(ahits[b, i] + ohits[b, i])
+            a0, a1 = a[b, i, 0], a[b, i, 1]
+            e = we * -(a0 * a0 + a1 * a1)
+            terms[0, b, i] = f
+            terms[1, b, i] = o
+            terms[2, b, i] = t
+            terms[3, b, i] = c
+            terms[4, b, i] = e
+            total[b, i] = (((f + o) + t) + c) + e
+    return terms, total
+
+
+@njit(cache=_CACHE)
+def observe(obs, template, pose, command, others, nbr, desired, write_neighbours, goal, has_goal,
+            tsec, nearest, od, slots, sensing_range, low, high, at):
+    """Fill the float32 observations ``obs`` (B, N, D) like ``FormationWorld.observe`` (no noise).
+
+    ``at`` holds the start index of the fields: position, heading, command, others,
+    leader, desired_distances, neighbours (−1 when absent), obstacles, goal, time.
+    Each row is assembled in float64, then rounded to float32 and clipped to the
+    (float32) bounds: numpy's order.
+    """
+    B, N, D = obs.shape
+    M = others.shape[2]
+    O = od.shape[2]
+    kk = min(slots, O)
+    used = np.zeros(max(O, 1), np.bool_)
+    row = np.empty(D)
+    a_pos, a_head, a_cmd, a_oth, a_lead, a_des, a_ids, a_obs, a_goal, a_time = (
+        at[0], at[1], at[2], at[3], at[4], at[5], at[6], at[7], at[8], at[9])
+    bd = desired.shape[0] > 1
+    bn = nbr.shape[0] > 1
+    for b in range(B):
+        db = b if bd else 0
+        nb = b if bn else 0
+        for i in range(N):
+            for k in range(D):
+                row[k] = template[i, k]
+            px, py = pose[b, i, 0], pose[b, i, 1]
+            row[a_pos] = px
+            row[a_pos + 1] = py
+            th = pose[b, i, 2]
+            row[a_head] = math.cos(th)
+            row[a_head + 1] = math.sin(th)
+            row[a_cmd] = command[b, i, 0]
+            row[a_cmd + 1] = command[b, i, 1]
+            for m in range(M):
+                row[a_oth + 2 * m] = others[b, i, m, 0]
+                row[a_oth + 2 * m + 1] = others[b, i, m, 1]
+            row[a_lead] = pose[b, 0, 0] - px
+            row[a_lead + 1] = pose[b, 0, 1] - py
+            if write_neighbours:
+                for m in range(M):
+                    row[a_des + m] = desired[db, i, m]
+                    row[a_ids + m] = float(nbr[nb, i, m])
+            if kk > 0:
+                for o in range(O):
+                    used[o] = False
+                for k in range(kk):
+                    best = -1
+                    for o in range(O):  # a stable selection: ties go to the lower index
+                        if not used[o] and (best < 0 or od[b, i, o] < od[b, i, best]):
+                            best = o
+                    used[best] = True
+                    c = a_obs + 3 * k
+                    if od[b, i, best] < sensing_range:
+                        row[c] = nearest[b, i, best, 0] - px
+                        row[c + 1] = nearest[b, i, best, 1] - py
+                        row[c + 2] = 1.0
+                    else:
+                        row[c] = 0.0
+                        row[c + 1] = 0.0
+                        row[c + 2] = 0.0
+            if has_goal:
+                row[a_goal] = goal[b, 0] - px
+                row[a_goal + 1] = goal[b, 1] - py
+            row[a_time] = tsec[b]
+            for k in range(D):
+                v = np.float32(row[k])
+                if v < low[k]:
+                    v = low[k]
+                if v > high[k]:
+                    v = high[k]
+                obs[b, i, k] = v
+    return obs

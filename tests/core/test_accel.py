@@ -1,0 +1,206 @@
+"""The numba kernels give the numpy reference's numbers; the switch and the neighbour mode.
+
+The numpy path of :class:`FormationWorld` is the reference; with numba
+installed (the ``dev`` extra has it) every variant is stepped on both paths
+from the same state and compared bit for bit: poses, commands, observations,
+rewards and their terms, sensing, and the generator's state (same draws).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from formation_env.core import FormationConfig, FormationWorld, Obstacle, accel, make_formation
+from formation_env.core.world import ObservationLayout
+from formation_env.variants import VARIANTS
+
+numba = pytest.importorskip("numba", reason="the numba path needs the fast extra")
+
+
+@pytest.fixture
+def restore_switch():
+    before = accel.numba_enabled()
+    yield
+    accel.use_numba(before)
+
+
+def _step_both(cfg, B=3, steps=40, seed=1, action_scale=1.2):
+    """Step twin worlds on the numpy and the numba path; yield both results each step."""
+    ref = FormationWorld(cfg, B, seed=seed)
+    ref.reset()
+    fast = copy.deepcopy(ref)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        a = rng.uniform(-action_scale, action_scale, (B, cfg.n_agents, 2))
+        accel.use_numba(False)
+        r_ref, o_ref = ref.step(a), ref.observe()
+        accel.use_numba(True)
+        r_fast, o_fast = fast.step(a), fast.observe()
+        yield ref, fast, r_ref, r_fast, o_ref, o_fast
+
+
+def _assert_same(ref, fast, r_ref, r_fast, o_ref, o_fast):
+    np.testing.assert_array_equal(fast.pose, ref.pose)
+    np.testing.assert_array_equal(fast.command, ref.command)
+    assert o_fast.dtype == np.float32
+    np.testing.assert_array_equal(o_fast, o_ref)
+    np.testing.assert_array_equal(r_fast.rewards, r_ref.rewards)
+    assert list(r_fast.terms) == list(r_ref.terms)
+    for k in r_ref.terms:
+        np.testing.assert_array_equal(r_fast.terms[k], r_ref.terms[k], err_msg=k)
+    for k in ("others", "dist", "nearest", "obstacle_dist", "obstacle_hits", "agent_hits",
+              "clearance"):
+        np.testing.assert_array_equal(r_fast.sense[k], r_ref.sense[k], err_msg=k)
+    for k in ("terminated", "truncated", "left_arena"):
+        np.testing.assert_array_equal(getattr(r_fast, k), getattr(r_ref, k))
+    assert fast.rng.bit_generator.state == ref.rng.bit_generator.state
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_numba_path_is_bit_identical_to_numpy_on_every_variant(variant, restore_switch):
+    cfg = VARIANTS[variant](max_cycles=30)  # truncation happens inside the run
+    hit_something = False
+    for out in _step_both(cfg):
+        _assert_same(*out)
+        hit_something |= bool(out[2].truncated.any())
+    assert hit_something
+
+
+def test_numba_path_matches_on_collisions_capsules_and_anchors(restore_switch):
+    # Robots spawned on top of each other and of a capsule, anchored robots, an offset point:
+    # the hit counters and frozen-robot branches are exercised.
+    cfg = FormationConfig(
+        formation=make_formation("line", 5, spacing=0.5), offset=0.05, anchored=(2,),
+        obstacles=(Obstacle(((0.0, 0.0, 1.0, 0.5, 0.3),)), Obstacle.circle((0.5, -0.5), 0.4)),
+        spawn_half_extent=0.6, spawn_min_separation=0.0, robot_radius=0.3, theta_ref=0.3,
+        terminate_on_collision=True, max_cycles=50,
+    )
+    hits = 0
+    for out in _step_both(cfg, B=4, steps=30, action_scale=1.0):
+        _assert_same(*out)
+        hits += int(out[2].sense["agent_hits"].sum() + out[2].sense["obstacle_hits"].sum())
+    assert hits > 0
+
+
+@pytest.mark.parametrize("n, k", [(12, 3), (130, 5)])  # argpartition; k-d tree from N = 128
+def test_neighbour_mode_is_the_same_on_both_paths(n, k, restore_switch):
+    cfg = VARIANTS["ObstacleTracking"](
+        formation=make_formation("grid", n, spacing=1.0), neighbours=k, max_cycles=100,
+        spawn_half_extent=float(max(1.5, 0.5 * np.sqrt(n))), arena_half_size=40.0)
+    for out in _step_both(cfg, B=2, steps=8):
+        _assert_same(*out)
+
+
+def test_use_numba_checks_its_argument_and_returns_the_previous_setting(restore_switch):
+    with pytest.raises(ValueError, match="True or False"):
+        accel.use_numba("yes")
+    accel.use_numba(True)
+    assert accel.use_numba(False) is True and accel.numba_enabled() is False
+
+
+def test_environment_variable_turns_numba_off():
+    code = "from formation_env.core import accel; print(accel.numba_enabled())"
+    env = dict(os.environ, FORMATION_ENV_NUMBA="0")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         cwd=root, check=True)
+    assert out.stdout.strip() == "False"
+
+
+# ------------------------------------------------------------- neighbour mode
+def test_neighbours_config_is_validated():
+    cfg = FormationConfig()  # N = 6
+    for bad in (0, 6, 1.5, True, "3"):
+        with pytest.raises(ValueError, match="neighbours"):
+            cfg.replace(neighbours=bad)
+    assert cfg.replace(neighbours=5).neighbours == 5
+
+
+def test_neighbour_layout_describes_the_k_slots_and_the_indices():
+    lay = ObservationLayout(10, 4, neighbours=3)
+    sl = lay.slices
+    assert sl["others"].stop - sl["others"].start == 6
+    assert sl["desired_distances"].stop - sl["desired_distances"].start == 3
+    assert sl["neighbours"].stop - sl["neighbours"].start == 3
+    assert lay.size == 6 + 6 + 2 + 3 + 3 + 4 + 12 + 3
+    assert "neighbours" in lay.table() and "nearest other agents" in lay.table()
+    assert "neighbours" not in ObservationLayout(10, 4).slices
+
+
+@pytest.mark.parametrize("numba_on", [False, True])
+def test_neighbour_mode_observes_the_k_nearest_agents(numba_on, restore_switch):
+    accel.use_numba(numba_on)
+    n, k = 20, 4
+    f = make_formation("grid", n, spacing=1.0)
+    cfg = FormationConfig(formation=f, neighbours=k, spawn_half_extent=3.0)
+    w = FormationWorld(cfg, 2, seed=3)
+    w.reset()
+    u = w.layout.unpack(w.observe())
+    pos = w.pose[..., :2]
+    for b in range(2):
+        for i in range(n):
+            d = np.linalg.norm(pos[b] - pos[b, i], axis=-1)
+            d[i] = np.inf
+            ids = np.rint(u["neighbours"][b, i]).astype(int)
+            np.testing.assert_allclose(np.sort(d[ids]), np.sort(d)[:k])  # the k nearest...
+            assert np.all(np.diff(d[ids]) >= 0)  # ...nearest first
+            np.testing.assert_allclose(u["others"][b, i], pos[b, ids] - pos[b, i], atol=1e-5)
+            np.testing.assert_allclose(u["desired_distances"][b, i], f.distances[i, ids], rtol=1e-6)
+    res = w.step(np.zeros((2, n, 2)))
+    # The formation reward averages over those neighbours.
+    d = np.linalg.norm(pos[:, None] - pos[:, :, None], axis=-1)  # before == after: zero action
+    nbr = w._sense()["neighbours"]
+    err = np.abs(np.take_along_axis(d, nbr, -1) - f.distances[np.arange(n)[None, :, None], nbr])
+    np.testing.assert_allclose(res.terms["formation"], -cfg.rewards.formation * err.mean(-1),
+                               rtol=1e-12)
+
+
+def test_kdtree_neighbours_match_the_all_pairs_search():
+    n, k = 150, 6
+    cfg = FormationConfig(formation=make_formation("grid", n, spacing=1.0), neighbours=k,
+                          spawn_half_extent=8.0)
+    w = FormationWorld(cfg, 2, seed=0)
+    w.reset()
+    pos = w.pose[..., :2]
+    tree = w._neighbour_indices(pos)  # N >= 128: cKDTree
+    d = np.linalg.norm(pos[:, None] - pos[:, :, None], axis=-1)
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    np.testing.assert_allclose(np.take_along_axis(d, tree, -1), np.sort(d, -1)[..., :k])
+    assert not np.any(tree == np.arange(n)[None, :, None])  # never itself
+
+
+def test_kdtree_neighbours_on_coincident_robots_never_include_the_robot_itself():
+    n, k = 130, 3
+    cfg = FormationConfig(formation=make_formation("grid", n, spacing=1.0), neighbours=k)
+    w = FormationWorld(cfg, 1, seed=0)
+    pos = np.zeros((1, n, 2))  # every robot on one spot
+    nbr = w._neighbour_indices(pos)
+    assert nbr.shape == (1, n, k) and not np.any(nbr == np.arange(n)[None, :, None])
+
+
+def test_baseline_runs_in_neighbour_mode_and_is_exact_when_k_is_everyone():
+    from baselines import PotentialFieldPolicy
+
+    n = 6
+    base = VARIANTS["ObstacleTracking"]()
+    full = FormationWorld(base, 2, seed=4)
+    local = FormationWorld(base.replace(neighbours=n - 1), 2, seed=4)
+    full.reset()
+    local.reset()
+    p_full, p_local = PotentialFieldPolicy(base), PotentialFieldPolicy(local.config)
+    for _ in range(20):
+        a_full, a_local = p_full.act_batch(full.observe()), p_local.act_batch(local.observe())
+        # k = N − 1 sums the same pairs in another order: equal to round-off.
+        np.testing.assert_allclose(a_local, a_full, atol=1e-5)
+        full.step(a_full)
+        local.step(a_full)
+    small = FormationWorld(base.replace(neighbours=2), 1, seed=4)
+    small.reset()
+    act = PotentialFieldPolicy(small.config).act_batch(small.observe())
+    assert act.shape == (1, n, 2) and np.all(np.isfinite(act)) and np.abs(act).max() > 0
