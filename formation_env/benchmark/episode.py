@@ -9,12 +9,12 @@ the last step); "mean" is the average over these T + 1 states.
 
 | metric | unit | definition |
 |---|---|---|
-| success | 0/1 | stayed in the arena, no collision, final shape error ≤ ``shape_tol`` and, when θ_ref is set, final orientation error ≤ ``orientation_tol`` |
+| success | 0/1 | stayed in the arena, no collision, final fit error ≤ ``shape_tol`` and, when θ_ref is set, final orientation error ≤ ``orientation_tol`` |
 | final_distance_error, mean_distance_error | m | RMS over pairs of abs(‖p_i − p_j‖ − δ_ij) |
 | final_shape_error, mean_shape_error | m | Procrustes residual (best rotation + translation) |
 | final_orientation_error, mean_orientation_error | rad | abs(formation heading − θ_ref); NaN when θ_ref is not set |
 | final_tracking_error, mean_tracking_error | m | ‖p_leader − p_goal‖; NaN without a goal |
-| settling_time | s | first time from which the shape error stays ≤ ``shape_tol``; NaN if it never does |
+| settling_time | s | first time from which the fit error stays ≤ ``shape_tol``; NaN if it never does |
 | agent_collisions | count | onsets of overlap (distance < 2·robot_radius) per pair of robots |
 | obstacle_collisions | count | onsets of contact (distance < robot_radius) per robot and obstacle |
 | min_interagent_distance | m | smallest distance between two robot centres |
@@ -144,12 +144,14 @@ def run_episode(config: FormationConfig, policy, seed: int, policy_seed: int | N
     f = config.formation
     dist_err = metrics.distance_error(p, f.distances)
     shape_err = metrics.shape_error(p, f.coords)
+    # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too.
+    fit_err = shape_err if config.theta_ref is not None else metrics.shape_error_up_to_reflection(p, f.coords)
     nan = np.full(len(p), np.nan)
     orient_err = metrics.orientation_error(p, f.coords, config.theta_ref) if config.theta_ref is not None else nan
     track_err = metrics.tracking_error(p, goals) if config.trajectory is not None else nan
     agent_coll = metrics.count_onsets(metrics.overlapping_pairs(p, config.robot_radius))
     obst_coll = metrics.count_onsets(obst_contact)
-    in_formation = shape_err[-1] <= shape_tol
+    in_formation = fit_err[-1] <= shape_tol
     if config.theta_ref is not None:
         in_formation = in_formation and orient_err[-1] <= orientation_tol
     ddt = config.decision_dt
@@ -164,7 +166,7 @@ def run_episode(config: FormationConfig, policy, seed: int, policy_seed: int | N
         "mean_orientation_error": float(orient_err.mean()),
         "final_tracking_error": float(track_err[-1]),
         "mean_tracking_error": float(track_err.mean()),
-        "settling_time": metrics.settling_time(shape_err, shape_tol, ddt),
+        "settling_time": metrics.settling_time(fit_err, shape_tol, ddt),
         "agent_collisions": float(agent_coll),
         "obstacle_collisions": float(obst_coll),
         "min_interagent_distance": float(metrics.min_interagent_distance(p).min()),

@@ -142,3 +142,14 @@ def overlapping_pairs(p: np.ndarray, radius: float) -> np.ndarray:
     n = p.shape[-2]
     upper = np.triu(np.ones((n, n), bool), 1)
     return (d < 2 * radius) & upper
+
+
+def shape_error_up_to_reflection(p: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """(B,) the smaller :func:`shape_error` of the shape and its mirror image [m].
+
+    Desired distances δ_ij alone do not fix a formation's handedness: the
+    mirror image of the shape meets every δ_ij, so without θ_ref it is as
+    good a formation as the shape itself.
+    """
+    mirrored = np.asarray(coords, dtype=float) * np.array([1.0, -1.0])
+    return np.minimum(shape_error(p, coords), shape_error(p, mirrored))

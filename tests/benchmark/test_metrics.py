@@ -122,3 +122,17 @@ def test_policy_with_wrong_action_shape_is_rejected():
 
     with pytest.raises(ValueError, match=r"expected \(1, 6, 2\)"):
         run_episode(cfg, Bad([0, 0]), seed=0, policy_name="bad")
+
+
+def test_mirror_image_is_in_formation_only_without_theta_ref():
+    cfg = _aggregation()
+    mirror = cfg.formation.placed((0.0, 0.0), 0.0) * [1.0, -1.0]
+    f = cfg.formation
+    assert metrics.shape_error(mirror[None], f.coords)[0] > 0.5
+    assert metrics.shape_error_up_to_reflection(mirror[None], f.coords)[0] < 1e-12
+    ep = run_episode(cfg, ZeroPolicy(cfg), seed=0, options={"initial_poses": mirror})
+    assert ep.metrics["success"] == 1.0 and ep.metrics["settling_time"] == 0.0
+    assert ep.metrics["final_shape_error"] > 0.5  # still reported as the plain Procrustes error
+    oriented = make_config("OrientedAggregation", max_cycles=20)
+    ep = run_episode(oriented, ZeroPolicy(oriented), seed=0, options={"initial_poses": mirror})
+    assert ep.metrics["success"] == 0.0
