@@ -12,12 +12,22 @@ from .evaluate import baseline_scores, evaluate, model_policy
 from .recipe import Recipe
 
 
+def admissible(scores: dict, baseline: dict, constraints: dict) -> bool:
+    """True if ``scores[m] <= ratio · baseline[m]`` for every ``m: ratio`` of ``constraints`` (NaN fails)."""
+    for m, ratio in constraints.items():
+        s, b = scores.get(m, math.nan), baseline.get(m, math.nan)
+        if not s <= float(ratio) * b:
+            return False
+    return True
+
+
 class FormationEvalCallback(BaseCallback):
     """Every ``eval_freq`` env-steps: score the model, log ``eval/<metric>`` and ``baseline/<metric>``.
 
     The baseline is scored once, on the same episodes and settings
     (``recipe.eval_config()``). The model with the lowest
-    ``recipe.best_metric`` is saved as ``best_model.zip`` (with its sidecar),
+    ``recipe.best_metric`` among the evaluations meeting ``recipe.best_constraints``
+    (see :func:`admissible`) is saved as ``best_model.zip`` (with its sidecar),
     and each evaluation is appended to ``evaluations.jsonl``.
     """
 
@@ -50,17 +60,19 @@ class FormationEvalCallback(BaseCallback):
     def run_evaluation(self) -> dict:
         from .train import save_model
 
-        scores = evaluate(model_policy(self.model, self.config, self.recipe.residual), self.config,
-                          self.recipe.eval_episodes)
+        scores = evaluate(model_policy(self.model, self.config, self.recipe.residual,
+                                       self.recipe.residual_scale), self.config, self.recipe.eval_episodes)
         for k, v in scores.items():
             self.logger.record(f"eval/{k}", v)
             self.logger.record(f"baseline/{k}", self.baseline[k])
         self.logger.dump(self.num_timesteps)
         key = scores.get(self.recipe.best_metric, math.nan)
-        if not math.isnan(key) and key < self.best:
+        allowed = admissible(scores, self.baseline, self.recipe.best_constraints)
+        if allowed and not math.isnan(key) and key < self.best:
             self.best = key
             save_model(self.model, self.out / "best_model.zip", self.recipe)
-        row = {"timesteps": int(self.num_timesteps), "eval": scores, "baseline": self.baseline}
+        row = {"timesteps": int(self.num_timesteps), "eval": scores, "baseline": self.baseline,
+               "admissible": allowed}
         self.history.append(row)
         with open(self.out / "evaluations.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")

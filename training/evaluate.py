@@ -21,7 +21,7 @@ REPORTED = ("final_distance_error", "mean_distance_error", "final_orientation_er
             "success", "return")
 
 
-def model_policy(model, config: FormationConfig, residual: bool):
+def model_policy(model, config: FormationConfig, residual: bool, residual_scale: float = 1.0):
     """The benchmark's view of an SB3 ``model`` (deterministic actions, residual if asked)."""
     from formation_env.benchmark.policies import ResidualPolicy, SB3Policy
 
@@ -29,7 +29,7 @@ def model_policy(model, config: FormationConfig, residual: bool):
     if residual:
         from baselines import PotentialFieldPolicy
 
-        policy = ResidualPolicy(policy, PotentialFieldPolicy(config), 1.0, "learned")
+        policy = ResidualPolicy(policy, PotentialFieldPolicy(config), residual_scale, "learned")
     return policy
 
 
@@ -55,3 +55,80 @@ def baseline_scores(config: FormationConfig, n_episodes: int) -> dict[str, float
     from baselines import PotentialFieldPolicy
 
     return evaluate(PotentialFieldPolicy(config), config, n_episodes)
+
+
+# ---------------------------------------------------------------- command line
+TABLE = ("final_distance_error", "mean_distance_error", "final_tracking_error", "control_effort",
+         "agent_collisions", "obstacle_collisions", "success")
+
+
+def compare(models: list[str], n_episodes: int, standard: bool = False) -> str:
+    """Markdown table: mean metrics of each saved model and of the baseline on the same episodes.
+
+    Settings: the run's ``eval_overrides`` (read from the run's ``config.yaml``,
+    next to the first model or one folder up for ``checkpoints/``), or the
+    variant's standard split settings if ``standard``. Each model acts as in
+    training (the recipe's ``residual`` and ``residual_scale``), as the
+    evaluation callback scores it.
+    """
+    from pathlib import Path
+
+    from formation_env import make_config
+
+    from .recipe import load_recipe
+
+    first = Path(models[0])
+    cfg_path = next((d / "config.yaml" for d in (first.parent, first.parent.parent)
+                     if (d / "config.yaml").is_file()), None)
+    if cfg_path is None:
+        raise ValueError(f"No config.yaml next to {str(first)!r} or one folder up; pass models of a run "
+                         "directory written by formation-train.")
+    recipe = load_recipe(cfg_path)
+    config = make_config(recipe.variant) if standard else recipe.eval_config()
+    rows = [("baseline", baseline_scores(config, n_episodes))]
+    for m in models:
+        model = _load(recipe, m)
+        policy = model_policy(model, config, recipe.residual, recipe.residual_scale)
+        rows.append((Path(m).stem, evaluate(policy, config, n_episodes)))
+    base = rows[0][1]
+    out = [f"{recipe.variant}, {n_episodes} split episodes, decisions every {config.decision_dt:g} s, "
+           f"{config.max_cycles} decisions" + (" (standard split settings)" if standard else ""), "",
+           "| policy | " + " | ".join(TABLE) + " |", "|---|" + "---|" * len(TABLE)]
+    for name, sc in rows:
+        cells = []
+        for k in TABLE:
+            v = sc[k]
+            rel = "" if name == "baseline" or not base[k] else f" ({100 * (v / base[k] - 1):+.0f} %)"
+            cells.append(f"{v:.4g}{rel}")
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def _load(recipe, path: str):
+    from pathlib import Path
+
+    from stable_baselines3 import PPO, SAC
+
+    if not Path(path).is_file():
+        raise ValueError(f"Model file {path!r} does not exist.")
+    return {"ppo": PPO, "sac": SAC}[recipe.algo].load(path, device="cpu")
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m training.evaluate",
+                                description="Compare saved models of one run with the baseline.")
+    p.add_argument("models", nargs="+", help="model zips of one run (its config.yaml beside them)")
+    p.add_argument("--episodes", type=int, default=20, help="first episodes of the split (default 20)")
+    p.add_argument("--standard", action="store_true", help="the variant's standard split settings")
+    args = p.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    print(compare(args.models, args.episodes, args.standard))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -13,6 +13,8 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | env_overrides | config overrides for training, e.g. ``{substeps: 10, max_cycles: 250}`` | {} |
 | eval_overrides | config overrides for evaluation; ``null`` = the variant's standard split settings | null |
 | residual | learn a correction added to the paper's controller (learned part starts at 0) | false |
+| residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
+| effort_cost | extra per-robot reward −effort_cost · (v² + ω²) · Δt_decision on the applied command in physical units (the benchmark's ``control_effort`` summed over an episode) | 0.0 |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | net_arch | hidden layer sizes of actor and critic | [64, 64] |
@@ -26,12 +28,14 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | eval_freq | env-steps between evaluations (0 = never) | 50000 |
 | eval_episodes | episodes of the variant's evaluation split per evaluation | 5 |
 | best_metric | metric kept minimal for ``best_model.zip`` | final_distance_error |
+| best_constraints | {metric: ratio}: an evaluation can become ``best_model.zip`` only if each metric ≤ ratio · the baseline's on the same episodes | {} |
 | checkpoint_freq | env-steps between checkpoints (0 = never) | 50000 |
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,6 +53,8 @@ class Recipe:
     env_overrides: dict = field(default_factory=dict)
     eval_overrides: dict | None = None
     residual: bool = False
+    residual_scale: float = 1.0
+    effort_cost: float = 0.0
     bc_steps: int = 0
     bc_epochs: int = 10
     bc_lr: float = 1e-3
@@ -64,6 +70,7 @@ class Recipe:
     eval_freq: int = 50_000
     eval_episodes: int = 5
     best_metric: str = "final_distance_error"
+    best_constraints: dict = field(default_factory=dict)
     checkpoint_freq: int = 50_000
 
     def __post_init__(self) -> None:
@@ -85,13 +92,22 @@ class Recipe:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
                 raise ValueError(f"recipe {name} must be a number > 0, got {v!r}.")
+        for name in ("residual_scale", "effort_cost"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"recipe {name} must be a finite number >= 0, got {v!r}.")
+        if not self.residual_scale > 0:
+            raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
+        if self.residual_scale != 1.0 and not self.residual:
+            raise ValueError("recipe residual_scale only applies to residual policies; set residual: true "
+                             "or remove residual_scale.")
         if not (0.0 < float(self.gamma) <= 1.0):
             raise ValueError(f"recipe gamma must be in (0, 1], got {self.gamma!r}.")
         arch = tuple(self.net_arch)
         if not arch or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in arch):
             raise ValueError(f"recipe net_arch must be a list of positive layer sizes, got {self.net_arch!r}.")
         object.__setattr__(self, "net_arch", arch)
-        for name in ("env_overrides", "algo_kwargs"):
+        for name in ("env_overrides", "algo_kwargs", "best_constraints"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"recipe {name} must be a mapping, got {getattr(self, name)!r}.")
         if self.eval_overrides is not None and not isinstance(self.eval_overrides, dict):
@@ -103,6 +119,12 @@ class Recipe:
 
         if self.best_metric not in REPORTED:
             raise ValueError(f"recipe best_metric must be one of {list(REPORTED)}, got {self.best_metric!r}.")
+        for m, ratio in self.best_constraints.items():
+            if m not in REPORTED:
+                raise ValueError(f"recipe best_constraints key {m!r} must be one of {list(REPORTED)}.")
+            if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not ratio > 0:
+                raise ValueError(f"recipe best_constraints[{m!r}] must be a ratio > 0 to the baseline's "
+                                 f"value (e.g. 1.0), got {ratio!r}.")
         # The overrides must make a valid config (fails early with the config's own message).
         self.train_config()
         self.eval_config()

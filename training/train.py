@@ -33,13 +33,17 @@ from .recipe import Recipe, save_recipe
 
 
 def make_env(recipe: Recipe, seed: int | None = None):
-    """The training VecEnv of a recipe (monitored; reward-normalised if asked)."""
+    """The training VecEnv of a recipe (residual scale / effort cost, monitored, reward-normalised if asked)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from formation_env.vector import FormationVecEnv
 
     env = FormationVecEnv(recipe.train_config(), recipe.n_envs, residual=recipe.residual,
                           seed=recipe.seed if seed is None else seed)
+    if recipe.residual_scale != 1.0 or recipe.effort_cost:
+        from .shaping import ResidualShaping
+
+        env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost)
     env = VecMonitor(env)
     if recipe.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)
@@ -153,7 +157,10 @@ def sidecar(recipe: Recipe) -> dict:
 
     The variant and the settings it was trained at are in the run's ``config.yaml``.
     """
-    return {"algorithm": recipe.algo.upper(), "residual": bool(recipe.residual)}
+    side = {"algorithm": recipe.algo.upper(), "residual": bool(recipe.residual)}
+    if recipe.residual:
+        side["residual_scale"] = float(recipe.residual_scale)
+    return side
 
 
 def save_model(model, path: Path, recipe: Recipe) -> Path:

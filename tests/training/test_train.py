@@ -148,3 +148,87 @@ def test_real_training_run_reaches_the_target(tmp_path):
     train(r, tmp_path, progress_bar=False)
     rows = [json.loads(x) for x in (tmp_path / "evaluations.jsonl").read_text().splitlines()]
     assert min(x["eval"]["final_distance_error"] for x in rows) < 0.2
+
+
+def test_new_recipe_options_are_validated():
+    with pytest.raises(ValueError, match="residual_scale only applies"):
+        Recipe(variant="Tracking", residual_scale=0.5)
+    with pytest.raises(ValueError, match="residual_scale must be > 0"):
+        Recipe(variant="Tracking", residual=True, residual_scale=0.0)
+    with pytest.raises(ValueError, match="effort_cost"):
+        Recipe(variant="Tracking", effort_cost=-1.0)
+    with pytest.raises(ValueError, match="best_constraints key"):
+        Recipe(variant="Tracking", best_constraints={"speed": 1.0})
+    with pytest.raises(ValueError, match="ratio > 0"):
+        Recipe(variant="Tracking", best_constraints={"final_distance_error": 0})
+
+
+def test_residual_scale_and_effort_cost_shape_the_training_env():
+    from formation_env.vector import FormationVecEnv
+    from training.shaping import ResidualShaping
+
+    over = {"substeps": 5, "max_cycles": 40}
+    plain = FormationVecEnv("ObstacleTracking", 2, seed=3, residual=True, **over)
+    shaped = ResidualShaping(FormationVecEnv("ObstacleTracking", 2, seed=3, residual=True, **over),
+                             residual_scale=0.25, effort_cost=0.5)
+    plain.reset(), shaped.reset()
+    a = np.random.default_rng(0).uniform(-1, 1, (12, 2)).astype(np.float32)
+    for _ in range(3):
+        plain.step_async(0.25 * a)
+        _, r_plain, _, _ = plain.step_wait()
+        shaped.step_async(a)
+        _, r_shaped, _, _ = shaped.step_wait()
+        # the same world: scaled action, reward lowered by exactly 0.5 * (v² + ω²) * 0.05 s per robot
+        np.testing.assert_array_equal(plain.world.pose, shaped.venv.world.pose)
+        cmd = plain.world.command.reshape(-1, 2)
+        expected = r_plain - 0.5 * (cmd ** 2).sum(-1) * 0.05
+        np.testing.assert_allclose(r_shaped, expected, rtol=1e-5, atol=1e-6)
+        assert np.all(r_shaped < r_plain)
+
+
+def test_residual_scale_reaches_the_sidecar_and_the_benchmark(tmp_path):
+    pytest.importorskip("formation_env.benchmark.episode", reason="needs the benchmark package")
+    import torch
+
+    from formation_env.benchmark.episode import run_episode
+    from formation_env.benchmark.policies import load_policy
+    from training.evaluate import model_policy
+    from training.train import save_model
+
+    r = tiny("ObstacleTracking", residual=True, residual_scale=0.3, total_timesteps=1, eval_freq=0,
+             checkpoint_freq=0, env_overrides={"substeps": 5, "max_cycles": 30},
+             eval_overrides={"substeps": 5, "max_cycles": 30})
+    model = make_model(r, make_env(r))
+    with torch.no_grad():
+        model.policy.action_net.bias.fill_(1.0)  # learned action saturates at +1
+    path = save_model(model, tmp_path / "m.zip", r)
+    assert json.loads((tmp_path / "m.json").read_text())["residual_scale"] == 0.3
+    cfg = r.eval_config()
+    a = run_episode(cfg, load_policy(str(path), cfg), seed=2)
+    b = run_episode(cfg, model_policy(model, cfg, True, 0.3), seed=2)
+    c = run_episode(cfg, model_policy(model, cfg, True, 1.0), seed=2)
+    np.testing.assert_array_equal(a.trajectory["pose"], b.trajectory["pose"])
+    assert not np.array_equal(a.trajectory["pose"], c.trajectory["pose"])
+
+
+def test_best_model_respects_the_constraints():
+    from training.callbacks import admissible
+
+    base = {"final_distance_error": 0.02, "control_effort": 4000.0}
+    assert admissible({"final_distance_error": 0.02, "control_effort": 1.0}, base, {"final_distance_error": 1.0})
+    assert not admissible({"final_distance_error": 0.021}, base, {"final_distance_error": 1.0})
+    assert admissible({"final_distance_error": 0.021}, base, {"final_distance_error": 1.1})
+    assert not admissible({"final_distance_error": float("nan")}, base, {"final_distance_error": 1.0})
+    assert admissible({}, base, {})
+
+
+def test_compare_prints_learned_against_baseline(tmp_path):
+    from training.evaluate import compare
+
+    r = tiny("ObstacleTracking", residual=True, residual_scale=0.5, eval_freq=0, checkpoint_freq=0,
+             total_timesteps=1, env_overrides={"substeps": 5, "max_cycles": 20},
+             eval_overrides={"substeps": 5, "max_cycles": 20})
+    final = train(r, tmp_path, progress_bar=False)
+    table = compare([str(final)], 1).splitlines()
+    assert table[2].startswith("| policy | final_distance_error")
+    assert table[4].startswith("| baseline |") and table[5].startswith("| final_model |")

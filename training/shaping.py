@@ -1,0 +1,50 @@
+"""Training-only wrappers of :class:`~formation_env.vector.FormationVecEnv`: residual scale, effort cost.
+
+:class:`ResidualShaping` sits directly on the native VecEnv:
+
+| option | effect on a step |
+|---|---|
+| ``residual_scale`` s | the policy's action a ∈ [-1, 1] reaches the env as s · a, so a residual policy moves the baseline's normalised action by at most ± s |
+| ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort`` |
+
+The world's own effort term penalises the *normalised* action (ω / ω_max
+counts as much as v / v_max), while the benchmark measures physical units,
+where a turn rate of a few rad/s dominates; ``effort_cost`` aligns the
+reward with the metric. On the step that ends a world's episode the world
+has already been reset when the wrapper reads its command, so that one
+decision's effort is not charged (1 of ``max_cycles``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+
+class ResidualShaping(VecEnvWrapper):
+    """Scale the policy's action and/or charge the applied command's effort (see module docs)."""
+
+    def __init__(self, venv, residual_scale: float = 1.0, effort_cost: float = 0.0):
+        super().__init__(venv)
+        if not (np.isfinite(residual_scale) and residual_scale > 0):
+            raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}.")
+        if not (np.isfinite(effort_cost) and effort_cost >= 0):
+            raise ValueError(f"effort_cost must be a finite number >= 0, got {effort_cost!r}.")
+        self.residual_scale = float(residual_scale)
+        self.effort_cost = float(effort_cost)
+        self.decision_dt = float(venv.config.decision_dt)
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        self.venv.step_async(self.residual_scale * a)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        if self.effort_cost:
+            cmd = self.venv.world.command  # (B, N, 2) physical units
+            effort = np.square(cmd).sum(-1).reshape(-1) * self.decision_dt  # per robot row
+            rewards = (rewards - self.effort_cost * effort).astype(np.float32)
+        return obs, rewards, dones, infos
