@@ -38,6 +38,7 @@ module imports without it; only constructing :class:`FormationVecEnv` needs it.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -230,7 +231,8 @@ class FormationVecEnv(_SB3VecEnv):
         obs = core.obs
         rewards = res.rewards.reshape(-1).astype(np.float32)
         dones = np.repeat(done, N)
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        # One fresh dict per row (wrappers may write into them); ``repeat`` is the cheapest loop.
+        infos: list[dict[str, Any]] = [{} for _ in itertools.repeat(None, self.num_envs)]
         if np.any(done):
             from .core import metrics
 

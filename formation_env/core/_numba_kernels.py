@@ -83,14 +83,16 @@ def _reduce_sum(a, n):
 
 @njit(cache=_CACHE)
 def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise, w_noise,
-                     actuator_noise, command):
-    """One integration step of every unicycle; returns the new pose, writes ``command``.
+                     actuator_noise, command, lo, hi):
+    """One integration step of every unicycle; returns the new pose and, per env, whether
+    a robot is outside the arena ``lo``..``hi`` (2,) [m]; writes ``command``.
 
     ``a`` (B, N, 2) already clipped; ``v_noise``/``w_noise`` (B, N) standard normals
     (ignored when ``actuator_noise`` is 0); ``frozen`` (B, N) robots get (0, 0).
     """
     B, N = pose.shape[0], pose.shape[1]
     out = np.empty((B, N, 3))
+    outside = np.zeros(B, np.bool_)
     noisy = actuator_noise > 0.0
     for b in range(B):
         for i in range(N):
@@ -117,12 +119,16 @@ def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise,
                 fy = (c0 - c1) / dth
             ax = ax + v * dt * fx
             ay = ay + v * dt * fy
-            out[b, i, 0] = ax + offset * c1
-            out[b, i, 1] = ay + offset * s1
+            x1 = ax + offset * c1
+            y1 = ay + offset * s1
+            out[b, i, 0] = x1
+            out[b, i, 1] = y1
             out[b, i, 2] = _wrap(th1)
             command[b, i, 0] = v
             command[b, i, 1] = w
-    return out
+            if x1 < lo[0] or y1 < lo[1] or x1 > hi[0] or y1 > hi[1]:
+                outside[b] = True
+    return out, outside
 
 
 @njit(cache=_CACHE)
@@ -321,3 +327,100 @@ def observe(obs, template, pose, command, others, nbr, desired, write_neighbours
                     v = high[k]
                 obs[b, i, k] = v
     return obs
+
+
+@njit(cache=_CACHE)
+def nearest_neighbours(pose, k, coords):
+    """Each agent's k nearest other agents, ordered by (squared distance, index), and their δ_ij.
+
+    A uniform grid of about one robot per cell (coordinates stored in cell order)
+    is searched ring by ring around each robot, keeping a sorted list of the k best,
+    until no unseen cell can hold a nearer one. Returns ``nbr (B, N, k)`` int64 and
+    ``desired (B, N, k)``, δ_ij recomputed from the formation's ``coords`` (N, 2) as
+    ``Formation.distances`` computes them (reading the (N, N) matrix at random would
+    miss the cache for every neighbour at large N).
+    """
+    B, N = pose.shape[0], pose.shape[1]
+    nbr = np.empty((B, N, k), np.int64)
+    desired = np.empty((B, N, k))
+    G = max(1, int(math.sqrt(N)))
+    cell = np.empty(N, np.int64)
+    start = np.empty(G * G + 1, np.int64)
+    members = np.empty(N, np.int64)
+    xs = np.empty(N)
+    ys = np.empty(N)
+    bd = np.empty(k)
+    bi = np.empty(k, np.int64)
+    for b in range(B):
+        x0, y0 = pose[b, 0, 0], pose[b, 0, 1]
+        x1, y1 = x0, y0
+        for i in range(N):
+            x, y = pose[b, i, 0], pose[b, i, 1]
+            x0, x1, y0, y1 = min(x0, x), max(x1, x), min(y0, y), max(y1, y)
+        span = max(x1 - x0, y1 - y0)
+        h = span / G if span > 0 else 1.0
+        start[:] = 0
+        for i in range(N):
+            cx = min(int((pose[b, i, 0] - x0) / h), G - 1)
+            cy = min(int((pose[b, i, 1] - y0) / h), G - 1)
+            cell[i] = cy * G + cx
+            start[cell[i] + 1] += 1
+        for c in range(G * G):
+            start[c + 1] += start[c]
+        fill = start[:-1].copy()
+        for i in range(N):
+            q = fill[cell[i]]
+            members[q] = i
+            xs[q] = pose[b, i, 0]
+            ys[q] = pose[b, i, 1]
+            fill[cell[i]] += 1
+        for i in range(N):
+            xi, yi = pose[b, i, 0], pose[b, i, 1]
+            cx, cy = cell[i] % G, cell[i] // G
+            found = 0
+            for m in range(k):
+                bd[m] = np.inf
+                bi[m] = N
+            worst_d, worst_j = np.inf, N  # bd[k - 1], bi[k - 1]
+            r = 0
+            while True:
+                for gy in range(cy - r, cy + r + 1):
+                    if gy < 0 or gy >= G:
+                        continue
+                    step = 1 if (gy == cy - r or gy == cy + r) else 2 * r
+                    gx = cx - r
+                    while gx <= cx + r:
+                        if 0 <= gx < G:
+                            g = gy * G + gx
+                            for q in range(start[g], start[g + 1]):
+                                dx = xs[q] - xi
+                                dy = ys[q] - yi
+                                d2 = dx * dx + dy * dy
+                                if d2 > worst_d:
+                                    continue
+                                j = members[q]
+                                if j == i or (d2 == worst_d and j > worst_j):
+                                    continue
+                                m = k - 1  # insertion into the sorted best list
+                                while m > 0 and (d2 < bd[m - 1] or (d2 == bd[m - 1] and j < bi[m - 1])):
+                                    bd[m] = bd[m - 1]
+                                    bi[m] = bi[m - 1]
+                                    m -= 1
+                                bd[m] = d2
+                                bi[m] = j
+                                worst_d, worst_j = bd[k - 1], bi[k - 1]
+                                found += 1
+                        gx += step
+                # Cells beyond ring r are at least r·h away from robot i (less a hair for
+                # the rounding of the cell index).
+                reach = max(r - 1e-6, 0.0) * h
+                if (found >= k and worst_d < reach * reach) or r > G:
+                    break
+                r += 1
+            for m in range(k):
+                nbr[b, i, m] = bi[m]
+                j = bi[m]
+                dx = coords[i, 0] - coords[j, 0]
+                dy = coords[i, 1] - coords[j, 1]
+                desired[b, i, m] = math.sqrt(dx * dx + dy * dy)
+    return nbr, desired

@@ -156,6 +156,7 @@ class FormationWorld:
         self._nbr_all = np.ascontiguousarray(self._others[None])
         self._desired_all = np.ascontiguousarray(self._desired_rows[None])
         self._distances = np.ascontiguousarray(f.distances, dtype=float)
+        self._coords = np.ascontiguousarray(f.coords, dtype=float)
         w = config.rewards
         self._reward_weights = np.array([w.formation, w.orientation, w.tracking, w.collision, w.effort])
         self._pos_bound = config.arena_half_size + 2.0
@@ -177,6 +178,15 @@ class FormationWorld:
             self.appear_step[:] = _NEVER
         self._anchored = np.zeros(N, bool)
         self._anchored[list(config.anchored)] = True
+        # Constants of the numba step, converted once.
+        self._any_anchored = bool(config.anchored)
+        self._action_shape = (B, N, 2)
+        self._v_limit, self._omega_limit = float(config.v_limit), float(config.omega_limit)
+        self._dt, self._offset = float(config.dt), float(config.offset)
+        self._arena_lo = np.asarray(config.arena_center, float) - config.arena_half_size
+        self._arena_hi = np.asarray(config.arena_center, float) + config.arena_half_size
+        self._unused_noise = np.zeros((B, N))
+        self._no_orientation = np.zeros((B, N))
         self._cache = None
 
     # ------------------------------------------------------------ set-up
@@ -360,26 +370,11 @@ class FormationWorld:
         """
         cfg = self.config
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        fast = accel._enabled and cfg.dynamics == "unicycle"
-        if fast:
-            kern = accel.kernels()
-            shape = (self.batch_size, self.n_agents, 2)
-            if a.shape != shape or not a.flags.c_contiguous:
-                a = np.ascontiguousarray(np.broadcast_to(a, shape))
+        if accel._enabled and cfg.dynamics == "unicycle":
+            return self._step_numba(a)
         for _ in range(cfg.substeps):
             frozen = self._anchored[None, :] | self.failed()
-            if fast:
-                noise = cfg.actuator_noise
-                if noise > 0:  # the draws of the numpy path, in its order
-                    zv = self.rng.standard_normal(frozen.shape)
-                    zw = self.rng.standard_normal(frozen.shape)
-                else:
-                    zv = zw = frozen.astype(float)  # unused
-                self.pose = kern.unicycle_substep(self.pose, a, float(cfg.v_limit),
-                                                  float(cfg.omega_limit), float(cfg.dt),
-                                                  float(cfg.offset), frozen, zv, zw, float(noise),
-                                                  self.command)
-            elif cfg.dynamics == "unicycle":
+            if cfg.dynamics == "unicycle":
                 v, w = scale_unicycle_action(a, cfg.v_limit, cfg.omega_limit)
                 if cfg.actuator_noise > 0:
                     v = v * (1.0 + cfg.actuator_noise * self.rng.standard_normal(v.shape))
@@ -412,13 +407,45 @@ class FormationWorld:
         truncated = (self.cycles >= cfg.max_cycles) & ~terminated
         return StepResult(rewards, terms, terminated, truncated, outside, sense)
 
+    def _step_numba(self, a: np.ndarray) -> StepResult:
+        """``step`` on the numba kernels (unicycles): the same numbers as the numpy path."""
+        cfg, kern = self.config, accel.kernels()
+        if a.shape != self._action_shape or not a.flags.c_contiguous:
+            a = np.ascontiguousarray(np.broadcast_to(a, self._action_shape))
+        noise = float(cfg.actuator_noise)
+        for _ in range(cfg.substeps):
+            frozen = self.fail_step <= self.steps[:, None]
+            if self._any_anchored:
+                frozen |= self._anchored
+            if noise > 0:  # the draws of the numpy path, in its order
+                zv = self.rng.standard_normal(frozen.shape)
+                zw = self.rng.standard_normal(frozen.shape)
+            else:
+                zv = zw = self._unused_noise
+            self.pose, outside = kern.unicycle_substep(
+                self.pose, a, self._v_limit, self._omega_limit, self._dt, self._offset, frozen,
+                zv, zw, noise, self.command, self._arena_lo, self._arena_hi)
+            self.steps += 1
+        self.cycles += 1
+        self._cache = None
+        sense = self._sense()
+        rewards, terms = self._rewards(sense, a)
+        if cfg.terminate_on_collision:
+            collided = np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
+            terminated = outside | collided
+        else:
+            terminated = outside
+        truncated = (self.cycles >= cfg.max_cycles) & ~terminated
+        return StepResult(rewards, terms, terminated, truncated, outside, sense)
+
     # ----------------------------------------------------------- sensing
     def _neighbour_indices(self, pos: np.ndarray) -> np.ndarray:
         """(B, N, k) intp: each agent's k nearest other agents, nearest first (neighbour mode).
 
-        All pairs and ``argpartition`` for N < 128; a ``scipy.spatial.cKDTree`` per env
-        from N = 128 on. Ties between equally distant agents are broken
-        deterministically (the same positions give the same neighbours).
+        numpy path: all pairs sorted by (squared distance, index) for N < 128, a
+        ``scipy.spatial.cKDTree`` per env from N = 128 on. The numba path searches a
+        uniform grid in the same (squared distance, index) order, so both paths pick
+        the same neighbours (with a k-d tree: unless two are exactly equally distant).
         """
         k = self.config.neighbours
         B, N = pos.shape[:2]
@@ -438,9 +465,7 @@ class FormationWorld:
         diff = pos[:, None, :, :] - pos[:, :, None, :]
         d2 = np.einsum("bijk,bijk->bij", diff, diff)
         d2[:, np.arange(N), np.arange(N)] = np.inf
-        part = np.argpartition(d2, k - 1, axis=-1)[..., :k]
-        order = np.argsort(np.take_along_axis(d2, part, -1), axis=-1, kind="stable")
-        return np.take_along_axis(part, order, -1)
+        return np.argsort(d2, axis=-1, kind="stable")[..., :k]
 
     def _sense(self) -> dict:
         """Distances and nearest points shared by observations, rewards and metrics.
@@ -461,6 +486,9 @@ class FormationWorld:
         pos = self.pose[..., :2]
         if cfg.neighbours is None:
             nbr, desired = self._nbr_all, self._desired_all
+        elif accel._enabled:
+            nbr, desired = accel.kernels().nearest_neighbours(self.pose, cfg.neighbours,
+                                                              self._coords)
         else:
             nbr = self._neighbour_indices(pos)
             desired = self._distances[self._rows[None], nbr]
@@ -511,7 +539,7 @@ class FormationWorld:
             orientation = -np.abs(e)
             orientation[:, 0] = 0.0
         else:
-            orientation = np.zeros(pos.shape[:2])
+            orientation = self._no_orientation
         if sense["formation_error"] is not None:  # the numba path
             terms_arr, total = accel.kernels().rewards(
                 self.pose, a, sense["formation_error"], orientation, sense["agent_hits"],

@@ -6,6 +6,7 @@ See :class:`FormationParallelEnv` for the manual.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from gymnasium import spaces
@@ -113,6 +114,8 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         n = self.config.n_agents
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._live = frozenset(self.possible_agents)  # the agents of a running episode
+        self._action_shape = (n, 2)
         self.agents: list[str] = []
         low, high = self.world.observation_bounds()
         self._observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -159,15 +162,8 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
                 f"actions must be a dict {{agent: action}} for agents {self.agents}, "
                 f"got {type(actions).__name__}."
             )
-        unknown = [a for a in actions if a not in self._index]
-        if unknown:
-            raise ValueError(f"Unknown agent(s) {unknown} in actions; valid agents are {self.agents}.")
-        finished = [a for a in actions if a not in self.agents]
-        if finished:
-            raise ValueError(f"Agent(s) {finished} are done and take no more actions.")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"Missing actions for agent(s) {missing}; give one (2,) action per live agent.")
+        if len(actions) != len(self.agents) or actions.keys() != self._live:
+            self._check_action_keys(actions)
         arr = self._action_array(actions)
         res = self.world.step(arr[None])
         obs = self.world.observe()[0]
@@ -178,32 +174,41 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         trunc = bool(res.truncated[0])
         left = bool(res.left_arena[0])
         # Every per-agent value comes from one array converted once (``tolist``), not from
-        # N·(terms + 4) numpy scalar conversions.
+        # N·(terms + 4) numpy scalar conversions; agents are always all N (they end together).
         rew = res.rewards[0].tolist()
         names = list(res.terms)
-        term_rows = np.stack([res.terms[k][0] for k in names], -1).tolist()  # (N, terms)
+        term_rows = zip(*[res.terms[k][0].tolist() for k in names])  # N tuples of terms
         ah = res.sense["agent_hits"][0].tolist()
         oh = res.sense["obstacle_hits"][0].tolist()
-        failed = self.world.failed()[0].tolist()
-        index = self._index
-        infos = {}
-        for a in agents:
-            i = index[a]
-            infos[a] = {
-                "reward_terms": dict(zip(names, term_rows[i])),
-                "agent_collisions": ah[i],
-                "obstacle_collisions": oh[i],
-                "failed": failed[i],
+        failed = (self.world.fail_step[0] <= self.world.steps[0]).tolist()
+        infos = {
+            a: {
+                "reward_terms": dict(zip(names, t)),
+                "agent_collisions": h,
+                "obstacle_collisions": o,
+                "failed": f,
                 "left_arena": left,
             }
-        rows = list(obs)  # (D,) views of the one observation array
-        observations = {a: rows[index[a]] for a in agents}
-        rewards = {a: rew[index[a]] for a in agents}
+            for a, t, h, o, f in zip(agents, term_rows, ah, oh, failed)
+        }
+        observations = dict(zip(agents, obs))  # (D,) views of the one observation array
+        rewards = dict(zip(agents, rew))
         terminations = dict.fromkeys(agents, term)
         truncations = dict.fromkeys(agents, trunc)
         if term or trunc:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
+
+    def _check_action_keys(self, actions: dict) -> None:
+        unknown = [a for a in actions if a not in self._index]
+        if unknown:
+            raise ValueError(f"Unknown agent(s) {unknown} in actions; valid agents are {self.agents}.")
+        finished = [a for a in actions if a not in self.agents]
+        if finished:
+            raise ValueError(f"Agent(s) {finished} are done and take no more actions.")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"Missing actions for agent(s) {missing}; give one (2,) action per live agent.")
 
     def _action_array(self, actions: dict) -> np.ndarray:
         """(N, 2) float64 actions in agent order; one conversion, per-agent checks only on error."""
@@ -211,7 +216,8 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
             arr = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
         except (TypeError, ValueError):
             arr = None
-        if arr is None or arr.shape != (len(self.possible_agents), 2) or not np.isfinite(arr).all():
+        # A finite sum means finite entries (an overflowing sum only sends us to the slow path).
+        if arr is None or arr.shape != self._action_shape or not math.isfinite(arr.sum()):
             # The slow path finds the culprit and says what is wrong with it.
             arr = np.stack(
                 [check_action_array(actions[a], (2,), f"action of {a}") for a in self.possible_agents]

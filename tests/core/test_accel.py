@@ -204,3 +204,21 @@ def test_baseline_runs_in_neighbour_mode_and_is_exact_when_k_is_everyone():
     small.reset()
     act = PotentialFieldPolicy(small.config).act_batch(small.observe())
     assert act.shape == (1, n, 2) and np.all(np.isfinite(act)) and np.abs(act).max() > 0
+
+
+@pytest.mark.parametrize("n, k, spread", [(9, 8, 2.0), (40, 5, 3.0), (300, 8, 9.0), (200, 3, 0.0)])
+def test_grid_neighbour_kernel_matches_the_exhaustive_search(n, k, spread):
+    # (squared distance, index) order on random and on all-coincident robots (spread 0: ties).
+    rng = np.random.default_rng(n)
+    pose = np.zeros((3, n, 3))
+    pose[..., :2] = rng.uniform(-spread, spread, (3, n, 2))
+    pose[1, : n // 2, :2] = pose[1, 0, :2]  # a pile of robots on one spot
+    f = make_formation("grid", n, spacing=0.7)
+    dist = f.distances
+    nbr, desired = accel.kernels().nearest_neighbours(pose, k, np.ascontiguousarray(f.coords))
+    diff = pose[:, None, :, :2] - pose[:, :, None, :2]
+    d2 = np.einsum("bijk,bijk->bij", diff, diff)
+    d2[:, np.arange(n), np.arange(n)] = np.inf
+    ref = np.argsort(d2, axis=-1, kind="stable")[..., :k]
+    np.testing.assert_array_equal(nbr, ref)
+    np.testing.assert_array_equal(desired, dist[np.arange(n)[None, :, None], ref])
