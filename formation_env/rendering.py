@@ -16,6 +16,7 @@ import numpy as np
 from .core import FormationConfig, FormationWorld
 
 _TRAIL = 2000  # positions kept per robot for the trails (thinned as the episode grows)
+_HEADING_LENGTH = 0.33  # [m] heading marker drawn from each robot's centre
 
 
 class Renderer:
@@ -94,12 +95,18 @@ class Renderer:
         colors = ["black"] + ["white"] * (n - 1)
         self.bodies = ax.scatter(np.zeros(n), np.zeros(n), s=60, c=colors, edgecolors="black",
                                  zorder=4, animated=True)
-        self.headings = ax.quiver(np.zeros(n), np.zeros(n), np.ones(n), np.zeros(n), angles="xy",
-                                  scale_units="xy", scale=3.0, width=0.004, color="tab:red",
-                                  zorder=5, animated=True)
+        # Heading markers: one short segment per robot (a LineCollection costs a fraction of
+        # a quiver's arrow-polygon rebuild per frame).
+        self.headings = LineCollection([], colors="tab:red", linewidths=1.8, zorder=5,
+                                       animated=True)
+        ax.add_collection(self.headings)
         (self.goal,) = ax.plot([], [], "x", color="tab:orange", ms=9, mew=2, animated=True)
-        self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
-                            animated=True)
+        # The variant's name is static (drawn into the background); only the short clock text
+        # is laid out each frame, since glyph rendering is most of a frame's cost.
+        self.title = ax.text(0.02, 0.97, self.config.name, transform=ax.transAxes, va="top",
+                             fontsize=9)
+        self.text = ax.text(0.98, 0.97, "", transform=ax.transAxes, va="top", ha="right",
+                            fontsize=9, animated=True)
         self._dynamic = [self.trails, self.ghost, self.bodies, self.headings, self.goal, self.text,
                          self.obstacles]
         self._obstacle_state = None
@@ -180,12 +187,12 @@ class Renderer:
         face[0] = (0, 0, 0, 1)
         face[failed] = (0.85, 0.2, 0.2, 1)
         self.bodies.set_facecolors(face)
-        self.headings.set_offsets(pose[:, :2])
-        self.headings.set_UVC(np.cos(pose[:, 2]), np.sin(pose[:, 2]))
+        tip = pose[:, :2] + _HEADING_LENGTH * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], -1)
+        self.headings.set_segments(np.stack([pose[:, :2], tip], 1))
         if world.has_goal:
             g = world.goal()[0]
             self.goal.set_data([g[0]], [g[1]])
-        self.text.set_text(f"{cfg.name}   t = {world.time()[0]:6.2f} s")
+        self.text.set_text(f"t = {world.time()[0]:6.2f} s")
         self._update_obstacles(world)
         for art in self._dynamic:
             self.ax.draw_artist(art)
