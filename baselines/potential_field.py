@@ -90,6 +90,8 @@ class PotentialFieldPolicy(BatchPolicy):
         self.leader_uses_shape = (not has_goal) if leader_uses_shape is None else bool(leader_uses_shape)
         self.layout = ObservationLayout(cfg.n_agents, cfg.obstacle_slots, cfg.neighbours)
         self.dt = cfg.decision_dt
+        self._rows = np.arange(cfg.n_agents)[:, None]
+        self._others = self._others_idx(cfg.n_agents)
         self._include = np.ones(cfg.n_agents, bool)
         self._include[list(cfg.anchored)] = False
         self.carts: np.ndarray | None = None  # (B, N, 3)
@@ -109,9 +111,8 @@ class PotentialFieldPolicy(BatchPolicy):
         N = points.shape[-2]
         pos = obs["position"]
         if self.layout.neighbours is None:
-            others = self._others_idx(N)
             off = points[:, None, :, :] - points[:, :, None, :]
-            off = off[:, np.arange(N)[:, None], others]  # (B, N, N−1, 2)
+            off = off[:, self._rows, self._others]  # (B, N, N−1, 2)
         else:  # only the observed neighbours' carts: a local J_δ (see module docs)
             idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
             off = points[np.arange(points.shape[0])[:, None, None], idx] - points[:, :, None, :]

@@ -26,7 +26,11 @@ Rows (``group``):
   ``diff_drive`` with 6 agents at the same B;
 * ``kernel``: a bare numpy kernel of the pairwise shape gradient and an
   Euler step (what the full env is compared with);
-* ``scaling``: the core at N = 24, 200, 1000 and B = 1, 32;
+* ``scaling``: the core at N = 24 (all pairs) and N = 200, 1000 in the
+  neighbour-limited mode (``neighbours = 8``: each robot observes and is
+  rewarded on its 8 nearest others), B = 1, 32;
+* ``numpy path``: the same core rows with the numba kernels switched off
+  (``formation_env.core.accel.use_numba(False)``), so both paths are on record;
 * ``policy``: the scripted baseline's ``act_batch`` (B = 1, 1024) and
   ``act`` (dicts, B = 1) next to the env step it drives;
 * ``render``: one ``rgb_array`` frame (ms/frame).
@@ -55,12 +59,13 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from formation_env.core import FormationWorld, make_formation  # noqa: E402
+from formation_env.core import FormationWorld, accel, make_formation  # noqa: E402
 from formation_env.envs.parallel import FormationParallelEnv  # noqa: E402
 from formation_env.variants import obstacle_tracking  # noqa: E402
 
 BATCHES = (1, 32, 1024, 4096)
 SCALING_N = (24, 200, 1000)
+NEIGHBOURS = 8  # the neighbour-limited mode for N >= 200
 N_SINGLE = 6
 
 
@@ -124,6 +129,10 @@ def world_stepper(cfg, B: int, seed: int = 0):
     return step
 
 
+def path_name() -> str:
+    return "numba" if accel.numba_enabled() else "numpy"
+
+
 def ours_single(repeats, budget):
     env = FormationParallelEnv(paper_config(N_SINGLE))
     env.reset(seed=0)
@@ -138,8 +147,8 @@ def ours_single(repeats, budget):
         env.step(acts[k[0] % 8])
         k[0] += 1
 
-    return row("single", "formation-env ParallelEnv (ObstacleTracking)", 1, N_SINGLE,
-               measure(step, repeats, budget))
+    return row("single", f"formation-env ParallelEnv (ObstacleTracking, {path_name()})", 1,
+               N_SINGLE, measure(step, repeats, budget))
 
 
 def mpe2_single(module_name: str, repeats, budget):
@@ -190,7 +199,7 @@ def vmas_batched(scenario: str, B: int, repeats, budget):
 
 
 def vecenv_batched(B: int, repeats, budget):
-    name = "formation-env FormationVecEnv (SB3)"
+    name = f"formation-env FormationVecEnv (SB3, {path_name()})"
     try:
         from formation_env.vector import FormationVecEnv
 
@@ -224,6 +233,18 @@ def bare_kernel(B: int, N: int, repeats, budget):
         p[:] = p - 1e-4 * g
 
     return row("kernel", "bare numpy pairwise-gradient kernel", B, N, measure(step, repeats, budget))
+
+
+def scaling_rows(scaling, repeats, budget):
+    out = []
+    for N in scaling:
+        k = None if N < 200 else NEIGHBOURS
+        mode = "all pairs" if k is None else f"neighbours={k}"
+        for B in (1, 32):
+            cfg = paper_config(N, neighbours=k)
+            out.append(row("scaling", f"formation-env FormationWorld ({mode}, {path_name()})", B, N,
+                           measure(world_stepper(cfg, B), max(1, repeats // 2), budget)))
+    return out
 
 
 def policy_rows(repeats, budget):
@@ -301,6 +322,13 @@ def print_table(rows):
               f"{fmt_rate(r['env_steps_per_s'])} | {fmt_rate(r['agent_steps_per_s'])} | {ratio} |")
 
 
+def load_average() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
 def machine_info():
     cpu = platform.processor() or ""
     try:
@@ -334,26 +362,40 @@ def main(argv=None):
     batches = BATCHES[:3] if args.quick else BATCHES
     scaling = SCALING_N[:2] if args.quick else SCALING_N
 
+    numba_default = accel.numba_enabled()
+    load_before = load_average()
     rows = [ours_single(repeats, budget)]
     rows += [mpe2_single(m, repeats, budget) for m in ("simple_formation_v1", "simple_spread_v3")]
     for B in batches:
-        rows.append(row("batched", "formation-env FormationWorld (core)", B, N_SINGLE,
-                        measure(world_stepper(paper_config(N_SINGLE), B), repeats, budget)))
+        rows.append(row("batched", f"formation-env FormationWorld (core, {path_name()})", B,
+                        N_SINGLE, measure(world_stepper(paper_config(N_SINGLE), B), repeats,
+                                          budget)))
         rows.append(vecenv_batched(B, repeats, budget))
         rows += [vmas_batched(s, B, repeats, budget) for s in ("navigation", "diff_drive")]
     rows.append(bare_kernel(1024, N_SINGLE, repeats, budget))
-    for N in scaling:
-        for B in (1, 32):
-            rows.append(row("scaling", "formation-env FormationWorld (core)", B, N,
-                            measure(world_stepper(paper_config(N), B), max(1, repeats // 2),
-                                    budget)))
+    rows += scaling_rows(scaling, repeats, budget)
+    if numba_default:  # the numpy reference path of the same rows, for the record
+        accel.use_numba(False)
+        try:
+            rows.append(ours_single(repeats, budget))
+            for B in batches[:3]:
+                rows.append(row("batched", "formation-env FormationWorld (core, numpy)", B,
+                                N_SINGLE, measure(world_stepper(paper_config(N_SINGLE), B),
+                                                  repeats, budget)))
+            rows.append(vecenv_batched(1024, repeats, budget))
+            rows += scaling_rows(scaling, repeats, budget)
+        finally:
+            accel.use_numba(True)
     rows += policy_rows(repeats, budget)
     rows.append(render_row(repeats, budget))
     add_ratios(rows)
     print_table(rows)
     info = machine_info()
+    info["load_before"] = load_before
+    info["load_after"] = load_average()
     print(f"\nmachine: {info['cpu']}, {info['cores']} cores; numpy {info['numpy']}, "
-          f"torch {info['torch']}; medians of {repeats} repeats")
+          f"numba {info['numba']}, torch {info['torch']}; medians of {repeats} repeats; "
+          f"load average {info['load_before']} before, {info['load_after']} after")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"machine": info, "repeats": repeats, "quick": args.quick,

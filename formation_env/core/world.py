@@ -23,6 +23,7 @@ Randomness comes only from ``world.rng`` (a ``numpy.random.Generator``).
 from __future__ import annotations
 
 import difflib
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,7 +87,7 @@ class ObservationLayout:
         ]
         return out
 
-    @property
+    @functools.cached_property
     def slices(self) -> dict[str, slice]:
         out, start = {}, 0
         for name, size, _, _ in self.fields:
@@ -94,7 +95,7 @@ class ObservationLayout:
             start += size
         return out
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
         return sum(f[1] for f in self.fields)
 
