@@ -33,15 +33,22 @@ def model_policy(model, config: FormationConfig, residual: bool, residual_scale:
     return policy
 
 
-def evaluate(policy, config: FormationConfig, n_episodes: int) -> dict[str, float]:
-    """Mean metrics of ``policy`` over the first ``n_episodes`` of the variant's split."""
+def evaluate(policy, config: FormationConfig, n_episodes: int, start: int = 0) -> dict[str, float]:
+    """Mean metrics of ``policy`` over episodes ``start … start + n_episodes − 1`` of the variant's split.
+
+    The evaluation callback uses the first ones (``start=0``); a final
+    comparison can skip them (``start=eval_episodes``) so that the episodes
+    that chose ``best_model.zip`` do not also score it.
+    """
     from formation_env.benchmark.episode import run_episode
     from formation_env.benchmark.splits import make_split
 
-    split = make_split(config.name, n_episodes)
+    if isinstance(start, bool) or not isinstance(start, int) or start < 0:
+        raise ValueError(f"start must be an integer >= 0 (the first split episode), got {start!r}.")
+    split = make_split(config.name, start + n_episodes)
     results = [
-        run_episode(config, policy, int(seed), int(pseed), policy_name="eval", index=k)
-        for k, (seed, pseed) in enumerate(zip(split.seeds, split.policy_seeds))
+        run_episode(config, policy, int(seed), int(pseed), policy_name="eval", index=start + k)
+        for k, (seed, pseed) in enumerate(zip(split.seeds[start:], split.policy_seeds[start:]))
     ]
     out = {}
     for name in REPORTED:
@@ -50,11 +57,11 @@ def evaluate(policy, config: FormationConfig, n_episodes: int) -> dict[str, floa
     return out
 
 
-def baseline_scores(config: FormationConfig, n_episodes: int) -> dict[str, float]:
+def baseline_scores(config: FormationConfig, n_episodes: int, start: int = 0) -> dict[str, float]:
     """The paper's controller scored like :func:`evaluate` (the reference beside a learned policy)."""
     from baselines import PotentialFieldPolicy
 
-    return evaluate(PotentialFieldPolicy(config), config, n_episodes)
+    return evaluate(PotentialFieldPolicy(config), config, n_episodes, start)
 
 
 # ---------------------------------------------------------------- command line
@@ -62,7 +69,7 @@ TABLE = ("final_distance_error", "mean_distance_error", "final_tracking_error", 
          "agent_collisions", "obstacle_collisions", "success")
 
 
-def compare(models: list[str], n_episodes: int, standard: bool = False) -> str:
+def compare(models: list[str], n_episodes: int, standard: bool = False, start: int = 0) -> str:
     """Markdown table: mean metrics of each saved model and of the baseline on the same episodes.
 
     Settings: the run's ``eval_overrides`` (read from the run's ``config.yaml``,
@@ -85,13 +92,13 @@ def compare(models: list[str], n_episodes: int, standard: bool = False) -> str:
                          "directory written by formation-train.")
     recipe = load_recipe(cfg_path)
     config = make_config(recipe.variant) if standard else recipe.eval_config()
-    rows = [("baseline", baseline_scores(config, n_episodes))]
+    rows = [("baseline", baseline_scores(config, n_episodes, start))]
     for m in models:
         model = _load(recipe, m)
         policy = model_policy(model, config, recipe.residual, recipe.residual_scale)
-        rows.append((Path(m).stem, evaluate(policy, config, n_episodes)))
+        rows.append((Path(m).stem, evaluate(policy, config, n_episodes, start)))
     base = rows[0][1]
-    out = [f"{recipe.variant}, {n_episodes} split episodes, decisions every {config.decision_dt:g} s, "
+    out = [f"{recipe.variant}, split episodes {start}-{start + n_episodes - 1}, decisions every {config.decision_dt:g} s, "
            f"{config.max_cycles} decisions" + (" (standard split settings)" if standard else ""), "",
            "| policy | " + " | ".join(TABLE) + " |", "|---|" + "---|" * len(TABLE)]
     for name, sc in rows:
@@ -121,12 +128,17 @@ def main(argv: list[str] | None = None) -> int:
                                 description="Compare saved models of one run with the baseline.")
     p.add_argument("models", nargs="+", help="model zips of one run (its config.yaml beside them)")
     p.add_argument("--episodes", type=int, default=20, help="first episodes of the split (default 20)")
+    p.add_argument("--start", type=int, default=0,
+                   help="first split episode (e.g. the run's eval_episodes, to skip those that chose best_model)")
     p.add_argument("--standard", action="store_true", help="the variant's standard split settings")
     args = p.parse_args(argv)
     import torch
 
     torch.set_num_threads(1)
-    print(compare(args.models, args.episodes, args.standard))
+    try:
+        print(compare(args.models, args.episodes, args.standard, args.start))
+    except ValueError as exc:
+        p.error(str(exc))
     return 0
 
 

@@ -14,7 +14,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | eval_overrides | config overrides for evaluation; ``null`` = the variant's standard split settings | null |
 | residual | learn a correction added to the paper's controller (learned part starts at 0) | false |
 | residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
-| effort_cost | extra per-robot reward −effort_cost · (v² + ω²) · Δt_decision on the applied command in physical units (the benchmark's ``control_effort`` summed over an episode) | 0.0 |
+| effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | net_arch | hidden layer sizes of actor and critic | [64, 64] |
@@ -54,7 +54,7 @@ class Recipe:
     eval_overrides: dict | None = None
     residual: bool = False
     residual_scale: float = 1.0
-    effort_cost: float = 0.0
+    effort_cost: float | tuple[float, float] = 0.0
     bc_steps: int = 0
     bc_epochs: int = 10
     bc_lr: float = 1e-3
@@ -92,10 +92,16 @@ class Recipe:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
                 raise ValueError(f"recipe {name} must be a number > 0, got {v!r}.")
-        for name in ("residual_scale", "effort_cost"):
-            v = getattr(self, name)
+        costs = self.effort_cost
+        if isinstance(costs, (list, tuple)):
+            if len(costs) != 2:
+                raise ValueError(f"recipe effort_cost must be a number or a pair [c_v, c_omega], got {costs!r}.")
+            object.__setattr__(self, "effort_cost", tuple(costs))
+        for name, v in [("residual_scale", self.residual_scale)] + [
+                ("effort_cost", c) for c in (costs if isinstance(costs, (list, tuple)) else [costs])]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"recipe {name} must be a finite number >= 0, got {v!r}.")
+                raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost a pair "
+                                 f"of them), got {v!r}.")
         if not self.residual_scale > 0:
             raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
         if self.residual_scale != 1.0 and not self.residual:
@@ -150,6 +156,8 @@ class Recipe:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["net_arch"] = list(self.net_arch)
+        if isinstance(self.effort_cost, tuple):
+            d["effort_cost"] = list(self.effort_cost)
         return d
 
 
@@ -188,4 +196,10 @@ def parse_override(text: str) -> tuple[str, object]:
     if "=" not in text:
         raise ValueError(f"--set expects key=value (e.g. learning_rate=1e-4), got {text!r}.")
     key, value = text.split("=", 1)
-    return key.strip(), yaml.safe_load(value)
+    parsed = yaml.safe_load(value)
+    if isinstance(parsed, str):  # YAML 1.1 reads "1e-4" (no dot) as a string; it is meant as a number
+        try:
+            parsed = float(parsed)
+        except ValueError:
+            pass
+    return key.strip(), parsed

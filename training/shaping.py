@@ -5,7 +5,7 @@
 | option | effect on a step |
 |---|---|
 | ``residual_scale`` s | the policy's action a ∈ [-1, 1] reaches the env as s · a, so a residual policy moves the baseline's normalised action by at most ± s |
-| ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort`` |
+| ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort``. A pair (c_v, c_ω) charges −(c_v · v² + c_ω · ω²) · Δt |
 
 The world's own effort term penalises the *normalised* action (ω / ω_max
 counts as much as v / v_max), while the benchmark measures physical units,
@@ -24,14 +24,16 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 class ResidualShaping(VecEnvWrapper):
     """Scale the policy's action and/or charge the applied command's effort (see module docs)."""
 
-    def __init__(self, venv, residual_scale: float = 1.0, effort_cost: float = 0.0):
+    def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0):
         super().__init__(venv)
         if not (np.isfinite(residual_scale) and residual_scale > 0):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}.")
-        if not (np.isfinite(effort_cost) and effort_cost >= 0):
-            raise ValueError(f"effort_cost must be a finite number >= 0, got {effort_cost!r}.")
+        costs = np.broadcast_to(np.asarray(effort_cost, dtype=float), (2,)).copy() \
+            if np.ndim(effort_cost) == 0 or np.shape(effort_cost) == (2,) else None
+        if costs is None or not (np.all(np.isfinite(costs)) and np.all(costs >= 0)):
+            raise ValueError(f"effort_cost must be a finite number >= 0 or a pair of them, got {effort_cost!r}.")
         self.residual_scale = float(residual_scale)
-        self.effort_cost = float(effort_cost)
+        self.effort_cost = costs  # (c_v, c_ω)
         self.decision_dt = float(venv.config.decision_dt)
 
     def reset(self):
@@ -43,8 +45,8 @@ class ResidualShaping(VecEnvWrapper):
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
-        if self.effort_cost:
+        if np.any(self.effort_cost):
             cmd = self.venv.world.command  # (B, N, 2) physical units
-            effort = np.square(cmd).sum(-1).reshape(-1) * self.decision_dt  # per robot row
-            rewards = (rewards - self.effort_cost * effort).astype(np.float32)
+            cost = (np.square(cmd) @ self.effort_cost).reshape(-1) * self.decision_dt  # per robot row
+            rewards = (rewards - cost).astype(np.float32)
         return obs, rewards, dones, infos

@@ -40,7 +40,7 @@ def make_env(recipe: Recipe, seed: int | None = None):
 
     env = FormationVecEnv(recipe.train_config(), recipe.n_envs, residual=recipe.residual,
                           seed=recipe.seed if seed is None else seed)
-    if recipe.residual_scale != 1.0 or recipe.effort_cost:
+    if recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)):
         from .shaping import ResidualShaping
 
         env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost)

@@ -186,6 +186,31 @@ def test_residual_scale_and_effort_cost_shape_the_training_env():
         assert np.all(r_shaped < r_plain)
 
 
+def test_effort_cost_pair_weighs_v_and_omega_separately():
+    from formation_env.vector import FormationVecEnv
+    from training.shaping import ResidualShaping
+
+    over = {"substeps": 5, "max_cycles": 40}
+    plain = FormationVecEnv("ObstacleTracking", 1, seed=4, residual=True, **over)
+    shaped = ResidualShaping(FormationVecEnv("ObstacleTracking", 1, seed=4, residual=True, **over),
+                             effort_cost=[0.0, 0.2])
+    plain.reset(), shaped.reset()
+    zero = np.zeros((6, 2), np.float32)
+    for _ in range(3):
+        plain.step_async(zero)
+        _, r_plain, _, _ = plain.step_wait()
+        shaped.step_async(zero)
+        _, r_shaped, _, _ = shaped.step_wait()
+        w = plain.world.command.reshape(-1, 2)[:, 1]
+        np.testing.assert_allclose(r_shaped, r_plain - 0.2 * w ** 2 * 0.05, rtol=1e-5, atol=1e-6)
+    r = Recipe(variant="Tracking", effort_cost=[0.0, 0.01])
+    assert r.effort_cost == (0.0, 0.01) and r.to_dict()["effort_cost"] == [0.0, 0.01]
+    with pytest.raises(ValueError, match="pair"):
+        Recipe(variant="Tracking", effort_cost=[0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match="effort_cost"):
+        Recipe(variant="Tracking", effort_cost=[0.1, -1])
+
+
 def test_residual_scale_reaches_the_sidecar_and_the_benchmark(tmp_path):
     pytest.importorskip("formation_env.benchmark.episode", reason="needs the benchmark package")
     import torch
@@ -211,6 +236,19 @@ def test_residual_scale_reaches_the_sidecar_and_the_benchmark(tmp_path):
     assert not np.array_equal(a.trajectory["pose"], c.trajectory["pose"])
 
 
+def test_evaluate_start_skips_the_first_split_episodes():
+    from baselines import PotentialFieldPolicy
+    from formation_env import make_config
+    from training.evaluate import evaluate
+
+    cfg = make_config("Tracking", substeps=10, max_cycles=15)
+    pol = PotentialFieldPolicy(cfg)
+    both = [evaluate(pol, cfg, 1, start=k)["final_distance_error"] for k in (0, 1)]
+    assert evaluate(pol, cfg, 2)["final_distance_error"] == pytest.approx(np.mean(both))
+    with pytest.raises(ValueError, match="start"):
+        evaluate(pol, cfg, 1, start=-1)
+
+
 def test_best_model_respects_the_constraints():
     from training.callbacks import admissible
 
@@ -232,3 +270,13 @@ def test_compare_prints_learned_against_baseline(tmp_path):
     table = compare([str(final)], 1).splitlines()
     assert table[2].startswith("| policy | final_distance_error")
     assert table[4].startswith("| baseline |") and table[5].startswith("| final_model |")
+    later = compare([str(final)], 1, start=3).splitlines()
+    assert "episodes 3-3" in later[0] and later[4] != table[4]  # another episode, other numbers
+
+
+def test_set_parses_exponent_numbers_without_a_dot():
+    from training.recipe import parse_override
+
+    assert parse_override("learning_rate=3e-4") == ("learning_rate", 3e-4)
+    assert parse_override("variant=Tracking") == ("variant", "Tracking")
+    assert parse_override("best_constraints={final_distance_error: 1.0}")[1] == {"final_distance_error": 1.0}

@@ -5,12 +5,15 @@ algo: ppo
 residual: true
 # The learned part may move the baseline's normalised action by at most +-0.5 (omega: +-10 rad/s).
 residual_scale: 0.5
-# Reward -effort_cost * (v^2 + omega^2) * dt per robot: the benchmark's control effort in physical
-# units (the world's own effort term weighs the normalised action, where omega counts 100x less).
-effort_cost: 0.01
-total_timesteps: 2000000
+# Reward -(c_v v^2 + c_w omega^2) * dt per robot on the applied command in physical units: the
+# benchmark's control effort is dominated by the baseline's period-2 omega chatter (+-6-10 rad/s at
+# 0.05 s decisions); charging v too (c_v = c_w = 0.01) taught a constant slow-down that hurt the
+# formation (dist err +6 %), so only omega is charged.
+effort_cost: [0.0, 0.02]
+total_timesteps: 3000000
 n_envs: 16
-env_overrides: {substeps: 5, max_cycles: 1200}
+# Formation reward x5: with the default weight the learned part traded distance error for effort.
+env_overrides: {substeps: 5, max_cycles: 1200, rewards: {formation: 5.0}}
 eval_overrides: {substeps: 5, max_cycles: 1200}
 net_arch: [64, 64]
 learning_rate: 0.0001
