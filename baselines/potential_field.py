@@ -42,11 +42,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from formation_env.core import control, potentials
+from formation_env.core import accel, control, potentials
 from formation_env.core._math import wrap_angle
 from formation_env.core.world import ObservationLayout
 
 from ._base import BatchPolicy
+
+_kernels = None
+
+
+def _policy_kernels():
+    """The compiled kernels (imports numba on first call)."""
+    global _kernels
+    if _kernels is None:
+        from . import _numba_policy
+
+        _kernels = _numba_policy
+    return _kernels
+
 
 _GAIN_KEYS = ("k_delta", "k_alpha", "k_g", "k_o_leader", "k_o_follower", "delta_io",
               "k1", "k2", "k3", "v_max")
@@ -142,13 +155,60 @@ class PotentialFieldPolicy(BatchPolicy):
         return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp)
 
     def act_batch(self, obs_arr: np.ndarray) -> np.ndarray:
-        cfg, g = self.config, self.gains
-        obs_arr = np.asarray(obs_arr, dtype=float)
+        """Actions (B, N, 2) float32 in [-1, 1] for observations (B, N, D); advances the carts.
+
+        With numba enabled (:mod:`formation_env.core.accel`) the step runs as
+        three compiled kernels (``baselines/_numba_policy.py``) that give the
+        numpy path's actions and carts bit for bit; ``accel.use_numba(False)``
+        or ``FORMATION_ENV_NUMBA=0`` selects the numpy reference.
+        """
+        cfg = self.config
+        obs_arr = np.asarray(obs_arr)
         if obs_arr.ndim != 3 or obs_arr.shape[1:] != (cfg.n_agents, self.layout.size):
             raise ValueError(
                 f"Expected observations of shape (B, {cfg.n_agents}, {self.layout.size}), "
                 f"got {obs_arr.shape}."
             )
+        if accel.numba_enabled():
+            return self._act_batch_numba(obs_arr)
+        return self._act_batch_numpy(np.asarray(obs_arr, dtype=float))
+
+    def _act_batch_numba(self, obs_arr: np.ndarray) -> np.ndarray:
+        """The compiled path of :meth:`act_batch` (same numbers as :meth:`_act_batch_numpy`)."""
+        cfg, g, lay = self.config, self.gains, self.layout
+        kern = _policy_kernels()
+        if obs_arr.dtype not in (np.float32, np.float64):
+            obs_arr = obs_arr.astype(np.float64)
+        B, N = obs_arr.shape[0], obs_arr.shape[1]
+        sl = lay.slices
+        head = obs_arr[..., sl["heading"]].astype(np.float64)
+        theta = np.arctan2(head[..., 1], head[..., 0])
+        init = self.carts is None or self.carts.shape[0] != B
+        if init:
+            self.carts = np.empty((B, N, 3))
+        use_robots = self.gradient_at != "carts"
+        at = np.array([sl["position"].start, sl["others"].start, sl["desired_distances"].start,
+                       sl["neighbours"].start if lay.neighbours is not None else -1,
+                       sl["bearing"].start, sl["obstacles"].start, sl["goal"].start,
+                       sl["time"].start, lay.observed_agents], np.int64)
+        theta_ref = 0.0 if self.theta_ref is None else float(self.theta_ref)
+        par = np.array([g.k_delta, g.k_alpha, g.k_g, g.k_o_leader, g.k_o_follower, g.delta_io,
+                        theta_ref, g.k1, g.k2, g.k3, g.v_max, self.saturation_gain, self.dt,
+                        cfg.v_limit, cfg.omega_limit], np.float64)
+        pose, to_leader = kern.begin(obs_arr, theta, self.carts, init, use_robots, at)
+        orient = self.theta_ref is not None and g.k_alpha > 0
+        theta_i1 = np.arctan2(to_leader[..., 1], to_leader[..., 0]) if orient else theta
+        grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
+                             theta_i1, orient, self.leader_uses_shape, lay.obstacle_slots, par, at)
+        theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        action, self.carts, self.last_v_r = kern.finish(
+            grad, theta_r, self.carts, pose, self._include, self.speed_mode == "normalize",
+            self.turn_feedforward, cfg.dynamics == "holonomic", par)
+        return action
+
+    def _act_batch_numpy(self, obs_arr: np.ndarray) -> np.ndarray:
+        """The numpy reference path of :meth:`act_batch` (``obs_arr`` float64, checked)."""
+        cfg, g = self.config, self.gains
         obs = self.layout.unpack(obs_arr)
         B = obs_arr.shape[0]
         pose = np.concatenate(

@@ -1,0 +1,239 @@
+"""numba kernels of :class:`baselines.PotentialFieldPolicy` (see :mod:`formation_env.core.accel`).
+
+``PotentialFieldPolicy.act_batch`` is ~90 numpy calls per step on the numpy
+path (the reference). These three kernels do the same maths in the same
+floating-point order, one loop over (env, agent) each:
+
+| kernel | does | numpy reference |
+|---|---|---|
+| :func:`begin` | pose from the observation, carts re-initialised on fresh episodes, offsets to the leader | ``act_batch`` up to ``gradients`` |
+| :func:`gradient` | ∇J: shape (all pairs or observed neighbours), orientation, obstacles, goal | ``PotentialFieldPolicy.gradients`` |
+| :func:`finish` | eq. 21 cart speeds, eq. 22 cart update, Kanayama law (or the holonomic drive), clip | ``act_batch`` after ``gradients`` |
+
+The three ``arctan2`` of the step (heading, bearing to the leader, cart
+heading) stay numpy calls between the kernels: numba's ``atan2`` differs
+from numpy's (SIMD) one in the last bit. The einsum reductions of
+:mod:`formation_env.core.potentials` add their terms left to right from 0,
+which the loops here repeat, so both paths give bit-identical actions and
+carts (``tests/baselines/test_numba_policy.py``).
+
+Indices (``at``) and scalars (``par``) are packed by the caller:
+
+| ``at`` | start of | | ``par`` | value |
+|---|---|---|---|---|
+| 0 | position | | 0-5 | k_delta, k_alpha, k_g, k_o_leader, k_o_follower, delta_io |
+| 1 | others | | 6 | θ_ref [rad] |
+| 2 | desired_distances | | 7-9 | k1, k2, k3 |
+| 3 | neighbours (−1: all pairs) | | 10 | v_max [m/s] |
+| 4 | bearing | | 11 | saturation gain |
+| 5 | obstacles | | 12 | dt [s] |
+| 6 | goal | | 13, 14 | v_limit [m/s], ω_limit [rad/s] |
+| 7 | time | | | |
+| 8 | M, observed agents per agent | | | |
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_CACHE = __name__ == "baselines._numba_policy"
+_BEARING_EPS2 = 1e-12  # as in potentials.py
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=_CACHE, inline="always")
+def _wrap(a):
+    """numpy's ``wrap_angle`` (mod(a + π, 2π) − π, −π ↦ π), bit for bit.
+
+    For 0 <= a + π < 2π the modulo returns its argument exactly (fmod of a
+    smaller magnitude), so the division is skipped there: the common case.
+    """
+    s = a + _PI
+    if 0.0 <= s < _TWO_PI:
+        w = s - _PI
+    else:
+        w = s % _TWO_PI - _PI  # numba's float % follows Python's (= numpy's) signs
+    if w == -_PI:
+        return _PI
+    return w
+
+
+@njit(cache=_CACHE)
+def begin(obs, theta, carts, init, use_robots, at):
+    """Pose (B, N, 3) and the offsets to the leader (B, N, 2) from the points ∇J is taken at.
+
+    ``carts`` (B, N, 3) is overwritten by the pose in every env when ``init``,
+    else in the envs whose observed time (agent 0) is <= 0 (a new episode).
+    """
+    B, N = obs.shape[0], obs.shape[1]
+    a_pos, a_time = at[0], at[7]
+    pose = np.empty((B, N, 3))
+    to_leader = np.empty((B, N, 2))
+    for b in range(B):
+        fresh = init or np.float64(obs[b, 0, a_time]) <= 0.0
+        for i in range(N):
+            pose[b, i, 0] = obs[b, i, a_pos]
+            pose[b, i, 1] = obs[b, i, a_pos + 1]
+            pose[b, i, 2] = theta[b, i]
+            if fresh:
+                carts[b, i, 0] = pose[b, i, 0]
+                carts[b, i, 1] = pose[b, i, 1]
+                carts[b, i, 2] = pose[b, i, 2]
+        pts = pose if use_robots else carts
+        lx, ly = pts[b, 0, 0], pts[b, 0, 1]
+        for i in range(N):
+            to_leader[b, i, 0] = lx - pts[b, i, 0]
+            to_leader[b, i, 1] = ly - pts[b, i, 1]
+    return pose, to_leader
+
+
+@njit(cache=_CACHE)
+def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, orient, leader_shape,
+             slots, par, at):
+    """∇J (B, N, 2) of every agent's total potential, as ``PotentialFieldPolicy.gradients``.
+
+    ``others`` (N, N−1) are the all-pairs neighbour indices (ignored when
+    ``at[3] >= 0``: the observed ``neighbours`` field is used); ``theta_i1``
+    (B, N) is ``arctan2`` of ``to_leader`` (read only when ``orient``).
+    """
+    B, N = obs.shape[0], obs.shape[1]
+    a_pos, a_des, a_ids, a_bear, a_obs, a_goal = at[0], at[2], at[3], at[4], at[5], at[6]
+    M = at[8]
+    k_delta, k_alpha, k_g, k_ol, k_of, delta_io, theta_ref = (
+        par[0], par[1], par[2], par[3], par[4], par[5], par[6])
+    d2 = delta_io * delta_io
+    pts = pose if use_robots else carts
+    grad = np.empty((B, N, 2))
+    go0 = go1 = 0.0
+    for b in range(B):
+        for i in range(N):
+            px, py = pts[b, i, 0], pts[b, i, 1]
+            # J_δ: −Σ_m off_m (‖off_m‖² − δ_m²), summed from 0 in m order (einsum's order)
+            s0 = 0.0
+            s1 = 0.0
+            for m in range(M):
+                if a_ids < 0:
+                    j = others[i, m]
+                else:
+                    j = int(np.rint(np.float64(obs[b, i, a_ids + m])))
+                ox = pts[b, j, 0] - px
+                oy = pts[b, j, 1] - py
+                dd = np.float64(obs[b, i, a_des + m])
+                w = (ox * ox + oy * oy) - dd * dd
+                s0 += ox * w
+                s1 += oy * w
+            g0 = k_delta * -s0
+            g1 = k_delta * -s1
+            # J_α (followers; the leader's term is an explicit zero, as in numpy)
+            if orient:
+                ga0 = 0.0
+                ga1 = 0.0
+                if i != 0:
+                    tx, ty = to_leader[b, i, 0], to_leader[b, i, 1]
+                    e = _wrap((theta_ref + np.float64(obs[b, i, a_bear])) - theta_i1[b, i])
+                    r2 = tx * tx + ty * ty
+                    scale = e / r2 if r2 > _BEARING_EPS2 else 0.0
+                    ga0 = -scale * ty
+                    ga1 = scale * tx
+                g0 = g0 + k_alpha * ga0
+                g1 = g1 + k_alpha * ga1
+            # J_o: obstacle points are observed relative to the robot's own position
+            qx = np.float64(obs[b, i, a_pos])
+            qy = np.float64(obs[b, i, a_pos + 1])
+            s0 = 0.0
+            s1 = 0.0
+            for k in range(slots):
+                c = a_obs + 3 * k
+                tx = (qx + np.float64(obs[b, i, c])) - px
+                ty = (qy + np.float64(obs[b, i, c + 1])) - py
+                sq = tx * tx + ty * ty
+                w = sq - d2 if (np.float64(obs[b, i, c + 2]) > 0.5 and sq < d2) else 0.0
+                s0 += tx * w
+                s1 += ty * w
+            o0 = -s0
+            o1 = -s1
+            k_o = k_ol if i == 0 else k_of
+            grad[b, i, 0] = g0 + k_o * o0
+            grad[b, i, 1] = g1 + k_o * o1
+            if i == 0:
+                go0, go1 = o0, o1
+        if not leader_shape:  # the leader follows J_o and J_g only
+            tx = (np.float64(obs[b, 0, a_pos]) + np.float64(obs[b, 0, a_goal])) - pts[b, 0, 0]
+            ty = (np.float64(obs[b, 0, a_pos + 1]) + np.float64(obs[b, 0, a_goal + 1])) - pts[b, 0, 1]
+            sq = tx * tx + ty * ty
+            grad[b, 0, 0] = k_ol * go0 + k_g * (-tx * sq)
+            grad[b, 0, 1] = k_ol * go1 + k_g * (-ty * sq)
+    return grad
+
+
+@njit(cache=_CACHE)
+def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomic, par):
+    """Eq. 21 speeds, eq. 22 carts and the actions, as the end of ``act_batch``.
+
+    Returns ``action (B, N, 2) float32`` (clipped to [-1, 1], zero where not
+    ``include``), the new carts (B, N, 3) and ``v_r`` (B, N) [m/s].
+    """
+    B, N = grad.shape[0], grad.shape[1]
+    k1, k2, k3, v_max, gain, dt, v_limit, w_limit = (
+        par[7], par[8], par[9], par[10], par[11], par[12], par[13], par[14])
+    action = np.empty((B, N, 2), np.float32)
+    new = np.empty((B, N, 3))
+    v_r = np.empty((B, N))
+    norm = np.empty(N)
+    for b in range(B):
+        top = -np.inf
+        nan = False
+        for i in range(N):
+            g0, g1 = grad[b, i, 0], grad[b, i, 1]
+            norm[i] = math.sqrt(g0 * g0 + g1 * g1)
+            r = norm[i] if include[i] else 0.0
+            if math.isnan(r):
+                nan = True  # np.max propagates NaN; v_r is then 0 (top > 0 is False)
+            elif r > top:
+                top = r
+        if nan:
+            top = np.nan
+        for i in range(N):
+            if normalize:
+                v = (norm[i] / top if top > 0 else 0.0) * v_max
+            else:
+                v = gain * norm[i]
+                if v > v_max:
+                    v = v_max
+            th_r = carts[b, i, 2] if v <= 0.0 else theta_r[b, i]  # no gradient: keep heading
+            if not include[i]:
+                v = 0.0
+            v_r[b, i] = v
+            prev = carts[b, i, 2]
+            cx = carts[b, i, 0] + v * math.cos(th_r) * dt
+            cy = carts[b, i, 1] + v * math.sin(th_r) * dt
+            new[b, i, 0] = cx
+            new[b, i, 1] = cy
+            new[b, i, 2] = th_r
+            if holonomic:
+                a0 = ((cx - pose[b, i, 0]) / dt) / v_limit
+                a1 = ((cy - pose[b, i, 1]) / dt) / v_limit
+            else:
+                w_r = _wrap(th_r - prev) / dt if feedforward else 0.0
+                th = pose[b, i, 2]
+                c, s = math.cos(th), math.sin(th)
+                dx = cx - pose[b, i, 0]
+                dy = cy - pose[b, i, 1]
+                e1 = c * dx + s * dy
+                e2 = -s * dx + c * dy
+                e3 = _wrap(th_r - th)
+                a0 = (v * math.cos(e3) + k1 * e1) / v_limit
+                a1 = ((w_r + k2 * v * e2) + k3 * v * math.sin(e3)) / w_limit
+            if not include[i]:
+                a0 = 0.0
+                a1 = 0.0
+            # np.clip, NaN passing through
+            a0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
+            a1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
+            action[b, i, 0] = a0
+            action[b, i, 1] = a1
+    return action, new, v_r
