@@ -100,14 +100,19 @@ def orientation_gradient_from_offsets(
     return g
 
 
+def _leader_offsets(p: np.ndarray, theta_ref, leader: int):
+    """``p_leader − p_i`` (..., N, 2) and θ_ref broadcast over the agents."""
+    theta_ref = np.asarray(theta_ref)
+    if theta_ref.ndim:
+        theta_ref = theta_ref[..., None]
+    return p[..., leader : leader + 1, :] - p, theta_ref
+
+
 def orientation_gradient(
     p: np.ndarray, alpha: np.ndarray, theta_ref: np.ndarray | float, leader: int = 0
 ) -> np.ndarray:
     """∇_{p_i} J_α for every agent (B, N, 2); the leader's row is zero."""
-    to_leader = p[..., leader : leader + 1, :] - p
-    theta_ref = np.asarray(theta_ref)
-    if theta_ref.ndim:
-        theta_ref = theta_ref[..., None]
+    to_leader, theta_ref = _leader_offsets(p, theta_ref, leader)
     g = orientation_gradient_from_offsets(to_leader, alpha, theta_ref)
     g[..., leader, :] = 0.0
     return g
@@ -117,10 +122,7 @@ def orientation_potential(
     p: np.ndarray, alpha: np.ndarray, theta_ref: np.ndarray | float, leader: int = 0
 ) -> np.ndarray:
     """J_α = ½ Σ_{i≠leader} e_i², shape (B,)."""
-    to_leader = p[..., leader : leader + 1, :] - p
-    theta_ref = np.asarray(theta_ref)
-    if theta_ref.ndim:
-        theta_ref = theta_ref[..., None]
+    to_leader, theta_ref = _leader_offsets(p, theta_ref, leader)
     e = bearing_errors_from_offsets(to_leader, alpha, theta_ref)
     e[..., leader] = 0.0
     return 0.5 * np.einsum("...i,...i->...", e, e)

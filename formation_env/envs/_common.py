@@ -18,6 +18,14 @@ def build_config(config: FormationConfig | None, overrides: dict) -> FormationCo
     return config.replace(**overrides) if overrides else config
 
 
+def make_single_world(config, render_mode, max_cycles, overrides):
+    """The validated config, render mode and the batch-of-one world an adapter wraps."""
+    if max_cycles is not None:
+        overrides["max_cycles"] = max_cycles
+    config = build_config(config, overrides)
+    return config, check_render_mode(render_mode), FormationWorld(config, batch_size=1)
+
+
 def check_render_mode(render_mode: str | None) -> str | None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}.")

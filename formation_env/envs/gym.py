@@ -6,8 +6,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ..core import FormationConfig, FormationWorld
-from ._common import RenderMixin, build_config, check_action_array, check_render_mode
+from ..core import FormationConfig
+from ._common import RenderMixin, check_action_array, make_single_world
 
 
 class FormationGymEnv(RenderMixin, gymnasium.Env):
@@ -41,11 +41,9 @@ class FormationGymEnv(RenderMixin, gymnasium.Env):
         max_cycles: int | None = None,
         **overrides,
     ):
-        if max_cycles is not None:
-            overrides["max_cycles"] = max_cycles
-        self.config = build_config(config, overrides)
-        self.render_mode = check_render_mode(render_mode)
-        self.world = FormationWorld(self.config, batch_size=1)
+        self.config, self.render_mode, self.world = make_single_world(
+            config, render_mode, max_cycles, overrides
+        )
         n = self.config.n_agents
         low, high = self.world.observation_bounds()
         self.observation_space = spaces.Box(np.tile(low, n), np.tile(high, n), dtype=np.float32)

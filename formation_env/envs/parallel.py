@@ -13,7 +13,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..core import FormationConfig, FormationWorld
-from ._common import RenderMixin, build_config, check_action_array, check_render_mode
+from ._common import RenderMixin, check_action_array, make_single_world
 
 
 class FormationParallelEnv(RenderMixin, ParallelEnv):
@@ -106,11 +106,9 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         max_cycles: int | None = None,
         **overrides,
     ):
-        if max_cycles is not None:
-            overrides["max_cycles"] = max_cycles
-        self.config = build_config(config, overrides)
-        self.render_mode = check_render_mode(render_mode)
-        self.world = FormationWorld(self.config, batch_size=1)
+        self.config, self.render_mode, self.world = make_single_world(
+            config, render_mode, max_cycles, overrides
+        )
         n = self.config.n_agents
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
