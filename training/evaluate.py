@@ -65,8 +65,8 @@ def baseline_scores(config: FormationConfig, n_episodes: int, start: int = 0) ->
 
 
 # ---------------------------------------------------------------- command line
-TABLE = ("final_distance_error", "mean_distance_error", "final_tracking_error", "control_effort",
-         "agent_collisions", "obstacle_collisions", "success")
+TABLE = ("final_distance_error", "mean_distance_error", "final_tracking_error", "final_orientation_error",
+         "control_effort", "agent_collisions", "obstacle_collisions", "success")
 
 
 def compare(models: list[str], n_episodes: int, standard: bool = False, start: int = 0) -> str:
@@ -105,6 +105,9 @@ def compare(models: list[str], n_episodes: int, standard: bool = False, start: i
         cells = []
         for k in TABLE:
             v = sc[k]
+            if np.isnan(v):
+                cells.append("–")
+                continue
             rel = "" if name == "baseline" or not base[k] else f" ({100 * (v / base[k] - 1):+.0f} %)"
             cells.append(f"{v:.4g}{rel}")
         out.append(f"| {name} | " + " | ".join(cells) + " |")
