@@ -38,7 +38,6 @@ module imports without it; only constructing :class:`FormationVecEnv` needs it.
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import numpy as np
@@ -116,6 +115,10 @@ class _BatchedRows:
 
     def applied_action(self, actions) -> np.ndarray:
         """(B, N, 2) action the world applies for the policy's (B·N, 2) rows."""
+        return np.clip(self._unclipped_action(actions), -1.0, 1.0)
+
+    def _unclipped_action(self, actions) -> np.ndarray:
+        """:meth:`applied_action` before the clip (``FormationWorld.step`` clips it the same way)."""
         try:
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -126,18 +129,67 @@ class _BatchedRows:
                 f"N = {self.n_agents} robots, 2 each), got {a.shape}."
             )
         a = a.reshape(self.n_worlds, self.n_agents, 2)
-        if not np.all(np.isfinite(a)):
+        # x·0 is NaN exactly where x is NaN or ±inf. (np.isfinite, min and max run AVX-512
+        # loops here after which the world's kernels ran ~12 % slower on the Xeon we measure on.)
+        if np.isnan(np.add.reduce(a.reshape(-1) * 0.0)):
             raise ValueError("actions contain NaN or infinite values; actions must be finite.")
         if self.baseline is not None:
             # Called every step on every world, in order: the baseline's reference carts
             # advance here and re-initialise where the observation's time is 0.
             a = self.baseline.act_batch(self.obs) + a
-        return np.clip(a, -1.0, 1.0)
+        return a
 
     def step_worlds(self, actions):
-        res = self.world.step(self.applied_action(actions))
+        res = self.world.step(self._unclipped_action(actions))  # the world clips to [-1, 1]
         self.obs = self.world.observe()
         return res
+
+    def rows(self, obs: np.ndarray) -> np.ndarray:
+        """(B·N, D) observations to return from (B, N, D) ``obs`` (a fresh array every step).
+
+        ``observe()`` allocates a new array on every call and nothing writes into
+        it, so the rows are returned as a view of it; only with ``residual`` (whose
+        baseline acts on ``self.obs`` at the next step) a copy is returned, so that
+        a caller editing the returned array cannot change what the baseline sees.
+        """
+        rows = obs.reshape(self.n_rows, -1)
+        return rows.copy() if self.residual else rows
+
+
+class _RowInfo(dict):
+    """An empty info dict reused for one row while its episode runs.
+
+    Any write into it records the row in ``dirty``, and the env gives that row
+    a new empty dict at its next step, so no key ever reaches a later step.
+    Copies and pickles are plain dicts.
+    """
+
+    __slots__ = ("_row", "_dirty")
+
+    def __init__(self, row: int, dirty: list):
+        super().__init__()
+        self._row = row
+        self._dirty = dirty
+
+    def __setitem__(self, key, value):
+        self._dirty.append(self._row)
+        super().__setitem__(key, value)
+
+    def update(self, *args, **kwargs):
+        self._dirty.append(self._row)
+        super().update(*args, **kwargs)
+
+    def setdefault(self, key, default=None):
+        self._dirty.append(self._row)
+        return super().setdefault(key, default)
+
+    def __ior__(self, other):
+        self._dirty.append(self._row)
+        super().update(other)
+        return self
+
+    def __reduce__(self):
+        return (dict, (dict(self),))
 
 
 class FormationVecEnv(_SB3VecEnv):
@@ -159,6 +211,14 @@ class FormationVecEnv(_SB3VecEnv):
     (bool) and ``episode_metrics`` (the world's final ``distance_error`` [m],
     ``collisions`` over the episode [count]).
 
+    ## What is fresh each step
+    | returned | each step |
+    |---|---|
+    | observations, rewards, dones | new arrays: one kept from step t is not changed by step t + 1 |
+    | the infos list | a new list |
+    | a done row's info | a new dict |
+    | a running row's info | the same empty dict as at that row's previous step (building B·N new dicts cost more than the wrapper's whole step); a write into it (a wrapper adding a key) is tracked and the row gets a new empty dict at its next step, so keys never carry over |
+
     ``set_options(options)`` applies ``options`` (the first row's, all worlds
     share them) at the next explicit ``reset()``; automatic resets use none.
     """
@@ -178,6 +238,8 @@ class FormationVecEnv(_SB3VecEnv):
         self._pending_seed: int | None = None
         self._actions = None
         self._collisions = np.zeros(self.core.n_worlds, np.int64)
+        self._dirty: list[int] = []  # rows whose reused info dict was written into
+        self._row_infos = [_RowInfo(r, self._dirty) for r in range(self.core.n_rows)]
         super().__init__(self.core.n_rows, self.core.single_observation_space,
                          self.core.single_action_space)
 
@@ -215,7 +277,7 @@ class FormationVecEnv(_SB3VecEnv):
         self.reset_infos = [{} for _ in range(self.num_envs)]
         if self._renderer is not None:
             self._renderer.reset(self.world)
-        return obs.reshape(self.num_envs, -1).copy()
+        return self.core.rows(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
@@ -224,18 +286,25 @@ class FormationVecEnv(_SB3VecEnv):
         if self._actions is None:
             raise ValueError("step_wait() called without step_async(actions).")
         core, N = self.core, self.core.n_agents
-        res = core.step_worlds(self._actions)
+        # core.step_worlds without its observe(): the observation is taken once, below, after
+        # the auto-reset (twice where a world ended: its terminal observation first). The same
+        # calls in the same order, so the same numbers; measured ~8 % faster at B = 1024 than
+        # observing right after the step (see benchmarks/throughput.py).
+        res = self.world.step(core._unclipped_action(self._actions))
         self._actions = None
-        self._collisions += (res.sense["agent_hits"].sum(-1) // 2 + res.sense["obstacle_hits"].sum(-1))
+        self._count_collisions(res.sense["agent_hits"], res.sense["obstacle_hits"])
         done = res.terminated | res.truncated
-        obs = core.obs
         rewards = res.rewards.reshape(-1).astype(np.float32)
         dones = np.repeat(done, N)
-        # One fresh dict per row (wrappers may write into them); ``repeat`` is the cheapest loop.
-        infos: list[dict[str, Any]] = [{} for _ in itertools.repeat(None, self.num_envs)]
-        if np.any(done):
+        if self._dirty:  # someone wrote into a reused dict: those rows get new empty ones
+            for r in set(self._dirty):
+                self._row_infos[r] = _RowInfo(r, self._dirty)
+            self._dirty.clear()
+        infos: list[dict[str, Any]] = self._row_infos.copy()
+        if done.any():
             from .core import metrics
 
+            obs = self.world.observe()
             ids = np.flatnonzero(done)
             d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances)
             for k, b in enumerate(ids):
@@ -246,13 +315,25 @@ class FormationVecEnv(_SB3VecEnv):
                                         "TimeLimit.truncated": trunc, "episode_metrics": ep}
             self.world.reset(env_ids=ids)
             self._collisions[ids] = 0
-            core.obs = obs = self.world.observe()
+        core.obs = obs = self.world.observe()
         if self._renderer is not None:
             if done[0]:
                 self._renderer.reset(self.world)
             else:
                 self._renderer.record(self.world)
-        return obs.reshape(self.num_envs, -1).copy(), rewards, dones, infos
+        return core.rows(obs), rewards, dones, infos
+
+    def _count_collisions(self, agent_hits: np.ndarray, obstacle_hits: np.ndarray) -> None:
+        """Add this step's collisions (robot pairs + robot-obstacle contacts) of each world.
+
+        Skipped where nothing was hit (``any`` is a fast scan; a sum over the short
+        robot axis costs ~10x more), per world it is
+        ``agent_hits.sum(-1) // 2 + obstacle_hits.sum(-1)``.
+        """
+        if agent_hits.any():
+            self._collisions += np.einsum("bi->b", agent_hits) // 2
+        if obstacle_hits.any():
+            self._collisions += np.einsum("bi->b", obstacle_hits)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -303,7 +384,13 @@ class FormationVecEnv(_SB3VecEnv):
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_renderer"] = None
+        d.pop("_row_infos", None)  # rebuilt on unpickling (tracking needs the _RowInfo type)
+        d["_dirty"] = []
         return d
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._row_infos = [_RowInfo(r, self._dirty) for r in range(self.core.n_rows)]
 
 
 # ---------------------------------------------------------------- Gymnasium
@@ -369,7 +456,7 @@ class FormationGymVectorEnv(_gym_vector_base()):
             raise ValueError(f"seed must be an int or None (one seed for the whole batch), got {seed!r}.")
         obs = self.core.reset_all(seed, options)
         self._autoreset[:] = False
-        return obs.reshape(self.num_envs, -1).copy(), {}
+        return self.core.rows(obs), {}
 
     def step(self, actions):
         from gymnasium.vector import AutoresetMode
@@ -405,7 +492,7 @@ class FormationGymVectorEnv(_gym_vector_base()):
             self._autoreset[:] = False
         else:
             self._autoreset = done
-        return (obs.reshape(self.num_envs, -1).copy(), rewards.reshape(-1),
+        return (self.core.rows(obs), rewards.reshape(-1),
                 np.repeat(term, N), np.repeat(trunc, N), infos)
 
     def render(self):

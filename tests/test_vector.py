@@ -209,3 +209,147 @@ def test_ppo_runs_on_the_native_env():
     model.learn(3 * 128 * env.num_envs)
     assert model.num_timesteps == 3 * 128 * env.num_envs
     assert len(model.ep_info_buffer) > 0
+
+
+# ------------------------------------------------- reused infos, fresh arrays
+_END_KEYS = {"terminal_observation", "TimeLimit.truncated", "episode_metrics"}
+
+
+def _tagging_wrapper():
+    """A VecEnvWrapper that records the inner env's infos, then writes into every row's info."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class Tagger(VecEnvWrapper):
+        def __init__(self, venv):
+            super().__init__(venv)
+            self.t = 0
+            self.seen = []
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            self.t += 1
+            self.seen.append((done.copy(), [dict(i) for i in infos]))
+            for r, info in enumerate(infos):  # every way of adding a key to a dict
+                if r % 4 == 0:
+                    info["tag"] = self.t
+                elif r % 4 == 1:
+                    info.update(tag=self.t)
+                elif r % 4 == 2:
+                    info.setdefault("tag", self.t)
+                else:
+                    info |= {"tag": self.t}
+            return obs, rew, done, infos
+
+    return Tagger
+
+
+def test_reused_infos_never_carry_keys_into_a_later_step_under_vecmonitor():
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    inner = FormationVecEnv("ObstacleTracking", 3, seed=1, substeps=5, max_cycles=4)
+    N = inner.config.n_agents
+    tagger = _tagging_wrapper()(inner)
+    env = VecMonitor(tagger)
+    env.reset()
+    rng = np.random.default_rng(0)
+    ends = 0
+    for t in range(1, 15):
+        push = rng.uniform(-1, 1, (env.num_envs, 2))
+        push[:N] = [1.0, 0.0] if t > 8 else push[:N]  # world 0 may leave the arena: other ends
+        _, _, done, infos = env.step(push)
+        raw_done, raw = tagger.seen[-1]
+        for r in range(env.num_envs):
+            if raw_done[r]:
+                assert set(raw[r]) == _END_KEYS  # a new dict with exactly the end-of-episode keys
+                assert set(infos[r]) == _END_KEYS | {"tag", "episode"}
+            else:
+                assert raw[r] == {}  # nothing left from the tags written one step earlier
+                assert set(infos[r]) == {"tag"}
+            assert infos[r]["tag"] == t
+        ends += int(done.sum())
+    assert ends >= 3 * env.num_envs  # several episode ends of every row
+
+
+def test_running_rows_reuse_their_dicts_and_done_rows_get_new_ones():
+    env = FormationVecEnv("OrientedAggregation", 2, seed=0, **SHORT)
+    env.reset()
+    zero = np.zeros((env.num_envs, 2))
+    _, _, _, first = env.step(zero)
+    _, _, _, second = env.step(zero)
+    assert second is not first and all(a is b for a, b in zip(first, second))
+    second[3]["stale"] = 1  # a write into a reused dict...
+    _, _, _, third = env.step(zero)
+    assert third[3] == {} and third[3] is not second[3]  # ...gives that row a new one
+    assert second[3] == {"stale": 1}  # the caller's dict is left as it was
+    for _ in range(SHORT["max_cycles"] - 3):
+        _, _, done, last = env.step(zero)
+    assert done.all() and all(set(i) == _END_KEYS for i in last)
+    assert not any(a is b for a, b in zip(last, third))
+    _, _, _, after = env.step(zero)
+    assert after == [{}] * env.num_envs
+    import copy
+    import pickle
+
+    assert type(copy.copy(after[0])) is dict and type(pickle.loads(pickle.dumps(after[0]))) is dict
+    clone = pickle.loads(pickle.dumps(env))
+    _, _, _, infos = clone.step(zero)
+    infos[0]["x"] = 1
+    _, _, _, infos = clone.step(zero)
+    assert infos[0] == {}
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_returned_arrays_are_not_changed_by_later_steps(residual):
+    # SB3's off-policy algorithms keep the previous step's observation until the next one.
+    env = FormationVecEnv("ObstacleTracking", 2, seed=3, residual=residual, **SHORT)
+    obs = env.reset()
+    kept = [(obs, obs.copy())]
+    rng = np.random.default_rng(1)
+    for _ in range(2 * SHORT["max_cycles"]):  # through an auto-reset
+        prev = obs
+        obs, rew, done, _ = env.step(rng.uniform(-0.3, 0.3, (env.num_envs, 2)))
+        assert not np.shares_memory(obs, prev)
+        kept += [(x, x.copy()) for x in (obs, rew, done)]
+    for now, then in kept:
+        np.testing.assert_array_equal(now, then)
+
+
+def test_editing_returned_observations_does_not_change_the_residual_baseline():
+    outs = []
+    for scribble in (False, True):
+        env = FormationVecEnv("ObstacleTracking", 2, seed=5, residual=True, **SHORT)
+        obs = env.reset()
+        zero = np.zeros((env.num_envs, 2))
+        for _ in range(3):
+            if scribble:
+                obs[:] = 123.0  # a caller normalising in place
+            obs, rew, _, _ = env.step(zero)
+        outs.append((obs.copy(), rew.copy()))
+    np.testing.assert_array_equal(outs[0][0], outs[1][0])
+    np.testing.assert_array_equal(outs[0][1], outs[1][1])
+
+
+def test_vecenv_steps_like_the_world_through_auto_resets_with_sensor_noise():
+    # Observe, reset, observe in the order the world would be driven by hand: same draws.
+    env = FormationVecEnv("NoisyTracking", 2, seed=7, substeps=5, max_cycles=3)
+    N = env.config.n_agents
+    world = FormationWorld(env.config, 2, seed=7)
+    world.reset()
+    np.testing.assert_array_equal(env.reset(), world.observe().reshape(2 * N, -1))
+    rng = np.random.default_rng(2)
+    for _ in range(8):
+        a = rng.uniform(-1, 1, (2 * N, 2))
+        obs, rew, done, infos = env.step(a)
+        res = world.step(a.reshape(2, N, 2))
+        d = res.terminated | res.truncated
+        if d.any():
+            terminal = world.observe()
+            world.reset(env_ids=np.flatnonzero(d))
+            for b in np.flatnonzero(d):
+                np.testing.assert_array_equal(infos[b * N]["terminal_observation"], terminal[b, 0])
+        np.testing.assert_array_equal(obs, world.observe().reshape(2 * N, -1))
+        np.testing.assert_array_equal(rew, res.rewards.reshape(-1).astype(np.float32))
+        np.testing.assert_array_equal(done, np.repeat(d, N))
