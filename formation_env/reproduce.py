@@ -353,7 +353,11 @@ def reproduce(out: str | Path = "results", n_seeds: int | None = None, horizon_s
         for k in extra:
             r.setdefault(k, "")
     md, csv_path = write_tables(rows, out)
-    (out / "scores.json").write_text(json.dumps(rows, indent=1, default=float))
+    from ._versions import package_versions
+
+    (out / "scores.json").write_text(
+        json.dumps({"package_versions": package_versions(), "rows": rows}, indent=1, default=float)
+    )
     if gif and "7b" in chosen:
         from baselines import PotentialFieldPolicy
 

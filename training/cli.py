@@ -3,6 +3,7 @@
     formation-train training/configs/ppo_oriented_aggregation.yaml --out runs/ppo_oa
     formation-train training/configs/ppo_oriented_aggregation.yaml --out runs/ppo_oa \\
         --resume runs/ppo_oa/checkpoints/model_200000_steps.zip
+    formation-train training/configs/ppo_oriented_aggregation.yaml --out runs/ppo_oa --resume last
     formation-train recipe.yaml --out runs/quick --set total_timesteps=20000 --set n_envs=4
 """
 
@@ -19,7 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="formation-train", description=__doc__.splitlines()[0])
     parser.add_argument("recipe", nargs="?", help="a YAML recipe, or the name of one in training/configs")
     parser.add_argument("--out", help="run directory (default: runs/<recipe name>)")
-    parser.add_argument("--resume", help="checkpoint zip to continue from")
+    parser.add_argument("--resume", help="checkpoint zip to continue from, or 'last' for the run's newest")
     parser.add_argument("--timesteps", type=int, help="override total_timesteps")
     parser.add_argument("--seed", type=int, help="override seed")
     parser.add_argument("--n-envs", type=int, help="override n_envs (worlds)")

@@ -186,7 +186,9 @@ def load_recipe(path: str | Path) -> Recipe:
 def save_recipe(recipe: Recipe, path: str | Path) -> None:
     import yaml
 
-    Path(path).write_text(yaml.safe_dump(recipe.to_dict(), sort_keys=False))
+    from .persist import atomic_write_text
+
+    atomic_write_text(path, yaml.safe_dump(recipe.to_dict(), sort_keys=False))
 
 
 def parse_override(text: str) -> tuple[str, object]:

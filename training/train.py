@@ -29,6 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .persist import (
+    atomic_write,
+    atomic_write_text,
+    latest_checkpoint,
+    make_checkpoint_callback,
+    save_model_atomic,
+    vecnormalize_path,
+    write_versions,
+)
 from .recipe import Recipe, save_recipe
 
 
@@ -165,22 +174,21 @@ def sidecar(recipe: Recipe) -> dict:
 
 def save_model(model, path: Path, recipe: Recipe) -> Path:
     path = Path(path)
-    model.save(str(path.with_suffix("")))
-    path.with_suffix(".json").write_text(json.dumps(sidecar(recipe), indent=2))
-    return path.with_suffix(".zip")
+    zip_path = save_model_atomic(model, path)
+    atomic_write_text(path.with_suffix(".json"), json.dumps(sidecar(recipe), indent=2))
+    return zip_path
 
 
 # ----------------------------------------------------------------- callbacks
 def _callbacks(recipe: Recipe, out: Path):
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import CallbackList
 
     from .callbacks import FormationEvalCallback
 
     cbs = []
     rows = recipe.n_envs * recipe.train_config().n_agents
     if recipe.checkpoint_freq:
-        cbs.append(CheckpointCallback(max(1, recipe.checkpoint_freq // rows), str(out / "checkpoints"),
-                                      name_prefix="model", save_vecnormalize=True))
+        cbs.append(make_checkpoint_callback(max(1, recipe.checkpoint_freq // rows), out / "checkpoints"))
     if recipe.eval_freq:
         cbs.append(FormationEvalCallback(recipe, out, recipe.eval_freq))
     return CallbackList(cbs)
@@ -191,14 +199,23 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
     """Run ``recipe``, writing into ``out_dir``; returns the path of ``final_model.zip``.
 
     ``resume``: a checkpoint zip of this run (its ``vecnormalize_*.pkl`` beside it is
-    loaded too); training continues up to ``total_timesteps`` from its step count.
+    loaded too), or ``"last"`` for the run's newest complete checkpoint (what an
+    interrupted run should do); training continues up to ``total_timesteps`` from its
+    step count. ``config.yaml`` and ``versions.json`` (the packages that made the run)
+    are written first.
     """
     import torch
 
     torch.set_num_threads(recipe.torch_threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if resume == "last":
+        resume = latest_checkpoint(out)
+        if resume is None:
+            raise ValueError(f"--resume last: no checkpoint in {str(out / 'checkpoints')!r} yet; "
+                             "start the run without --resume.")
     save_recipe(recipe, out / "config.yaml")
+    write_versions(out)
     tb = str(out / "tb")
     env = make_env(recipe)
     if resume is not None:
@@ -221,7 +238,7 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
                 reset_num_timesteps=reset_steps, tb_log_name="run")
     final = save_model(model, out / "final_model.zip", recipe)
     if recipe.normalize_reward:
-        env.save(str(out / "final_vecnormalize.pkl"))
+        atomic_write(out / "final_vecnormalize.pkl", env.save)
     env.close()
     return final
 
@@ -232,8 +249,7 @@ def _load_for_resume(recipe: Recipe, ckpt: Path, env, tb: str):
     if not ckpt.is_file():
         raise ValueError(f"Checkpoint {str(ckpt)!r} does not exist; pass a checkpoints/model_<n>_steps.zip.")
     if recipe.normalize_reward:
-        stem = ckpt.stem.replace("model_", "model_vecnormalize_", 1)
-        stats = ckpt.with_name(stem + ".pkl")
+        stats = vecnormalize_path(ckpt)
         if stats.is_file():
             env = VecNormalize.load(str(stats), env.venv)
     model = _algo_class(recipe).load(str(ckpt), env=env, device="cpu", tensorboard_log=tb)

@@ -214,7 +214,10 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                                   split.policy_seeds[k], float(shape_tol), float(orientation_tol),
                                   traj, keep_trajectories))
     results = _run_tasks(tasks, int(workers), progress, mp_context)
+    from .._versions import package_versions
+
     settings = {
+        "package_versions": package_versions(),
         "episodes": int(episodes), "horizon": horizon,
         "max_cycles": {v: make_config(v, **overrides[v]).max_cycles for v in names},
         "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),

@@ -43,6 +43,7 @@ def make_reference(path=None, episodes: int = SPLIT_SIZE, variants="all", worker
                        "every variant, full horizon. Regenerate with the command below.",
         "command": COMMAND,
         "version": res.settings["version"],
+        "package_versions": res.settings["package_versions"],
         "episodes_per_variant": int(episodes),
         "split_size": SPLIT_SIZE,
         "shape_tol": res.settings["shape_tol"],
