@@ -238,6 +238,10 @@ class FormationVecEnv(_SB3VecEnv):
         self._pending_seed: int | None = None
         self._actions = None
         self._collisions = np.zeros(self.core.n_worlds, np.int64)
+        # All pairs: per robot, agent hits + 2 x obstacle hits summed over the episode (see
+        # _count_collisions); None in the neighbour mode, which counts per step.
+        self._hits = (np.zeros((self.core.n_worlds, self.core.n_agents), np.int64)
+                      if cfg.neighbours is None else None)
         self._dirty: list[int] = []  # rows whose reused info dict was written into
         self._row_infos = [_RowInfo(r, self._dirty) for r in range(self.core.n_rows)]
         super().__init__(self.core.n_rows, self.core.single_observation_space,
@@ -274,6 +278,8 @@ class FormationVecEnv(_SB3VecEnv):
         self._reset_seeds()
         self._reset_options()
         self._collisions[:] = 0
+        if self._hits is not None:
+            self._hits[:] = 0
         self.reset_infos = [{} for _ in range(self.num_envs)]
         if self._renderer is not None:
             self._renderer.reset(self.world)
@@ -308,13 +314,15 @@ class FormationVecEnv(_SB3VecEnv):
             ids = np.flatnonzero(done)
             d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances)
             for k, b in enumerate(ids):
-                ep = {"distance_error": float(d_err[k]), "collisions": int(self._collisions[b])}
+                ep = {"distance_error": float(d_err[k]), "collisions": self._episode_collisions(b)}
                 trunc = bool(res.truncated[b] and not res.terminated[b])
                 for i in range(N):
                     infos[b * N + i] = {"terminal_observation": obs[b, i].copy(),
                                         "TimeLimit.truncated": trunc, "episode_metrics": ep}
             self.world.reset(env_ids=ids)
             self._collisions[ids] = 0
+            if self._hits is not None:
+                self._hits[ids] = 0
         core.obs = obs = self.world.observe()
         if self._renderer is not None:
             if done[0]:
@@ -326,14 +334,27 @@ class FormationVecEnv(_SB3VecEnv):
     def _count_collisions(self, agent_hits: np.ndarray, obstacle_hits: np.ndarray) -> None:
         """Add this step's collisions (robot pairs + robot-obstacle contacts) of each world.
 
-        Skipped where nothing was hit (``any`` is a fast scan; a sum over the short
-        robot axis costs ~10x more), per world it is
-        ``agent_hits.sum(-1) // 2 + obstacle_hits.sum(-1)``.
+        Per world and step that is ``agent_hits.sum(-1) // 2 + obstacle_hits.sum(-1)``.
+        With all pairs observed, ``agent_hits`` counts every overlapping pair twice (the
+        distance is symmetric bit for bit), so the episode's total is
+        ``(Σ agent_hits + 2 Σ obstacle_hits) // 2`` over robots and steps: accumulated
+        per robot here (elementwise adds) and reduced once per episode, because a sum
+        over the short robot axis every step cost ~30 µs at B = 1024. In the neighbour
+        mode the hits are not symmetric and the per-step form is used.
         """
-        if agent_hits.any():
-            self._collisions += np.einsum("bi->b", agent_hits) // 2
-        if obstacle_hits.any():
-            self._collisions += np.einsum("bi->b", obstacle_hits)
+        if self._hits is not None:
+            self._hits += agent_hits
+            if obstacle_hits.any():
+                self._hits += obstacle_hits
+                self._hits += obstacle_hits
+            return
+        self._collisions += agent_hits.sum(-1) // 2 + obstacle_hits.sum(-1)
+
+    def _episode_collisions(self, b: int) -> int:
+        """Collisions of world ``b`` since its episode began [count]."""
+        if self._hits is not None:
+            return int(self._hits[b].sum() // 2)
+        return int(self._collisions[b])
 
     def close(self) -> None:
         if self._renderer is not None:

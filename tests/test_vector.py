@@ -353,3 +353,33 @@ def test_vecenv_steps_like_the_world_through_auto_resets_with_sensor_noise():
         np.testing.assert_array_equal(obs, world.observe().reshape(2 * N, -1))
         np.testing.assert_array_equal(rew, res.rewards.reshape(-1).astype(np.float32))
         np.testing.assert_array_equal(done, np.repeat(d, N))
+
+
+@pytest.mark.parametrize("neighbours", [None, 2])
+def test_episode_collisions_are_the_per_step_count(neighbours):
+    # Robots spawned on top of each other and of obstacles: many hits of both kinds.
+    from formation_env.core import FormationConfig, Obstacle, make_formation
+
+    cfg = FormationConfig(
+        formation=make_formation("line", 5, spacing=0.5), neighbours=neighbours,
+        obstacles=(Obstacle(((0.0, 0.0, 1.0, 0.5, 0.3),)), Obstacle.circle((0.5, -0.5), 0.4)),
+        spawn_half_extent=0.6, spawn_min_separation=0.0, robot_radius=0.3, max_cycles=7,
+        substeps=5)
+    env = FormationVecEnv(cfg, 3, seed=2)
+    world = FormationWorld(cfg, 3, seed=2)
+    env.reset()
+    world.reset()
+    counts, reported = np.zeros(3, np.int64), []
+    rng = np.random.default_rng(0)
+    for _ in range(3 * cfg.max_cycles):
+        a = rng.uniform(-1, 1, (env.num_envs, 2))
+        _, _, done, infos = env.step(a)
+        res = world.step(a.reshape(3, 5, 2))
+        counts += res.sense["agent_hits"].sum(-1) // 2 + res.sense["obstacle_hits"].sum(-1)
+        d = res.terminated | res.truncated
+        for b in np.flatnonzero(d):
+            assert infos[b * 5]["episode_metrics"]["collisions"] == counts[b]
+            reported.append(int(counts[b]))
+        counts[d] = 0
+        world.reset(env_ids=np.flatnonzero(d))
+    assert len(reported) >= 9 and sum(reported) > 0
