@@ -211,7 +211,7 @@ class Renderer:
 
 
 def save_animation(frames: list[np.ndarray], path: str, fps: int = 20) -> str:
-    """Write frames (each (H, W, 3) uint8) as a GIF (``.gif``) or MP4 (``.mp4``, needs ffmpeg)."""
+    """Write frames (each (H, W, 3) uint8) as a GIF (``.gif``) or MP4 (``.mp4``: the ``video`` extra)."""
     import imageio.v2 as imageio
 
     if not frames:
@@ -219,6 +219,13 @@ def save_animation(frames: list[np.ndarray], path: str, fps: int = 20) -> str:
     if str(path).endswith(".gif"):
         imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
     else:
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError as exc:
+            raise ValueError(
+                f"Writing {path!r} needs ffmpeg: pip install 'formation-env[video]' "
+                "(imageio-ffmpeg), or write a .gif instead."
+            ) from exc
         imageio.mimsave(path, frames, fps=fps)
     return str(path)
 

@@ -39,3 +39,13 @@ def test_record_episode_writes_gif(tmp_path):
 
     frames = imageio.mimread(path)
     assert len(frames) == 5
+
+
+def test_save_animation_writes_mp4(tmp_path):
+    import imageio.v2 as imageio
+
+    from formation_env.rendering import save_animation
+
+    frames = [np.full((64, 64, 3), 20 * i, np.uint8) for i in range(8)]
+    path = save_animation(frames, str(tmp_path / "ep.mp4"), fps=8)
+    assert imageio.get_reader(path).count_frames() == 8
