@@ -292,10 +292,11 @@ class FormationVecEnv(_SB3VecEnv):
         if self._actions is None:
             raise ValueError("step_wait() called without step_async(actions).")
         core, N = self.core, self.core.n_agents
-        # core.step_worlds without its observe(): the observation is taken once, below, after
-        # the auto-reset (twice where a world ended: its terminal observation first). The same
-        # calls in the same order, so the same numbers; measured ~8 % faster at B = 1024 than
-        # observing right after the step (see benchmarks/throughput.py).
+        # core.step_worlds without its observe(): the observation is taken once, below (where
+        # a world ended: the terminal observation of the whole batch from the step's cached
+        # sensing, then only the reset worlds observed again). The same numbers as observing
+        # the whole batch after the auto-reset; ~8 % faster at B = 1024 than observing right
+        # after the step (see benchmarks/throughput.py).
         res = self.world.step(core._unclipped_action(self._actions))
         self._actions = None
         self._count_collisions(res.sense["agent_hits"], res.sense["obstacle_hits"])
@@ -307,10 +308,11 @@ class FormationVecEnv(_SB3VecEnv):
                 self._row_infos[r] = _RowInfo(r, self._dirty)
             self._dirty.clear()
         infos: list[dict[str, Any]] = self._row_infos.copy()
+        obs = None
         if done.any():
             from .core import metrics
 
-            obs = self.world.observe()
+            obs = self.world.observe()  # the step's sensing is cached: no new sense pass
             ids = np.flatnonzero(done)
             d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances)
             for k, b in enumerate(ids):
@@ -323,7 +325,16 @@ class FormationVecEnv(_SB3VecEnv):
             self._collisions[ids] = 0
             if self._hits is not None:
                 self._hits[ids] = 0
-        core.obs = obs = self.world.observe()
+            if self.config.sensor_noise == 0:
+                # Only the reset worlds changed: observe just those (the rows observe()[ids]
+                # would give) instead of sensing and observing the whole batch again. With
+                # sensor noise the draws depend on the batch, so there the batch is observed.
+                obs[ids] = self.world.observe(ids)
+            else:
+                obs = None
+        if obs is None:
+            obs = self.world.observe()
+        core.obs = obs
         if self._renderer is not None:
             if done[0]:
                 self._renderer.reset(self.world)

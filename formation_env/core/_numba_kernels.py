@@ -424,3 +424,57 @@ def nearest_neighbours(pose, k, coords):
                 dy = coords[i, 1] - coords[j, 1]
                 desired[b, i, m] = math.sqrt(dx * dx + dy * dy)
     return nbr, desired
+
+
+@njit(cache=_CACHE)
+def fused_step(pose, action, command, steps, cycles, fail_step, anchored, any_anchored, consts,
+               substeps, lo, hi, appear_step, goal_table, has_goal, nbr, desired, parts,
+               part_mask, use_obstacles, weights):
+    """A whole noise-free unicycle step in one call: clip, dynamics (``substeps`` times), the
+    step counters, sensing and the rewards with no orientation term (θ_ref unset).
+
+    The same arithmetic as :func:`unicycle_substep`, :func:`sense` and :func:`rewards`
+    called one after the other (they are called here), so the same numbers.
+    ``consts`` = (v_limit, omega_limit, dt, offset, robot_radius); ``steps`` and
+    ``cycles`` are advanced in place, ``command`` written. Returns
+    ``pose, outside, a, goal, others, dist, nearest, obstacle_dist, obstacle_hits,
+    agent_hits, clearance, formation_error, terms, total``.
+    """
+    B, N = pose.shape[0], pose.shape[1]
+    a = np.empty((B, N, 2))
+    for b in range(B):
+        for i in range(N):
+            for k in range(2):
+                v = action[b, i, k]
+                if v < -1.0:
+                    v = -1.0
+                elif v > 1.0:
+                    v = 1.0
+                a[b, i, k] = v
+    frozen = np.empty((B, N), np.bool_)
+    zero = np.zeros((B, N))
+    outside = np.zeros(B, np.bool_)
+    for _ in range(substeps):
+        for b in range(B):
+            for i in range(N):
+                frozen[b, i] = fail_step[b, i] <= steps[b] or (any_anchored and anchored[i])
+        pose, outside = unicycle_substep(pose, a, consts[0], consts[1], consts[2], consts[3],
+                                         frozen, zero, zero, 0.0, command, lo, hi)
+        for b in range(B):
+            steps[b] += 1
+    O = appear_step.shape[1]
+    active = np.empty((B, O), np.bool_)
+    goal = np.empty((B, 2))
+    last = goal_table.shape[0] - 1
+    for b in range(B):
+        cycles[b] += 1
+        for o in range(O):
+            active[b, o] = appear_step[b, o] <= steps[b]
+        k = min(steps[b], last)
+        goal[b, 0] = goal_table[k, 0]
+        goal[b, 1] = goal_table[k, 1]
+    others, dist, nearest, od, ohits, ahits, clearance, ferr = sense(
+        pose, nbr, desired, parts, part_mask, active, use_obstacles, consts[4])
+    terms, total = rewards(pose, a, ferr, zero, ahits, ohits, goal, has_goal, weights)
+    return (pose, outside, a, goal, others, dist, nearest, od, ohits, ahits, clearance, ferr,
+            terms, total)

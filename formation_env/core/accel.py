@@ -4,8 +4,9 @@ The pure-numpy code in :mod:`formation_env.core.world` is the reference.
 When numba (the ``fast`` extra: ``pip install 'formation-env[fast]'``) is
 importable, :class:`~formation_env.core.FormationWorld` runs three compiled
 kernels instead (dynamics; pairwise offsets, nearest obstacle points, hits
-and rewards; observation assembly) that compute the same quantities in the
-same order, so results agree with the numpy path to float round-off (the
+and rewards; observation assembly; for noise-free unicycles with all pairs
+observed and θ_ref unset, the whole step in one call) that compute the same
+quantities in the same order, so results agree with the numpy path to float round-off (the
 tests in ``tests/core/test_accel.py`` check both paths against each other).
 
 | how to choose | effect |

@@ -187,6 +187,11 @@ class FormationWorld:
         self._arena_lo = np.asarray(config.arena_center, float) - config.arena_half_size
         self._arena_hi = np.asarray(config.arena_center, float) + config.arena_half_size
         self._unused_noise = np.zeros((B, N))
+        # The one-call numba step covers the common case; the others take _step_numba.
+        self._fusable = (config.dynamics == "unicycle" and config.actuator_noise == 0
+                         and config.theta_ref is None and config.neighbours is None)
+        self._fused_consts = np.array([self._v_limit, self._omega_limit, self._dt, self._offset,
+                                       float(config.robot_radius)])
         self._no_orientation = np.zeros((B, N))
         self._cache = None
 
@@ -370,6 +375,10 @@ class FormationWorld:
         ``action`` (B, N, 2) normalised to [-1, 1] (values outside are clipped).
         """
         cfg = self.config
+        if accel._enabled and self._fusable:
+            a = np.asarray(action, dtype=float)
+            if a.shape == self._action_shape:
+                return self._step_fused(np.ascontiguousarray(a))
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
         if accel._enabled and cfg.dynamics == "unicycle":
             return self._step_numba(a)
@@ -407,6 +416,31 @@ class FormationWorld:
             terminated = outside
         truncated = (self.cycles >= cfg.max_cycles) & ~terminated
         return StepResult(rewards, terms, terminated, truncated, outside, sense)
+
+    def _step_fused(self, action: np.ndarray) -> StepResult:
+        """The whole step in one numba call (unicycles, no noise, all pairs, θ_ref unset)."""
+        cfg = self.config
+        (self.pose, outside, a, goal, others, dist, nearest, d, obstacle_hits, hits, clearance,
+         ferr, terms_arr, total) = accel.kernels().fused_step(
+            self.pose, action, self.command, self.steps, self.cycles, self.fail_step,
+            self._anchored, self._any_anchored, self._fused_consts, cfg.substeps, self._arena_lo,
+            self._arena_hi, self.appear_step, self._goal_table, self._has_goal, self._nbr_all,
+            self._desired_all, self.parts, self.part_mask, bool(self._n_obstacles),
+            self._reward_weights)
+        sense = self._cache = {
+            "others": others, "dist": dist, "neighbours": self._nbr_all,
+            "desired": self._desired_all, "formation_error": ferr, "nearest": nearest,
+            "obstacle_dist": d, "obstacle_hits": obstacle_hits, "agent_hits": hits,
+            "clearance": clearance, "goal": goal,
+        }
+        if cfg.terminate_on_collision:
+            collided = np.any(hits + obstacle_hits > 0, axis=-1)
+            terminated = outside | collided
+        else:
+            terminated = outside
+        truncated = (self.cycles >= cfg.max_cycles) & ~terminated
+        return StepResult(total, dict(zip(_REWARD_NAMES, terms_arr)), terminated, truncated,
+                          outside, sense)
 
     def _step_numba(self, a: np.ndarray) -> StepResult:
         """``step`` on the numba kernels (unicycles): the same numbers as the numpy path."""
@@ -483,20 +517,31 @@ class FormationWorld:
         """
         if self._cache is not None:
             return self._cache
+        self._cache = self._compute_sense(None)
+        return self._cache
+
+    def _compute_sense(self, ids) -> dict:
+        """:meth:`_sense` of the envs ``ids`` (an index array; None: all), not cached."""
         cfg = self.config
-        pos = self.pose[..., :2]
+        if ids is None:
+            pose, parts, part_mask, steps = self.pose, self.parts, self.part_mask, self.steps
+            active = self.active_obstacles()
+        else:
+            pose, parts, part_mask = self.pose[ids], self.parts[ids], self.part_mask[ids]
+            steps = self.steps[ids]
+            active = self.appear_step[ids] <= steps[:, None]
+        pos = pose[..., :2]
         if cfg.neighbours is None:
             nbr, desired = self._nbr_all, self._desired_all
         elif accel._enabled:
-            nbr, desired = accel.kernels().nearest_neighbours(self.pose, cfg.neighbours,
+            nbr, desired = accel.kernels().nearest_neighbours(pose, cfg.neighbours,
                                                               self._coords)
         else:
             nbr = self._neighbour_indices(pos)
             desired = self._distances[self._rows[None], nbr]
-        active = self.active_obstacles()
         if accel._enabled:
             others, dist, nearest, d, obstacle_hits, hits, clearance, ferr = accel.kernels().sense(
-                self.pose, nbr, desired, self.parts, self.part_mask, active,
+                pose, nbr, desired, parts, part_mask, active,
                 bool(self._n_obstacles), float(cfg.robot_radius))
         else:
             if cfg.neighbours is None:
@@ -506,7 +551,7 @@ class FormationWorld:
             dist = np.sqrt(np.einsum("bnmk,bnmk->bnm", others, others))
             ferr = None
             if self._n_obstacles:
-                nearest, d = nearest_points(pos, self.parts, self.part_mask)
+                nearest, d = nearest_points(pos, parts, part_mask)
                 d = np.where(active[:, None, :], d, np.inf)
                 obstacle_hits = (d < cfg.robot_radius).sum(-1)
                 clearance = d.min(-1) if d.shape[-1] else np.full(pos.shape[:2], np.inf)
@@ -516,7 +561,7 @@ class FormationWorld:
                 obstacle_hits = np.zeros(pos.shape[:2], np.int64)
                 clearance = np.full(pos.shape[:2], np.inf)
             hits = (dist < 2 * cfg.robot_radius).sum(-1)
-        self._cache = {
+        return {
             "others": others,
             "dist": dist,
             "neighbours": nbr,
@@ -527,9 +572,8 @@ class FormationWorld:
             "obstacle_hits": obstacle_hits,
             "agent_hits": hits,
             "clearance": clearance,
-            "goal": self.goal(),
+            "goal": self._goal_table[np.minimum(steps, len(self._goal_table) - 1)],
         }
-        return self._cache
 
     def _rewards(self, sense: dict, a: np.ndarray):
         cfg, w = self.config, self.config.rewards
@@ -563,8 +607,13 @@ class FormationWorld:
         total = sum(terms.values())
         return total, terms
 
-    def observe(self) -> np.ndarray:
+    def observe(self, env_ids=None) -> np.ndarray:
         """(B, N, D) float32 observations; see :class:`ObservationLayout`.
+
+        ``env_ids`` (an index array) observes only those envs: (len(env_ids), N, D), the
+        same rows as ``observe()[env_ids]`` (their sensing is computed afresh, not cached).
+        With ``sensor_noise`` > 0 the generator's draws depend on how many envs are
+        observed, so there a subset draws other noise than the full batch would.
 
         Values are computed in float64 and written into one float32 buffer whose constant
         fields come from a template, then clipped in place. This gives the same numbers as
@@ -572,18 +621,23 @@ class FormationWorld:
         float32 values).
         """
         cfg, sl = self.config, self._slices
-        sense = self._sense()
-        B, N = self.batch_size, self.n_agents
+        if env_ids is None:
+            sense, pose, command, tsec = self._sense(), self.pose, self.command, self.time()
+        else:
+            ids = np.asarray(env_ids, dtype=np.intp).reshape(-1)
+            sense = self._compute_sense(ids)
+            pose, command, tsec = self.pose[ids], self.command[ids], self.steps[ids] * cfg.dt
+        B, N = pose.shape[0], self.n_agents
         noise = cfg.sensor_noise
         if accel._enabled and noise == 0:
             low, high = self.observation_bounds()
             obs = np.empty((B, N, self.obs_dim), np.float32)
             return accel.kernels().observe(
-                obs, self._obs_template(), self.pose, self.command, sense["others"],
+                obs, self._obs_template(), pose, command, sense["others"],
                 sense["neighbours"], sense["desired"], cfg.neighbours is not None, sense["goal"],
-                self._has_goal, self.time(), sense["nearest"], sense["obstacle_dist"],
+                self._has_goal, tsec, sense["nearest"], sense["obstacle_dist"],
                 cfg.obstacle_slots, float(cfg.sensing_range), low, high, self._field_starts())
-        pos = self.pose[..., :2]
+        pos = pose[..., :2]
         obs = np.empty((B, N, self.obs_dim), np.float32)
         obs[:] = self._obs_template()
         o_pos, o_others, o_leader = pos, sense["others"].reshape(B, N, -1), pos[:, :1] - pos
@@ -596,10 +650,10 @@ class FormationWorld:
             goal_noise = noise * rng.standard_normal((B, N, 2))
             o_goal = goal_noise if o_goal is None else o_goal + goal_noise
         obs[..., sl["position"]] = o_pos
-        th = self.pose[..., 2]
+        th = pose[..., 2]
         obs[..., sl["heading"].start] = np.cos(th)
         obs[..., sl["heading"].start + 1] = np.sin(th)
-        obs[..., sl["command"]] = self.command
+        obs[..., sl["command"]] = command
         obs[..., sl["others"]] = o_others
         obs[..., sl["leader"]] = o_leader
         if cfg.neighbours is not None:
@@ -623,7 +677,7 @@ class FormationWorld:
             self.rng.standard_normal((B, N, K, 2))
         if o_goal is not None:
             obs[..., sl["goal"]] = o_goal
-        obs[..., sl["time"].start] = self.time()[:, None]
+        obs[..., sl["time"].start] = tsec[:, None]
         low, high = self.observation_bounds()
         return np.clip(obs, low, high, out=obs)  # the template's fields are inside already
 

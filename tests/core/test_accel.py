@@ -222,3 +222,53 @@ def test_grid_neighbour_kernel_matches_the_exhaustive_search(n, k, spread):
     ref = np.argsort(d2, axis=-1, kind="stable")[..., :k]
     np.testing.assert_array_equal(nbr, ref)
     np.testing.assert_array_equal(desired, dist[np.arange(n)[None, :, None], ref])
+
+
+@pytest.mark.parametrize("numba_on", [False, True])
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_observing_a_subset_of_envs_gives_those_rows_of_the_full_observation(
+        variant, numba_on, restore_switch):
+    accel.use_numba(numba_on)
+    cfg = VARIANTS[variant](max_cycles=30)
+    if cfg.sensor_noise > 0:  # the noise draws depend on how many envs are observed
+        cfg = cfg.replace(sensor_noise=0.0)
+    for neighbours in (None, 3):
+        w = FormationWorld(cfg.replace(neighbours=neighbours), 5, seed=2)
+        w.reset()
+        rng = np.random.default_rng(0)
+        for t in range(12):
+            w.step(rng.uniform(-1, 1, (5, cfg.n_agents, 2)))
+            if t == 6:
+                w.reset(env_ids=[1, 3])  # the subset then starts a new episode
+            full = w.observe()
+            for ids in ([1, 3], [4], np.array([0, 2, 3, 4])):
+                sub = w.observe(ids)
+                assert sub.shape == (len(ids),) + full.shape[1:]
+                np.testing.assert_array_equal(sub, full[ids])
+            # The subset is not cached: the full observation is unchanged afterwards.
+            np.testing.assert_array_equal(w.observe(), full)
+
+
+def test_one_call_numba_step_matches_with_substeps_anchors_and_collisions(restore_switch):
+    # θ_ref unset and no noise: the fused kernel runs (clip, 3 substeps, frozen robots, hits).
+    cfg = FormationConfig(
+        formation=make_formation("line", 5, spacing=0.5), offset=0.05, anchored=(2,),
+        obstacles=(Obstacle(((0.0, 0.0, 1.0, 0.5, 0.3),)), Obstacle.circle((0.5, -0.5), 0.4)),
+        spawn_half_extent=0.6, spawn_min_separation=0.0, robot_radius=0.3, substeps=3,
+        terminate_on_collision=True, max_cycles=20, failure_time=(0.1, 0.5),
+    )
+    assert FormationWorld(cfg, 1)._fusable
+    hits = ended = 0
+    for out in _step_both(cfg, B=4, steps=30, action_scale=1.5):
+        _assert_same(*out)
+        ref, fast = out[0], out[1]
+        np.testing.assert_array_equal(fast.steps, ref.steps)
+        np.testing.assert_array_equal(fast.cycles, ref.cycles)
+        hits += int(out[2].sense["agent_hits"].sum() + out[2].sense["obstacle_hits"].sum())
+        done = out[2].terminated | out[2].truncated
+        ended += int(done.sum())
+        if done.any():
+            ids = np.flatnonzero(done)
+            ref.reset(env_ids=ids)
+            fast.reset(env_ids=ids)
+    assert hits > 0 and ended > 0
