@@ -175,19 +175,25 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         # N·(terms + 4) numpy scalar conversions; agents are always all N (they end together).
         rew = res.rewards[0].tolist()
         names = list(res.terms)
-        term_rows = zip(*[res.terms[k][0].tolist() for k in names])  # N tuples of terms
-        ah = res.sense["agent_hits"][0].tolist()
-        oh = res.sense["obstacle_hits"][0].tolist()
-        failed = (self.world.fail_step[0] <= self.world.steps[0]).tolist()
+        cols = [v[0].tolist() for v in res.terms.values()]  # one list per term, N values each
+        if len(names) == 5:  # the world's five terms: dict displays, ~2x faster than dict(zip)
+            n0, n1, n2, n3, n4 = names
+            term_dicts = [{n0: t0, n1: t1, n2: t2, n3: t3, n4: t4}
+                          for t0, t1, t2, t3, t4 in zip(*cols)]
+        else:
+            term_dicts = [dict(zip(names, t)) for t in zip(*cols)]
+        sense, now = res.sense, int(self.world.steps[0])
         infos = {
             a: {
-                "reward_terms": dict(zip(names, t)),
+                "reward_terms": t,
                 "agent_collisions": h,
                 "obstacle_collisions": o,
-                "failed": f,
+                "failed": f <= now,
                 "left_arena": left,
             }
-            for a, t, h, o, f in zip(agents, term_rows, ah, oh, failed)
+            for a, t, h, o, f in zip(agents, term_dicts, sense["agent_hits"][0].tolist(),
+                                     sense["obstacle_hits"][0].tolist(),
+                                     self.world.fail_step[0].tolist())
         }
         observations = dict(zip(agents, obs))  # (D,) views of the one observation array
         rewards = dict(zip(agents, rew))
