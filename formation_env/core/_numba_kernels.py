@@ -429,16 +429,19 @@ def nearest_neighbours(pose, k, coords):
 @njit(cache=_CACHE)
 def fused_step(pose, action, command, steps, cycles, fail_step, anchored, any_anchored, consts,
                substeps, lo, hi, appear_step, goal_table, has_goal, nbr, desired, parts,
-               part_mask, use_obstacles, weights):
+               part_mask, use_obstacles, weights, obs_template, obs_low, obs_high, obs_at,
+               obstacle_slots, sensing_range):
     """A whole noise-free unicycle step in one call: clip, dynamics (``substeps`` times), the
     step counters, sensing and the rewards with no orientation term (θ_ref unset).
 
     The same arithmetic as :func:`unicycle_substep`, :func:`sense` and :func:`rewards`
     called one after the other (they are called here), so the same numbers.
     ``consts`` = (v_limit, omega_limit, dt, offset, robot_radius); ``steps`` and
-    ``cycles`` are advanced in place, ``command`` written. Returns
-    ``pose, outside, a, goal, others, dist, nearest, obstacle_dist, obstacle_hits,
-    agent_hits, clearance, formation_error, terms, total``.
+    ``cycles`` are advanced in place, ``command`` written. With an ``obs_template``
+    of N rows it also fills the observations, as :func:`observe` does (an empty
+    template skips them). Returns ``pose, outside, a, goal, others, dist, nearest,
+    obstacle_dist, obstacle_hits, agent_hits, clearance, formation_error, terms, total,
+    obs`` (obs (B, N, D) float32, or (0, 0, 0) when skipped).
     """
     B, N = pose.shape[0], pose.shape[1]
     a = np.empty((B, N, 2))
@@ -476,5 +479,14 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, any_an
     others, dist, nearest, od, ohits, ahits, clearance, ferr = sense(
         pose, nbr, desired, parts, part_mask, active, use_obstacles, consts[4])
     terms, total = rewards(pose, a, ferr, zero, ahits, ohits, goal, has_goal, weights)
+    if obs_template.shape[0] == N:
+        tsec = np.empty(B)
+        for b in range(B):
+            tsec[b] = steps[b] * consts[2]
+        obs = observe(np.empty((B, N, obs_template.shape[1]), np.float32), obs_template, pose,
+                      command, others, nbr, desired, False, goal, has_goal, tsec, nearest, od,
+                      obstacle_slots, sensing_range, obs_low, obs_high, obs_at)
+    else:
+        obs = np.empty((0, 0, 0), np.float32)
     return (pose, outside, a, goal, others, dist, nearest, od, ohits, ahits, clearance, ferr,
-            terms, total)
+            terms, total, obs)

@@ -190,6 +190,8 @@ class FormationWorld:
         # The one-call numba step covers the common case; the others take _step_numba.
         self._fusable = (config.dynamics == "unicycle" and config.actuator_noise == 0
                          and config.theta_ref is None and config.neighbours is None)
+        self._no_template, self._no_bounds = np.zeros((0, 0), np.float32), np.zeros(0, np.float32)
+        self._ready_obs = None  # (sense cache, observations) from the one-call step
         self._fused_consts = np.array([self._v_limit, self._omega_limit, self._dt, self._offset,
                                        float(config.robot_radius)])
         self._no_orientation = np.zeros((B, N))
@@ -420,19 +422,26 @@ class FormationWorld:
     def _step_fused(self, action: np.ndarray) -> StepResult:
         """The whole step in one numba call (unicycles, no noise, all pairs, θ_ref unset)."""
         cfg = self.config
+        if cfg.sensor_noise == 0:  # the next observe() is computed in the same call
+            template, (low, high) = self._obs_template(), self.observation_bounds()
+        else:
+            template, low, high = self._no_template, self._no_bounds, self._no_bounds
         (self.pose, outside, a, goal, others, dist, nearest, d, obstacle_hits, hits, clearance,
-         ferr, terms_arr, total) = accel.kernels().fused_step(
+         ferr, terms_arr, total, obs) = accel.kernels().fused_step(
             self.pose, action, self.command, self.steps, self.cycles, self.fail_step,
             self._anchored, self._any_anchored, self._fused_consts, cfg.substeps, self._arena_lo,
             self._arena_hi, self.appear_step, self._goal_table, self._has_goal, self._nbr_all,
             self._desired_all, self.parts, self.part_mask, bool(self._n_obstacles),
-            self._reward_weights)
+            self._reward_weights, template, low, high, self._field_starts(), cfg.obstacle_slots,
+            float(cfg.sensing_range))
         sense = self._cache = {
             "others": others, "dist": dist, "neighbours": self._nbr_all,
             "desired": self._desired_all, "formation_error": ferr, "nearest": nearest,
             "obstacle_dist": d, "obstacle_hits": obstacle_hits, "agent_hits": hits,
             "clearance": clearance, "goal": goal,
         }
+        # observe() hands this out once, while the sensing it was computed from is the cache.
+        self._ready_obs = (sense, obs) if cfg.sensor_noise == 0 else None
         if cfg.terminate_on_collision:
             collided = np.any(hits + obstacle_hits > 0, axis=-1)
             terminated = outside | collided
@@ -621,6 +630,11 @@ class FormationWorld:
         float32 values).
         """
         cfg, sl = self.config, self._slices
+        ready = self._ready_obs
+        if ready is not None:
+            self._ready_obs = None
+            if env_ids is None and ready[0] is self._cache and accel._enabled:
+                return ready[1]  # computed by the one-call step from this very state
         if env_ids is None:
             sense, pose, command, tsec = self._sense(), self.pose, self.command, self.time()
         else:
@@ -763,6 +777,7 @@ class FormationWorld:
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_cache"] = None
+        d["_ready_obs"] = None
         return d
 
 

@@ -249,9 +249,12 @@ def test_observing_a_subset_of_envs_gives_those_rows_of_the_full_observation(
             np.testing.assert_array_equal(w.observe(), full)
 
 
-def test_one_call_numba_step_matches_with_substeps_anchors_and_collisions(restore_switch):
-    # θ_ref unset and no noise: the fused kernel runs (clip, 3 substeps, frozen robots, hits).
-    cfg = FormationConfig(
+@pytest.mark.parametrize("sensor_noise", [0.0, 0.05])  # with noise observe() stays numpy
+def test_one_call_numba_step_matches_with_substeps_anchors_and_collisions(sensor_noise,
+                                                                          restore_switch):
+    # θ_ref unset and no actuator noise: the fused kernel runs (clip, 3 substeps, frozen
+    # robots, hits, and without sensor noise the observation of the next observe()).
+    cfg = FormationConfig(sensor_noise=sensor_noise,
         formation=make_formation("line", 5, spacing=0.5), offset=0.05, anchored=(2,),
         obstacles=(Obstacle(((0.0, 0.0, 1.0, 0.5, 0.3),)), Obstacle.circle((0.5, -0.5), 0.4)),
         spawn_half_extent=0.6, spawn_min_separation=0.0, robot_radius=0.3, substeps=3,
@@ -271,4 +274,9 @@ def test_one_call_numba_step_matches_with_substeps_anchors_and_collisions(restor
             ids = np.flatnonzero(done)
             ref.reset(env_ids=ids)
             fast.reset(env_ids=ids)
+            # After a reset the step's ready observation is stale and is not handed out.
+            accel.use_numba(False)
+            o_ref = ref.observe()
+            accel.use_numba(True)
+            np.testing.assert_array_equal(fast.observe(), o_ref)
     assert hits > 0 and ended > 0
