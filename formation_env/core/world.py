@@ -405,18 +405,20 @@ class FormationWorld:
             self.steps += 1
         self.cycles += 1
         self._cache = None
-        sense = self._sense()
-        rewards, terms = self._rewards(sense, a)
         lo = np.asarray(cfg.arena_center) - cfg.arena_half_size
         hi = np.asarray(cfg.arena_center) + cfg.arena_half_size
         pos = self.pose[..., :2]
         outside = np.any((pos < lo) | (pos > hi), axis=(-1, -2))
-        if cfg.terminate_on_collision:
-            collided = np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
-            terminated = outside | collided
-        else:
-            terminated = outside
-        truncated = (self.cycles >= cfg.max_cycles) & ~terminated
+        return self._finish_step(a, outside)
+
+    def _finish_step(self, a: np.ndarray, outside: np.ndarray) -> StepResult:
+        """Sensing, rewards and the episode ends after the dynamics of a step (both paths)."""
+        sense = self._sense()
+        rewards, terms = self._rewards(sense, a)
+        terminated = outside
+        if self.config.terminate_on_collision:
+            terminated = outside | np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
+        truncated = (self.cycles >= self.config.max_cycles) & ~terminated
         return StepResult(rewards, terms, terminated, truncated, outside, sense)
 
     def _step_fused(self, action: np.ndarray) -> StepResult:
@@ -472,15 +474,7 @@ class FormationWorld:
             self.steps += 1
         self.cycles += 1
         self._cache = None
-        sense = self._sense()
-        rewards, terms = self._rewards(sense, a)
-        if cfg.terminate_on_collision:
-            collided = np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
-            terminated = outside | collided
-        else:
-            terminated = outside
-        truncated = (self.cycles >= cfg.max_cycles) & ~terminated
-        return StepResult(rewards, terms, terminated, truncated, outside, sense)
+        return self._finish_step(a, outside)
 
     # ----------------------------------------------------------- sensing
     def _neighbour_indices(self, pos: np.ndarray) -> np.ndarray:
