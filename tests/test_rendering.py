@@ -49,3 +49,20 @@ def test_save_animation_writes_mp4(tmp_path):
     frames = [np.full((64, 64, 3), 20 * i, np.uint8) for i in range(8)]
     path = save_animation(frames, str(tmp_path / "ep.mp4"), fps=8)
     assert imageio.get_reader(path).count_frames() == 8
+
+
+def test_human_mode_draws_headless_and_none_mode_warns():
+    import warnings
+
+    env = formation_env.make_parallel("Tracking", render_mode="human", max_cycles=5)
+    env.reset(seed=0)
+    env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    assert env.render() is None  # drawn into the (Agg) figure, nothing returned
+    assert env._renderer is not None and env._renderer._n == 2  # the reset and one step recorded
+    env.close()
+    plain = formation_env.make_parallel("Tracking")
+    plain.reset(seed=0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert plain.render() is None
+    assert any("render_mode" in str(w.message) for w in caught)
