@@ -16,7 +16,10 @@ from formation_env.envs import FormationParallelEnv
 
 from .strategies import action_sequences, configs
 
-QUICK = settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+# CI draws the same cases every run (derandomize), so it never fails by chance; the soak
+# profile (on demand) explores new ones each time.
+QUICK = settings(max_examples=60, deadline=None, derandomize=True, database=None,
+                 suppress_health_check=list(HealthCheck))
 SOAK = settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck))
 
 
