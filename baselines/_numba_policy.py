@@ -39,27 +39,10 @@ import math
 import numpy as np
 from numba import njit
 
+from formation_env.core._numba_kernels import _wrap
+
 _CACHE = __name__ == "baselines._numba_policy"
 _BEARING_EPS2 = 1e-12  # as in potentials.py
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
-
-
-@njit(cache=_CACHE, inline="always")
-def _wrap(a):
-    """numpy's ``wrap_angle`` (mod(a + π, 2π) − π, −π ↦ π), bit for bit.
-
-    For 0 <= a + π < 2π the modulo returns its argument exactly (fmod of a
-    smaller magnitude), so the division is skipped there: the common case.
-    """
-    s = a + _PI
-    if 0.0 <= s < _TWO_PI:
-        w = s - _PI
-    else:
-        w = s % _TWO_PI - _PI  # numba's float % follows Python's (= numpy's) signs
-    if w == -_PI:
-        return _PI
-    return w
 
 
 @njit(cache=_CACHE)

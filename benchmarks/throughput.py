@@ -139,16 +139,21 @@ def ours_single(repeats, budget):
     rng = np.random.default_rng(0)
     acts = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
             for _ in range(8)]
+    return row("single", f"formation-env ParallelEnv (ObstacleTracking, {path_name()})", 1,
+               N_SINGLE, measure(cycling_step(env, acts), repeats, budget))
+
+
+def cycling_step(env, acts):
+    """A step function for a PettingZoo ParallelEnv that cycles through ``acts``, resetting at episode ends."""
     k = [0]
 
     def step():
         if not env.agents:
             env.reset()
-        env.step(acts[k[0] % 8])
+        env.step(acts[k[0] % len(acts)])
         k[0] += 1
 
-    return row("single", f"formation-env ParallelEnv (ObstacleTracking, {path_name()})", 1,
-               N_SINGLE, measure(step, repeats, budget))
+    return step
 
 
 def mpe2_single(module_name: str, repeats, budget):
@@ -164,15 +169,7 @@ def mpe2_single(module_name: str, repeats, budget):
     rng = np.random.default_rng(0)
     acts = [{a: rng.uniform(0, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
             for _ in range(8)]
-    k = [0]
-
-    def step():
-        if not env.agents:
-            env.reset()
-        env.step(acts[k[0] % 8])
-        k[0] += 1
-
-    return row("single", name, 1, N_SINGLE, measure(step, repeats, budget))
+    return row("single", name, 1, N_SINGLE, measure(cycling_step(env, acts), repeats, budget))
 
 
 def vmas_batched(scenario: str, B: int, repeats, budget):

@@ -26,8 +26,17 @@ _TWO_PI = 2.0 * math.pi
 
 @njit(cache=_CACHE, inline="always")
 def _wrap(a):
-    """numpy's ``wrap_angle``: mod(a + π, 2π) − π with Python/numpy modulo signs, −π ↦ π."""
-    w = (a + _PI) % _TWO_PI - _PI  # numba's float % follows Python's (= numpy's) signs
+    """numpy's ``wrap_angle`` (mod(a + π, 2π) − π, −π ↦ π), bit for bit.
+
+    For 0 <= a + π < 2π the modulo returns its argument exactly (fmod of a
+    smaller magnitude), so the division is skipped there: the common case.
+    The baseline's kernels (``baselines/_numba_policy.py``) use this one too.
+    """
+    s = a + _PI
+    if 0.0 <= s < _TWO_PI:
+        w = s - _PI
+    else:
+        w = s % _TWO_PI - _PI  # numba's float % follows Python's (= numpy's) signs
     if w == -_PI:
         return _PI
     return w

@@ -160,7 +160,7 @@ def test_the_numpy_path_never_touches_the_kernels(restore_switch, monkeypatch):
 
 
 def test_kernel_wrap_is_numpys_wrap_angle_bit_for_bit():
-    from baselines._numba_policy import _wrap
+    from formation_env.core._numba_kernels import _wrap  # shared by the core and the baseline
 
     rng = np.random.default_rng(0)
     edge = [0.0, -0.0, math.pi, -math.pi, 2 * math.pi, -2 * math.pi, 3 * math.pi, -3 * math.pi,
