@@ -56,6 +56,15 @@ OBJECT_KWARGS = ("rollout_buffer_class", "rollout_buffer_kwargs", "replay_buffer
                  "action_noise")
 
 
+def _register_named_terms(overrides: dict) -> None:
+    """Register the clearance terms of :mod:`training.safety` when ``overrides`` weighs one of them."""
+    from .safety import CLEARANCE_TERMS, register_clearance_terms
+
+    rewards = overrides.get("rewards") if isinstance(overrides, dict) else None
+    if isinstance(rewards, dict) and any(name in rewards for name in CLEARANCE_TERMS):
+        register_clearance_terms()
+
+
 def _integer(name: str, v, low: int, high: int | None = None) -> None:
     if isinstance(v, bool) or not isinstance(v, int) or v < low or (high is not None and v > high):
         rng = f">= {low}" if high is None else f"in [{low}, {high}]"
@@ -243,11 +252,13 @@ class Recipe:
     def train_config(self):
         from formation_env import make_config
 
+        _register_named_terms(self.env_overrides)
         return make_config(self.variant, **self.env_overrides)
 
     def eval_config(self):
         from formation_env import make_config
 
+        _register_named_terms(self.eval_overrides or {})
         return make_config(self.variant, **(self.eval_overrides or {}))
 
     def replace(self, **changes) -> Recipe:

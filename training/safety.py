@@ -21,9 +21,11 @@ table (idempotent); afterwards a recipe can weigh them like any term::
 
     env_overrides: {rewards: {collision: 50.0, clearance: 2.0, agent_clearance: 2.0}}
 
-The table lives in ``formation_env.core.rewards`` (the core's owner decides
-whether these become built-in terms); until then a recipe that names them
-loads only in a process that called :func:`register_clearance_terms`.
+The table lives in ``formation_env.core.rewards``; a recipe whose
+``env_overrides`` or ``eval_overrides`` weighs one of these terms registers
+them when it builds its config (:meth:`training.recipe.Recipe.train_config`),
+so ``formation-train`` needs no extra step. Other code calls
+:func:`register_clearance_terms` first.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np
 
 from formation_env.core import REWARD_TERMS, RewardTerm, register_reward_term
 
+CLEARANCE_TERMS = ("clearance", "agent_clearance")
 CLEARANCE_MARGIN = 0.2  # [m] distance beyond contact from which the penalty starts (2 robot radii)
 
 
