@@ -77,11 +77,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", **debug)
     p = sub.add_parser("benchmark", help="score policies on the variants' fixed evaluation splits")
     p.add_argument("--policy", action="append", default=None,
-                   help="baseline | zero | random | model.zip | module:callable (repeatable; default baseline). "
-                        "module:callable imports and runs that code")
+                   help="baseline | zero | random | model.zip | zoo:<variant>/<entry>[/<seed>] | rllib:<dir> | "
+                        "module:callable (repeatable; default baseline). module:callable imports and runs that code")
     p.add_argument("--variants", nargs="+", default=["paper"],
                    help="all | paper | names or ids (space- or comma-separated)")
     p.add_argument("--episodes", type=_count(1), default=None, help="episodes per variant (default: the split, 50)")
+    p.add_argument("--start", type=_count(0), default=0,
+                   help="first split episode (default 0); e.g. 10 to skip the episodes that selected a model")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="env setting on top of every row's, e.g. substeps=5 or rewards.collision=50 (value read "
+                        "as JSON; repeatable). Models are scored at their recorded settings by default")
     p.add_argument("--horizon", default=None,
                    help="decisions per episode (int) or a fraction of the variant's (e.g. 0.1)")
     p.add_argument("--workers", type=_count(1), default=None, help="processes (default: os.cpu_count())")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 from stable_baselines3.common.callbacks import BaseCallback
@@ -54,6 +55,7 @@ class FormationEvalCallback(BaseCallback):
         self.history: list[dict] = []
 
     def _on_training_start(self) -> None:
+        self._t0 = time.time()
         self._last = self.num_timesteps
         if self.baseline is None:
             self.baseline = baseline_scores(self.config, self.recipe.eval_episodes)
@@ -99,9 +101,9 @@ class FormationEvalCallback(BaseCallback):
         allowed = admissible(scores, self.baseline, self.recipe.best_constraints)
         if allowed and not math.isnan(key) and key < self.best:
             self.best = key
-            save_model(self.model, self.out / "best_model.zip", self.recipe)
+            save_model(self.model, self.out / "best_model.zip", self.recipe, time.time() - self._t0)
             save_best(self.out, self.recipe.best_metric, key, self.num_timesteps)
-        row = {"timesteps": int(self.num_timesteps), "eval": scores, "baseline": self.baseline,
+        row = {"timesteps": int(self.num_timesteps), "wall_time_s": round(time.time() - self._t0, 1), "eval": scores, "baseline": self.baseline,
                "admissible": allowed}
         self.history.append(row)
         with open(self.out / "evaluations.jsonl", "a") as f:

@@ -38,25 +38,38 @@ def save_model_atomic(model, path: str | Path) -> Path:
     return atomic_write(Path(path).with_suffix(".zip"), model.save)
 
 
-def sidecar(recipe) -> dict:
+def sidecar(recipe, model=None, wall_time_s: float | None = None) -> dict:
     """What the benchmark reads next to a model (``<model>.json``; only keys it accepts).
 
     ``policy_kwargs`` let the benchmark rebuild the network and load the weights
-    without unpickling anything; the variant and the settings the model was trained
-    at are in the run's ``config.yaml``.
+    without unpickling anything. ``settings`` records the variant and every env
+    override the model was trained at (``train_overrides``: the recipe's
+    ``env_overrides``) and evaluated / selected at (``overrides``: its
+    ``eval_overrides``, ``{}`` for the standard split settings), and the split
+    episodes that selected it (``selected_on``: [first, last + 1]); the benchmark
+    evaluates the model at ``overrides`` by default. ``training`` has the
+    env-steps done (``model.num_timesteps``) when ``model`` is given, and the
+    training's wall time so far [s] when ``wall_time_s`` is.
     """
     side = {"algorithm": recipe.algo.upper(), "residual": bool(recipe.residual),
             "policy_kwargs": {"net_arch": list(recipe.net_arch), "log_std_init": float(recipe.log_std_init)}}
     if recipe.residual:
         side["residual_scale"] = float(recipe.residual_scale)
+    side["settings"] = {"variant": recipe.variant, "overrides": dict(recipe.eval_overrides or {}),
+                        "train_overrides": dict(recipe.env_overrides),
+                        "selected_on": [0, int(recipe.eval_episodes)]}
+    if model is not None:
+        side["training"] = {"timesteps": int(model.num_timesteps)}
+        if wall_time_s is not None:
+            side["training"]["wall_time_s"] = round(float(wall_time_s), 1)
     return side
 
 
-def save_model(model, path: str | Path, recipe) -> Path:
-    """``model`` as ``path`` (.zip) plus its sidecar ``.json``, both atomically."""
+def save_model(model, path: str | Path, recipe, wall_time_s: float | None = None) -> Path:
+    """``model`` as ``path`` (.zip) plus its sidecar ``.json`` (see :func:`sidecar`), both atomically."""
     path = Path(path)
     zip_path = save_model_atomic(model, path)
-    atomic_write_text(path.with_suffix(".json"), json.dumps(sidecar(recipe), indent=2))
+    atomic_write_text(path.with_suffix(".json"), json.dumps(sidecar(recipe, model, wall_time_s), indent=2))
     return zip_path
 
 

@@ -244,6 +244,7 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
     import torch
 
     torch.set_num_threads(recipe.torch_threads)
+    t_start = time.time()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} is a file, not a directory.")
@@ -279,7 +280,7 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
         remaining = recipe.total_timesteps
     model.learn(remaining, callback=_callbacks(recipe, out, ckpt is not None), progress_bar=progress_bar,
                 reset_num_timesteps=ckpt is None, tb_log_name="run")
-    final = save_model(model, out / "final_model.zip", recipe)
+    final = save_model(model, out / "final_model.zip", recipe, time.time() - t_start)
     if recipe.normalize_reward:
         save_vecnormalize(env, out / "final_vecnormalize.json")
     env.close()

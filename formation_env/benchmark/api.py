@@ -22,6 +22,7 @@ import copy
 import hashlib
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -36,8 +37,16 @@ from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
 from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult, run_episode
 from .journal import Journal, check_out_dir, inside
-from .policies import load_policy, policy_label
+from .policies import load_policy, policy_label, recorded_settings
 from .report import markdown_report, save_trajectory, write_all
+from .settings import (
+    canonical,
+    merge_overrides,
+    plan_rows,
+    reference_spec_index,
+    row_info,
+    sets_to_overrides,
+)
 from .splits import SPLIT_SIZE, make_split
 
 
@@ -57,12 +66,12 @@ def resolve_variants(variants) -> list[str]:
     return out
 
 
-def horizon_overrides(variant: str, horizon) -> dict:
+def horizon_overrides(variant: str, horizon, overrides: dict | None = None) -> dict:
     """Config overrides for ``horizon``.
 
     None: the variant's ``max_cycles``; an int: that many decisions; a float
-    in (0, 1]: that fraction of the variant's ``max_cycles`` (so ``1`` is one
-    decision and ``1.0`` the full horizon).
+    in (0, 1]: that fraction of the ``max_cycles`` of the variant at
+    ``overrides`` (so ``1`` is one decision and ``1.0`` the full horizon).
     """
     if horizon is None:
         return {}
@@ -74,7 +83,7 @@ def horizon_overrides(variant: str, horizon) -> dict:
         return {"max_cycles": int(horizon)}
     h = float(horizon)
     if 0.0 < h <= 1.0:
-        return {"max_cycles": max(1, int(round(make_config(variant).max_cycles * h)))}
+        return {"max_cycles": max(1, int(round(make_config(variant, **(overrides or {})).max_cycles * h)))}
     if h > 1.0 and h.is_integer():
         return {"max_cycles": int(h)}
     raise ValueError(f"horizon {horizon!r} must be an int >= 1 (decisions) or a fraction in (0, 1].")
@@ -144,7 +153,7 @@ class BenchmarkResult:
     | summary | {(policy, variant): {metric: {mean, std, ci_low, ci_high, n}}} |
     | policies, variants | labels in the order given |
     | reference | the policy the ratios refer to (``baseline`` if given, else the first) |
-    | settings | episodes, horizon, tolerances, version, … |
+    | settings | episodes, horizon, tolerances, version, … and ``rows``: {label: {variant: what the row states, see :func:`.settings.row_info`}} |
     | invalid | episodes stopped at a non-finite action: [(policy, variant, index, robots)] |
     """
 
@@ -160,7 +169,29 @@ class BenchmarkResult:
 
     @property
     def reference(self) -> str:
+        """The reference row of the first settings group (the one ratios refer to with one group)."""
+        for p in self.policies:
+            for v in self.variants:
+                ref = self.reference_of(p, v)
+                if ref is not None:
+                    return ref
         return "baseline" if "baseline" in self.policies else self.policies[0]
+
+    def row(self, policy: str, variant: str) -> dict:
+        """What row (``policy``, ``variant``) states: settings, decision interval, horizon, split, … ({} if unknown)."""
+        return self.settings.get("rows", {}).get(policy, {}).get(variant, {})
+
+    def reference_of(self, policy: str, variant: str) -> str | None:
+        """The reference policy's row at the same settings as (``policy``, ``variant``); None if there is none."""
+        row = self.row(policy, variant)
+        if not row:
+            return "baseline" if "baseline" in self.policies else self.policies[0]
+        return row.get("reference")
+
+    @property
+    def warnings(self) -> list[tuple[str, str, str]]:
+        """(policy, variant, warning) for every marked row: unequal settings, not held out, no reference."""
+        return [(p, v, w) for p in self.policies for v in self.variants for w in self.row(p, v).get("warnings", [])]
 
     @property
     def invalid(self) -> list[tuple[str, str, int, int]]:
@@ -171,7 +202,11 @@ class BenchmarkResult:
         return self.summary[(policy, variant)][metric][stat]
 
     def ratio_to_reference(self, policy: str, variant: str, metric: str) -> float:
-        return ratio(self.value(policy, variant, metric), self.value(self.reference, variant, metric))
+        """value / the reference row's at the same settings (NaN when there is no such row)."""
+        ref = self.reference_of(policy, variant)
+        if ref is None or (ref, variant) not in self.summary:
+            return math.nan
+        return ratio(self.value(policy, variant, metric), self.value(ref, variant, metric))
 
     def markdown(self) -> str:
         return markdown_report(self)
@@ -206,14 +241,16 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
               shape_tol: float = SHAPE_TOL, orientation_tol: float = ORIENTATION_TOL,
               keep_trajectories: bool = False, mp_context: str | None = None,
               resume: bool = False, trust_pickle: bool = False, backend: str = "local",
-              address: str | None = None) -> BenchmarkResult:
+              address: str | None = None, settings: dict | None = None, start: int = 0) -> BenchmarkResult:
     """Score ``policies`` on the first ``episodes`` episodes of each variant's split.
 
     | argument | meaning |
     |---|---|
     | policies | a spec or list of specs (see :func:`~formation_env.benchmark.policies.load_policy`) |
     | variants | ``"all"``, ``"paper"``, names/ids (list, comma-separated, or both) |
-    | episodes | episodes per variant (the first ones of the split; the standard split is 50) |
+    | episodes | episodes per variant (split episodes ``start`` … ``start + episodes − 1``; the standard split is 50) |
+    | start | the first split episode (e.g. a model's ``selected_on`` end, to score it on held-out episodes) |
+    | settings | config overrides on top of every row's (``--set``), e.g. ``{"substeps": 5}``; see :mod:`.settings` |
     | horizon | None (the variant's ``max_cycles``), an int (decisions) or a fraction in (0, 1] |
     | workers | processes; default ``os.cpu_count()``; 1 runs in this process |
     | out | directory for tables, JSON, plots, trajectories and the journal (None: nothing written); a fresh run first removes the files a previous benchmark wrote there |
@@ -224,6 +261,13 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     | resume | continue the run journalled in ``out`` (same settings): only missing episodes run |
     | trust_pickle | load ``.zip`` models with SB3's full load, which runs the pickles inside (only for trusted files); default: weights only |
     | backend, address | ``"local"`` (processes) or ``"ray"`` (:mod:`~formation_env.benchmark.ray_backend`; ``workers`` tasks in flight) on the cluster at ``address`` |
+
+    **Settings.** A model that records its settings (sidecar ``settings``) is
+    scored at them; policies without (the baseline) are scored at every
+    model's settings, in rows of their own, so each model's ratios compare it
+    with the reference at equal settings (:mod:`.settings`). Rows at other
+    settings than their model's recorded ones are marked in every output
+    (:attr:`BenchmarkResult.warnings`).
 
     Ctrl-C stops the run cleanly (pool: at once; in-process: after the running
     episode) and raises :class:`BenchmarkInterrupted`; the finished episodes
@@ -248,29 +292,55 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     from .ray_backend import check_backend
 
     check_backend(backend, address)
+    start = _check_int("start", start, 0)
+    sets = sets_to_overrides(settings or {})
     out_dir = check_out_dir(out) if out is not None else None
-    labels = _unique_labels(policies)
-    overrides = {v: horizon_overrides(v, horizon) for v in names}
-    # Fail fast, in this process, on a bad spec or a model that does not fit a variant.
-    for spec in policies:
+    recorded = [recorded_settings(spec) for spec in policies]
+    rows = plan_rows(list(policies), _unique_labels(policies), recorded, sets)
+    labels = _unique_labels([r.label for r in rows], name_of=_safe_label)
+    ref_spec = policies[reference_spec_index(list(policies), recorded)]
+    overrides: dict[tuple[str, str], dict] = {}
+    for row, label in zip(rows, labels):
+        row.label = label
         for v in names:
-            load_policy(spec if isinstance(spec, str) else copy.deepcopy(spec),
-                        make_config(v, **overrides[v]), seed=0, trust_pickle=trust_pickle)
-    max_cycles = {v: make_config(v, **overrides[v]).max_cycles for v in names}
-    run = {"version": VERSION, "policies": [_spec_identity(s, lab) for s, lab in zip(policies, labels)],
-           "variants": names, "max_cycles": max_cycles, "overrides": overrides,
+            overrides[(label, v)] = merge_overrides(row.group, horizon_overrides(v, horizon, row.group))
+    # The reference row of each settings group: the reference policy's row with the same overrides.
+    ref_of = {}
+    for row in rows:
+        for v in names:
+            key = canonical(overrides[(row.label, v)])
+            if row.spec is ref_spec:
+                ref_of.setdefault((key, v), row.label)
+    # Fail fast, in this process, on a bad spec, bad settings or a model that does not fit a variant.
+    for row in rows:
+        for v in names:
+            try:
+                cfg = make_config(v, **overrides[(row.label, v)])
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"Policy {row.label!r} on {v}: its settings "
+                                 f"{overrides[(row.label, v)]!r} do not make a config ({exc}).") from None
+            load_policy(row.spec if isinstance(row.spec, str) else copy.deepcopy(row.spec), cfg, seed=0,
+                        trust_pickle=trust_pickle)
+    infos = {row.label: {v: row_info(row, v, overrides[(row.label, v)], start, episodes,
+                                     ref_of.get((canonical(overrides[(row.label, v)]), v)))
+                         for v in names} for row in rows}
+    max_cycles = {v: infos[rows[0].label][v]["max_cycles"] for v in names}
+    run = {"version": VERSION, "policies": [_spec_identity(s, lab) for s, lab in
+                                            zip(policies, _unique_labels(policies))],
+           "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
+           "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
            "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol)}
     journal = Journal(out_dir, run) if out_dir is not None else None
     done = journal.start(resume) if journal is not None else {}
     tasks = []
-    for spec, label in zip(policies, labels):
+    for row in rows:
         for v in names:
-            split = make_split(v, episodes)
-            for k in range(episodes):
+            split = make_split(v, start + episodes)
+            for k in range(start, start + episodes):
                 traj = None
                 if out_dir is not None:
-                    traj = str(inside(out_dir, out_dir / "trajectories" / label / v / f"episode_{k:04d}.npz"))
-                tasks.append(Task(spec, label, v, overrides[v], k, int(split.seeds[k]),
+                    traj = str(inside(out_dir, out_dir / "trajectories" / row.label / v / f"episode_{k:04d}.npz"))
+                tasks.append(Task(row.spec, row.label, v, overrides[(row.label, v)], k, int(split.seeds[k]),
                                   int(split.policy_seeds[k]), float(shape_tol), float(orientation_tol),
                                   traj, keep_trajectories, bool(trust_pickle)))
 
@@ -301,22 +371,28 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         results[i] = r
     settings = {
         "package_versions": package_versions(),
-        "episodes": int(episodes), "horizon": horizon,
-        "max_cycles": max_cycles,
+        "episodes": int(episodes), "start": start, "horizon": horizon, "set": sets,
+        "max_cycles": max_cycles, "rows": infos,
         "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
         "version": VERSION, "policy_specs": [s if isinstance(s, str) else repr(s) for s in policies],
         "workers": int(workers), "backend": backend,
     }
-    result = BenchmarkResult([results[i] for i in range(len(tasks))], labels, names, settings)
+    result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
+                             settings)
     if out_dir is not None:
         result.save(out_dir, render=render)
     return result
 
 
-def _unique_labels(policies) -> list[str]:
+def _safe_label(text: str) -> str:
+    """A row label as a file-name part: letters, digits and ``. _ : + # = - @ ,`` kept."""
+    return re.sub(r"[^A-Za-z0-9._:+#=@,-]", "_", text).lstrip("._") or "policy"
+
+
+def _unique_labels(policies, name_of=policy_label) -> list[str]:
     labels: list[str] = []
     for spec in policies:
-        base = policy_label(spec)
+        base = name_of(spec)
         label, i = base, 2
         while label in labels:
             label, i = f"{base}#{i}", i + 1

@@ -6,6 +6,7 @@ import sys
 
 from .api import benchmark
 from .reference import default_path, make_reference, reference_table
+from .settings import parse_set
 from .splits import SPLIT_SIZE
 
 
@@ -35,8 +36,11 @@ def cli_main(args) -> int:
     result = benchmark(args.policy or ["baseline"], variants=args.variants, episodes=episodes,
                        horizon=parse_horizon(args.horizon), workers=args.workers, out=args.out,
                        render=args.render, progress=not args.no_progress, resume=args.resume,
-                       trust_pickle=args.trust_pickle, backend=args.backend, address=args.address)
+                       trust_pickle=args.trust_pickle, backend=args.backend, address=args.address,
+                       settings=[parse_set(text) for text in args.set], start=args.start)
     print(result.markdown())
+    for policy, variant, warning in result.warnings:
+        print(f"warning: {policy} on {variant}: {warning}", file=sys.stderr)
     for policy, variant, index, robots in result.invalid:
         print(f"warning: {policy} returned a non-finite action on {variant} episode {index} "
               f"({robots} robot(s)); the episode was stopped there and counts as a failure.",

@@ -131,6 +131,35 @@ def load_policy(spec, config: FormationConfig, seed: int | None = None, trust_pi
     )
 
 
+def model_file(spec) -> Path | None:
+    """The model zip a spec names (a ``.zip`` path, or a ``zoo:`` entry), None for other specs."""
+    if not isinstance(spec, str):
+        return None
+    if spec.startswith("zoo:"):
+        from ..zoo import model_path
+
+        return model_path(spec[4:])
+    if spec.endswith(".zip") or (os.path.isfile(spec) and spec not in BUILTIN and spec not in _REGISTRY):
+        return Path(spec)
+    return None
+
+
+def recorded_settings(spec) -> dict | None:
+    """The env settings a model records (its sidecar's ``settings``); None for a policy without.
+
+    A Python policy object can carry them as a ``settings`` dict attribute.
+    """
+    path = model_file(spec)
+    if path is not None:
+        if not path.is_file():
+            return None  # load_policy names the missing file
+        from .sb3 import read_sidecar
+
+        return read_sidecar(path).get("settings")
+    st = getattr(spec, "settings", None) if not isinstance(spec, str) else None
+    return st if isinstance(st, dict) else None
+
+
 def _check_policy(policy, spec: str):
     if not hasattr(policy, "act_batch"):
         raise ValueError(

@@ -4,9 +4,9 @@
 
 | file | contents |
 |---|---|
-| ``summary.md`` | headline table (variant × policy) and, per variant, every metric with its 95 % CI and the ratio to the reference policy |
-| ``summary.csv`` | one row per (policy, variant, metric): mean, std, ci_low, ci_high, n, ratio |
-| ``episodes.json`` | the settings and every episode's metrics (NaN written as null) |
+| ``summary.md`` | headline table (variant × policy), the settings of every row (decision interval, horizon, split, episodes, settings, trained at, held out, compared with), warnings for rows at unequal settings and, per variant, every metric with its 95 % CI and the ratio to the reference row at the same settings |
+| ``summary.csv`` | one row per (policy, variant, metric): mean, std, ci_low, ci_high, n, ratio, and the row's settings columns |
+| ``episodes.json`` | the settings (``rows``: per row and variant), and every episode's metrics and settings (NaN written as null) |
 | ``plots/<metric>.png`` | a bar chart per metric: variants on x, one bar per policy, 95 % CI whiskers |
 | ``plots/curves_<variant>.png`` | errors over time: mean per policy, 10-90 % band over episodes |
 | ``trajectories/<policy>/<variant>/episode_<k>.npz`` | the episode's arrays (see :func:`save_trajectory`) |
@@ -112,10 +112,13 @@ def markdown_report(result) -> str:
         "| variant | policy | " + " | ".join(HEADLINE) + " |",
         "|---|---|" + "---|" * len(HEADLINE),
     ]
+    marked = {(p, v) for p, v, _ in result.warnings}
     for v in result.variants:
         for p in result.policies:
             s = result.summary[(p, v)]
-            lines.append(f"| {v} | {p} | " + " | ".join(_cell(s[m]) for m in HEADLINE) + " |")
+            name = f"{p} ⚠" if (p, v) in marked else p
+            lines.append(f"| {v} | {name} | " + " | ".join(_cell(s[m]) for m in HEADLINE) + " |")
+    lines += _settings_section(result)
     invalid = getattr(result, "invalid", [])
     if invalid:
         lines += ["", "## Invalid actions", "",
@@ -129,14 +132,13 @@ def markdown_report(result) -> str:
                     n = result.summary[(p, v)]["invalid_actions"]["n"]
                     lines.append(f"| {p} | {v} | {len(idx)} | {n} | {', '.join(map(str, idx))} |")
     multi = len(result.policies) > 1
-    ref = result.reference
     for v in result.variants:
-        lines += ["", f"## {v} (horizon {st['max_cycles'][v]} decisions)", ""]
+        lines += ["", f"## {v}", ""]
         head = "| metric | unit | " + " | ".join(result.policies)
         sep = "|---|---|" + "---|" * len(result.policies)
         if multi:
-            others = [p for p in result.policies if p != ref]
-            head += " | " + " | ".join(f"{p} / {ref}" for p in others)
+            others = [p for p in result.policies if result.reference_of(p, v) != p]
+            head += " | " + " | ".join(f"{p} / {result.reference_of(p, v) or '(none)'}" for p in others)
             sep += "---|" * len(others)
         lines += [head + " |", sep]
         for m in METRICS:
@@ -149,6 +151,48 @@ def markdown_report(result) -> str:
     return "\n".join(lines) + "\n"
 
 
+ROW_COLUMNS = ("decision_dt", "max_cycles", "horizon_s", "split", "episodes", "settings", "trained_at",
+               "settings_match", "held_out", "compared_with", "warnings")
+
+
+def row_columns(result, policy: str, variant: str) -> dict:
+    """The settings columns of a row (what :func:`~.settings.row_info` states), as text."""
+    r = result.row(policy, variant)
+    if not r:
+        return {c: "" for c in ROW_COLUMNS}
+    tr = r.get("trained")
+    trained = "—" if tr is None else f"{tr.get('variant') or '?'}, " + (
+        ", ".join(f"{k}={v}" for k, v in sorted((tr.get("overrides") or {}).items())) or "the variant's settings")
+    if tr is not None and tr.get("selected_on"):
+        a, b = tr["selected_on"]
+        trained += f"; selected on episodes {a}-{b - 1}"
+    flag = {None: "", True: "yes", False: "no"}
+    return {"decision_dt": f"{r['decision_dt']:g}", "max_cycles": str(r["max_cycles"]),
+            "horizon_s": f"{r['horizon_s']:g}", "split": r["split"],
+            "episodes": f"{r['episodes'][0]}-{r['episodes'][1]}", "settings": r["settings"],
+            "trained_at": trained, "settings_match": flag[r["settings_match"]], "held_out": flag[r["held_out"]],
+            "compared_with": r["reference"] or "(none)", "warnings": "; ".join(r["warnings"])}
+
+
+def _settings_section(result) -> list[str]:
+    lines = ["", "## Settings per row", "",
+             "| policy | variant | decision interval [s] | horizon [decisions] | horizon [s] | split | episodes "
+             "| settings | trained at | held out | compared with |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for v in result.variants:
+        for p in result.policies:
+            c = row_columns(result, p, v)
+            lines.append(f"| {p} | {v} | {c['decision_dt']} | {c['max_cycles']} | {c['horizon_s']} | {c['split']} "
+                         f"| {c['episodes']} | {c['settings']} | {c['trained_at']} | {c['held_out'] or '—'} "
+                         f"| {c['compared_with']} |")
+    warnings = result.warnings
+    if warnings:
+        lines += ["", "## ⚠ Unequal settings", "",
+                  "These rows are not scored at their model's recorded settings, or not on held-out episodes, "
+                  "or have no reference at the same settings; read their numbers and ratios with that in mind.", ""]
+        lines += [f"- {p} on {v}: {w}" for p, v, w in warnings]
+    return lines
+
+
 def write_csv(result, path) -> str:
     atomic_write(path, lambda tmp: _write_csv(result, tmp))
     return str(path)
@@ -158,13 +202,14 @@ def _write_csv(result, path) -> None:
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["policy", "variant", "metric", "unit", "mean", "std", "ci_low", "ci_high", "n",
-                    f"ratio_to_{result.reference}"])
+                    "ratio_to_reference", *ROW_COLUMNS])
         for v in result.variants:
             for p in result.policies:
+                cols = list(row_columns(result, p, v).values())
                 for m in METRICS:
                     s = result.summary[(p, v)][m]
                     w.writerow([p, v, m, METRIC_UNITS[m], s["mean"], s["std"], s["ci_low"], s["ci_high"],
-                                s["n"], result.ratio_to_reference(p, v, m)])
+                                s["n"], result.ratio_to_reference(p, v, m), *cols])
 
 
 def clean_json(x):
@@ -187,7 +232,7 @@ def episodes_json(result) -> dict:
         "metric_units": METRIC_UNITS,
         "episodes": [
             {"policy": e.policy, "variant": e.variant, "index": e.index, "seed": str(e.seed),
-             "metrics": e.metrics,
+             "settings": result.row(e.policy, e.variant).get("overrides"), "metrics": e.metrics,
              "trajectory": f"trajectories/{e.policy}/{e.variant}/episode_{e.index:04d}.npz"}
             for e in result.episodes
         ],
@@ -256,7 +301,7 @@ def plot_curves(result, out_dir) -> list[str]:
                 ok = np.isfinite(Y).any(0)
                 if not ok.any():
                     continue
-                t = np.arange(Y.shape[1]) * mine[0].curve_stride * result_dt(result, v)
+                t = np.arange(Y.shape[1]) * mine[0].curve_stride * result_dt(result, v, p)
                 # Every kept column has a finite value, so these raise no all-NaN warnings.
                 mean = np.nanmean(Y[:, ok], 0)
                 lo, hi = np.nanpercentile(Y[:, ok], [10, 90], axis=0)
@@ -275,8 +320,10 @@ def plot_curves(result, out_dir) -> list[str]:
     return paths
 
 
-def result_dt(result, variant: str) -> float:
-    return make_config(variant).decision_dt
+def result_dt(result, variant: str, policy: str | None = None) -> float:
+    """The decision interval [s] of a row (the variant's own when the row states none)."""
+    row = result.row(policy, variant) if policy is not None and hasattr(result, "row") else {}
+    return float(row["decision_dt"]) if row else make_config(variant).decision_dt
 
 
 def write_all(result, out, render: int = 0) -> dict:
@@ -294,7 +341,8 @@ def write_all(result, out, render: int = 0) -> dict:
     gifs = []
     for p in result.policies:
         for v in result.variants:
-            for k in range(min(int(render), result.settings["episodes"])):
+            first = int(result.settings.get("start", 0))
+            for k in range(first, first + min(int(render), result.settings["episodes"])):
                 npz = out / "trajectories" / p / v / f"episode_{k:04d}.npz"
                 if npz.is_file():
                     gifs.append(replay_episode(npz, out / "gifs" / f"{p}_{v}_{k}.gif"))

@@ -30,6 +30,8 @@ unpickles ``data``: only for files you made or trust. The safe path covers
 | ``residual_scale`` | factor (> 0) on the model's action before adding it | 1.0 |
 | ``baseline`` | keyword arguments of :class:`~baselines.PotentialFieldPolicy` | {} |
 | ``policy_kwargs`` | the network: ``net_arch``, ``log_std_init``, ``activation_fn`` (``"tanh"``, ``"relu"``, …), ``use_sde``, … | read from the zip |
+| ``settings`` | what the model was made at: ``variant``, ``overrides`` (the env settings it was evaluated and selected at; the benchmark applies them), ``train_overrides`` (the training env's), ``selected_on`` ([first, last + 1] split episodes that chose it) | none: the benchmark uses the variant's settings |
+| ``training`` | ``timesteps`` (env-steps: robot-decisions), ``wall_time_s``, … (informative) | {} |
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ import numpy as np
 from ..core import FormationConfig, FormationWorld
 
 SB3_ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
-SIDECAR_KEYS = ("algorithm", "residual", "residual_scale", "baseline", "policy_kwargs")
+SIDECAR_KEYS = ("algorithm", "residual", "residual_scale", "baseline", "policy_kwargs", "settings", "training")
+SETTINGS_KEYS = ("variant", "overrides", "train_overrides", "selected_on")
 # The policy class module each algorithm saves (MlpPolicy); anything else needs trust_pickle.
 POLICY_MODULES = {"PPO": "stable_baselines3.common.policies", "A2C": "stable_baselines3.common.policies",
                   "SAC": "stable_baselines3.sac.policies", "TD3": "stable_baselines3.td3.policies",
@@ -86,13 +89,35 @@ def read_sidecar(path: str | Path) -> dict:
         s = data["residual_scale"]
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0:
             raise ValueError(f"Sidecar {side}: residual_scale must be a finite number > 0, got {s!r}.")
-    for key in ("baseline", "policy_kwargs"):
+    if "settings" in data:
+        _check_settings(data["settings"], side)
+    for key in ("baseline", "policy_kwargs", "training"):
         if key in data and not isinstance(data[key], dict):
             raise ValueError(f"Sidecar {side}: {key} must be a JSON object, got {data[key]!r}.")
     bad = set(data.get("policy_kwargs", {})) - set(NETWORK_KWARGS) - set(_TRAINING_ONLY)
     if bad:
         raise ValueError(f"Sidecar {side}: unknown policy_kwargs {sorted(bad)}; valid are {list(NETWORK_KWARGS)}.")
     return data
+
+
+def _check_settings(st, side: Path) -> None:
+    if not isinstance(st, dict):
+        raise ValueError(f"Sidecar {side}: settings must be a JSON object, got {st!r}.")
+    unknown = set(st) - set(SETTINGS_KEYS)
+    if unknown:
+        raise ValueError(f"Sidecar {side}: unknown settings key(s) {sorted(unknown)}; valid are {list(SETTINGS_KEYS)}.")
+    if "variant" in st and not isinstance(st["variant"], str):
+        raise ValueError(f"Sidecar {side}: settings.variant must be a variant name, got {st['variant']!r}.")
+    for key in ("overrides", "train_overrides"):
+        if key in st and not isinstance(st[key], dict):
+            raise ValueError(f"Sidecar {side}: settings.{key} must be a JSON object of config overrides, "
+                             f"got {st[key]!r}.")
+    sel = st.get("selected_on")
+    if sel is not None and not (isinstance(sel, list) and len(sel) == 2
+                                and all(isinstance(x, int) and not isinstance(x, bool) for x in sel)
+                                and 0 <= sel[0] <= sel[1]):
+        raise ValueError(f"Sidecar {side}: settings.selected_on must be [first, end] split episode indices "
+                         f"with 0 <= first <= end, got {sel!r}.")
 
 
 # ----------------------------------------------------------------- the zip, read as JSON only
