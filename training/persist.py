@@ -52,7 +52,7 @@ def sidecar(recipe, model=None, wall_time_s: float | None = None) -> dict:
     training's wall time so far [s] when ``wall_time_s`` is.
     """
     side = {"algorithm": recipe.algo.upper(), "residual": bool(recipe.residual),
-            "policy_kwargs": {"net_arch": list(recipe.net_arch), "log_std_init": float(recipe.log_std_init)}}
+            "policy_kwargs": recipe.policy_kwargs()}
     if recipe.residual:
         side["residual_scale"] = float(recipe.residual_scale)
     side["settings"] = {"variant": recipe.variant, "overrides": dict(recipe.eval_overrides or {}),

@@ -18,6 +18,8 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | net_arch | hidden layer sizes of actor and critic | [64, 64] |
+| extractor | ``null`` (the flat observation) or ``formation``: robot-centric deep-sets features, the same weights for any N (:mod:`formation_env.benchmark.extractors`) | null |
+| extractor_hidden | width of the extractor's per-robot and per-obstacle networks | 32 |
 | learning_rate | Adam step size | 3e-4 |
 | seed | seeds torch, the env and the eval | 0 |
 | torch_threads | ``torch.set_num_threads`` (1 on a shared CPU) | 1 |
@@ -169,6 +171,8 @@ class Recipe:
     bc_lr: float = 1e-3
     bc_batch_size: int = 1024
     net_arch: tuple[int, ...] = (64, 64)
+    extractor: str | None = None
+    extractor_hidden: int = 32
     learning_rate: float = 3e-4
     seed: int = 0
     torch_threads: int = 1
@@ -226,6 +230,13 @@ class Recipe:
             raise ValueError(f"recipe net_arch must be a list of layer sizes between 1 and 10^6, got "
                              f"{self.net_arch!r}.")
         object.__setattr__(self, "net_arch", arch)
+        if self.extractor is not None:
+            from formation_env.benchmark.extractors import EXTRACTORS
+
+            if self.extractor not in EXTRACTORS:
+                raise ValueError(f"recipe extractor must be null or one of {sorted(EXTRACTORS)}, got "
+                                 f"{self.extractor!r}.")
+        _integer("extractor_hidden", self.extractor_hidden, 1, 4096)
         for name in ("env_overrides", "algo_kwargs", "best_constraints"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"recipe {name} must be a mapping, got {getattr(self, name)!r}.")
@@ -249,6 +260,25 @@ class Recipe:
         self.eval_config()
 
     # ----------------------------------------------------------- configs
+    def policy_kwargs(self) -> dict:
+        """The network's ``policy_kwargs`` as plain JSON (the sidecar's; :meth:`sb3_policy_kwargs` resolves them)."""
+        pk = {"net_arch": list(self.net_arch), "log_std_init": float(self.log_std_init)}
+        if self.extractor is not None:
+            from formation_env.benchmark.extractors import extractor_kwargs
+
+            pk["features_extractor_class"] = self.extractor
+            pk["features_extractor_kwargs"] = extractor_kwargs(self.train_config(), self.extractor_hidden)
+        return pk
+
+    def sb3_policy_kwargs(self) -> dict:
+        """:meth:`policy_kwargs` with the extractor's name resolved to its class (for SB3)."""
+        pk = self.policy_kwargs()
+        if "features_extractor_class" in pk:
+            from formation_env.benchmark.extractors import extractor_class
+
+            pk["features_extractor_class"] = extractor_class(pk["features_extractor_class"])
+        return pk
+
     def train_config(self):
         from formation_env import make_config
 

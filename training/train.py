@@ -78,7 +78,7 @@ def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
     import torch
 
     kwargs = dict(recipe.algo_kwargs)
-    policy_kwargs = dict(net_arch=list(recipe.net_arch), log_std_init=recipe.log_std_init)
+    policy_kwargs = recipe.sb3_policy_kwargs()
     if recipe.algo == "ppo":
         kwargs.setdefault("n_steps", 128)
         kwargs.setdefault("batch_size", 2048)

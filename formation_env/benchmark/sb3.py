@@ -29,7 +29,7 @@ unpickles ``data``: only for files you made or trust. The safe path covers
 | ``residual`` | the model's action is added to the baseline's, then clipped to [-1, 1] | false |
 | ``residual_scale`` | factor (> 0) on the model's action before adding it | 1.0 |
 | ``baseline`` | keyword arguments of :class:`~baselines.PotentialFieldPolicy` | {} |
-| ``policy_kwargs`` | the network: ``net_arch``, ``log_std_init``, ``activation_fn`` (``"tanh"``, ``"relu"``, …), ``use_sde``, … | read from the zip |
+| ``policy_kwargs`` | the network: ``net_arch``, ``log_std_init``, ``activation_fn`` (``"tanh"``, ``"relu"``, …), ``use_sde``, …, ``features_extractor_class`` (a name of :mod:`.extractors`, e.g. ``"formation"``) with plain ``features_extractor_kwargs`` | read from the zip |
 | ``settings`` | what the model was made at: ``variant``, ``overrides`` (the env settings it was evaluated and selected at; the benchmark applies them), ``train_overrides`` (the training env's), ``selected_on`` ([first, last + 1] split episodes that chose it) | none: the benchmark uses the variant's settings |
 | ``training`` | ``timesteps`` (env-steps: robot-decisions), ``wall_time_s``, … (informative) | {} |
 """
@@ -60,7 +60,10 @@ ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "Leak
                "gelu": "GELU", "sigmoid": "Sigmoid", "identity": "Identity"}
 # policy_kwargs that shape the network (what inference needs); optimizer settings are dropped.
 NETWORK_KWARGS = ("net_arch", "activation_fn", "log_std_init", "use_sde", "ortho_init", "full_std",
-                  "use_expln", "squash_output", "share_features_extractor", "n_critics", "clip_mean")
+                  "use_expln", "squash_output", "share_features_extractor", "n_critics", "clip_mean",
+                  "features_extractor_class", "features_extractor_kwargs")
+# Extractor kwargs that describe the observation layout: taken from the variant a model is loaded for.
+LAYOUT_KWARGS = ("n_agents", "obstacle_slots", "neighbours")
 _TRAINING_ONLY = ("optimizer_class", "optimizer_kwargs")
 
 
@@ -216,8 +219,10 @@ def _plain_policy_kwargs(data: dict, path) -> dict:
     return dict(pk)
 
 
-def _network_kwargs(pk: dict, path) -> dict:
+def _network_kwargs(pk: dict, path, config: FormationConfig | None = None) -> dict:
     import torch
+
+    from .extractors import EXTRACTOR_KWARGS, extractor_class, extractor_kwargs
 
     out = {}
     for k, v in pk.items():
@@ -233,8 +238,28 @@ def _network_kwargs(pk: dict, path) -> dict:
                 v = getattr(torch.nn, ACTIVATIONS[v.lower()])
             elif not (isinstance(v, type) and issubclass(v, torch.nn.Module)):
                 raise ValueError(f"{path}: activation_fn must be a name such as 'tanh', got {v!r}.")
+        if k == "features_extractor_class":
+            if not isinstance(v, str):
+                raise ValueError(f"{path}: features_extractor_class must be the name of an extractor of "
+                                 f"formation_env.benchmark.extractors, got {v!r}; use --trust-pickle for a "
+                                 "file you trust.")
+            v = extractor_class(v)
+        if k == "features_extractor_kwargs":
+            bad = set(v) - set(EXTRACTOR_KWARGS) if isinstance(v, dict) else {"(not a JSON object)"}
+            if bad:
+                raise ValueError(f"{path}: unknown features_extractor_kwargs {sorted(bad)}; valid are "
+                                 f"{list(EXTRACTOR_KWARGS)}.")
+            if config is not None:  # the layout of the variant it acts in (the weights do not depend on it)
+                v = {**v, **{key: extractor_kwargs(config)[key] for key in LAYOUT_KWARGS}}
         out[k] = v
+    if "features_extractor_kwargs" in out and "features_extractor_class" not in out:
+        raise ValueError(f"{path}: features_extractor_kwargs without features_extractor_class.")
     return out
+
+
+def _any_n(pk: dict) -> bool:
+    """Whether the network acts for any number of robots (a named, permutation-invariant extractor)."""
+    return isinstance(pk, dict) and isinstance(pk.get("features_extractor_class"), str)
 
 
 def _safe_load(path: str, algorithm: str, config: FormationConfig, data: dict, side: dict):
@@ -251,13 +276,14 @@ def _safe_load(path: str, algorithm: str, config: FormationConfig, data: dict, s
             "policy, which only --trust-pickle (trust_pickle=True) can load."
         )
     D = _layout(config).size
+    pk = side.get("policy_kwargs") if "policy_kwargs" in side else _plain_policy_kwargs(data, path)
     obs_shape, act_shape = _saved_shape(data, "observation_space"), _saved_shape(data, "action_space")
-    _check_shapes(obs_shape, act_shape, config, Path(path).stem)
+    # A named extractor acts for any N: the saved observation size is then not the variant's.
+    _check_shapes((D,) if _any_n(pk) else obs_shape, act_shape, config, Path(path).stem)
     low, high = _saved_bounds(data, 2)
     obs_space = spaces.Box(-np.inf, np.inf, (D,), np.float32)
     act_space = spaces.Box(low, high, dtype=np.float32)
-    pk = side.get("policy_kwargs") if "policy_kwargs" in side else _plain_policy_kwargs(data, path)
-    kwargs = _network_kwargs(pk, path)
+    kwargs = _network_kwargs(pk, path, config)
     if algorithm in ("PPO", "A2C") and isinstance(data.get("use_sde"), bool):
         kwargs.setdefault("use_sde", data["use_sde"])
     cls = getattr(sb3, algorithm).policy_aliases["MlpPolicy"]

@@ -248,7 +248,8 @@ def test_a_neighbour_mode_model_fits_its_variant(tmp_path):
         ({"algorithm": "SAC"}, "not SAC's MlpPolicy"),
         ({"baseline": [1]}, "baseline must be a JSON object"),
         ({"policy_kwargs": {"net_arch": [8]}}, "weights do not fit"),
-        ({"policy_kwargs": {"features_extractor_class": "x"}}, "unknown policy_kwargs"),
+        ({"policy_kwargs": {"features_extractor_class": "x"}}, "Unknown features extractor"),
+        ({"policy_kwargs": {"features_extractor_kwargs": {"hidden": 4}}}, "without features_extractor_class"),
         ({"policy_kwargs": {"activation_fn": "swish2"}}, "activation_fn"),
     ],
 )

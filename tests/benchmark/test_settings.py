@@ -18,10 +18,9 @@ SETTINGS = {"substeps": 5, "max_cycles": 12}
 
 
 def _model(tmp_path, name="m", overrides=SETTINGS, variant=VARIANT, selected_on=(0, 2)):
-    from tests.benchmark.test_policies import _save_model
-
     from formation_env import make_config
     from formation_env.core import FormationWorld
+    from tests.benchmark.test_policies import _save_model
 
     path = _save_model(tmp_path, FormationWorld(make_config(VARIANT)).obs_dim, name=name)
     path.with_suffix(".json").write_text(json.dumps({

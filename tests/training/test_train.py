@@ -284,3 +284,37 @@ def test_set_parses_exponent_numbers_without_a_dot():
     assert parse_override("learning_rate=3e-4") == ("learning_rate", 3e-4)
     assert parse_override("variant=Tracking") == ("variant", "Tracking")
     assert parse_override("best_constraints={final_distance_error: 1.0}")[1] == {"final_distance_error": 1.0}
+
+
+def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path):
+    """A ``formation`` extractor model: the safe load acts exactly like the model, and at another N."""
+    import torch
+
+    from formation_env import make_config
+    from formation_env.benchmark.policies import load_policy
+    from formation_env.core import FormationWorld
+    from training.train import save_model
+
+    r = tiny("ObstacleTracking", extractor="formation", extractor_hidden=8, total_timesteps=1, eval_freq=0,
+             checkpoint_freq=0, env_overrides={"max_cycles": 20}, eval_overrides={"max_cycles": 20})
+    model = make_model(r, make_env(r))
+    with torch.no_grad():
+        for p in model.policy.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    path = save_model(model, tmp_path / "m.zip", r)
+    side = json.loads((tmp_path / "m.json").read_text())
+    assert side["policy_kwargs"]["features_extractor_class"] == "formation"
+    cfg = r.eval_config()
+    world = FormationWorld(cfg, 2, seed=1)
+    world.reset()
+    obs = world.observe()
+    want, _ = model.predict(obs.reshape(-1, obs.shape[-1]), deterministic=True)
+    got = load_policy(str(path), cfg).act_batch(obs)
+    np.testing.assert_array_equal(got.reshape(want.shape), want)
+    big = make_config("Swarm", max_cycles=5)  # N = 24: the same weights act
+    w24 = FormationWorld(big, 1, seed=0)
+    w24.reset()
+    act = load_policy(str(path), big).act_batch(w24.observe())
+    assert act.shape == (1, 24, 2) and np.all(np.isfinite(act))
+    with pytest.raises(ValueError, match="extractor must be null or one of"):
+        tiny("Tracking", extractor="gnn")
