@@ -6,6 +6,7 @@
 | ``formation-env render --out DIR`` | one picture per variant (baseline rollout) |
 | ``formation-env reproduce --out DIR`` | the paper's eight experiments: figures, GIF, score table |
 | ``formation-env benchmark --policy P --variants V`` | score policies on the variants' evaluation splits |
+| ``formation-env zoo list`` / ``zoo leaderboard`` / ``zoo add RUN --entry NAME`` | the shipped trained models, their leaderboard, adding a run |
 
 A bad argument or input is reported in one line naming what is wrong (exit
 status 2); ``--debug`` shows the traceback instead. Ctrl-C exits with 130.
@@ -106,6 +107,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", action="store_true",
                    help="regenerate benchmarks/reference_scores.json (baseline, all variants)")
     p.add_argument("--debug", **debug)
+    p = sub.add_parser("zoo", help="the shipped trained models: list, leaderboard, add a run")
+    p.add_argument("action", choices=["list", "leaderboard", "add"])
+    p.add_argument("run", nargs="?", default=None, help="add: the formation-train run directory")
+    p.add_argument("--entry", default=None, help="add: the entry's name, e.g. residual_safe")
+    p.add_argument("--model", choices=["best_model", "final_model"], default="best_model",
+                   help="add: which model of the run (default: the one its evaluation selected)")
+    p.add_argument("--variants", nargs="+", default=None, help="leaderboard: only these variants")
+    p.add_argument("--episodes", type=_count(1), default=50, help="leaderboard: held-out episodes per entry")
+    p.add_argument("--workers", type=_count(1), default=None, help="leaderboard: processes")
+    p.add_argument("--out", default="results/zoo", help="leaderboard: output directory")
+    p.add_argument("--readme", default=None, help="leaderboard: write the table between the README's markers")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--debug", **debug)
     return parser
 
 
@@ -136,7 +150,41 @@ def _run(args) -> int:
         from .benchmark.cli import cli_main
 
         return cli_main(args)
+    if args.command == "zoo":
+        return _zoo(args)
     return 1
+
+
+def _zoo(args) -> int:
+    from . import zoo
+
+    if args.action == "list":
+        rows = zoo.entries()
+        if not rows:
+            print(f"the zoo in {zoo.root()} is empty")
+        for e in rows:
+            print(f"{e.spec}  ({len(e.seeds)} seeds: {', '.join(e.seeds)})")
+        return 0
+    if args.action == "add":
+        if not args.run or not args.entry:
+            raise ValueError("zoo add needs the run directory and --entry NAME.")
+        print(zoo.add(args.run, args.entry, model=args.model))
+        return 0
+    from .zoo.leaderboard import leaderboard, markdown, save, write_readme
+
+    rows = leaderboard(args.variants, episodes=args.episodes, workers=args.workers,
+                       progress=not args.no_progress)
+    if not rows:
+        raise ValueError(f"No zoo entries to score in {zoo.root()}" +
+                         (f" for {args.variants}" if args.variants else "") + ".")
+    paths = save(rows, args.out)
+    table = markdown(rows)
+    print(table)
+    if args.readme:
+        write_readme(args.readme, table)
+        print(f"wrote the leaderboard into {args.readme}")
+    print(f"wrote {paths['markdown']}, {paths['json']}")
+    return 0
 
 
 if __name__ == "__main__":

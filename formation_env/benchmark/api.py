@@ -278,6 +278,9 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         policies = [policies]
     if not policies:
         raise ValueError("Give at least one policy, e.g. 'baseline'.")
+    from ..zoo import expand
+
+    policies = [s for spec in policies for s in expand(spec)]
     names = resolve_variants(variants)
     episodes = _check_int("episodes", episodes, 1)
     workers = _check_int("workers", (os.cpu_count() or 1) if workers is None else workers, 1)

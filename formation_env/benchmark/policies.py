@@ -11,6 +11,7 @@ interface of :class:`baselines._base.BatchPolicy` (``reset(seed=None)``,
 | ``"random"`` | :class:`baselines.RandomPolicy`, re-seeded from the episode's seed |
 | ``"path/to/model.zip"`` | a saved stable-baselines3 model, shared by all robots (see below) |
 | ``"rllib:<dir>"`` | an RLlib checkpoint (:mod:`formation_env.integrations.rllib_checkpoint`) |
+| ``"zoo:<Variant>/<entry>/<seed>"`` | a model of the shipped zoo (:mod:`formation_env.zoo`); the benchmark expands ``zoo:<Variant>/<entry>`` into every seed |
 | ``"package.module:callable"`` | ``callable(config)`` → an object with ``reset`` and ``act_batch`` |
 | a name added with :func:`register_policy` | ``factory(config)`` |
 | (Python API) an object with ``act_batch`` | itself |
@@ -47,7 +48,7 @@ from .sb3 import SB3Policy, load_sb3_model
 BUILTIN = ("baseline", "zero", "random")
 _REGISTRY: dict[str, Callable] = {}
 # ``"<prefix>:<rest>"`` specs of the optional integrations: loader(rest, config) → policy.
-PREFIX_LOADERS = {"rllib": "formation_env.integrations.rllib_checkpoint:load"}
+PREFIX_LOADERS = {"rllib": "formation_env.integrations.rllib_checkpoint:load", "zoo": "formation_env.zoo:load"}
 
 
 def register_policy(name: str, factory: Callable) -> None:
@@ -66,7 +67,11 @@ def policy_label(spec) -> str:
     Only letters, digits and ``. _ : + # = -`` are kept (others become ``_``) and
     leading dots and underscores are dropped, so a label never names a path outside the output folder.
     """
-    if isinstance(spec, str):
+    if isinstance(spec, str) and spec.startswith("zoo:"):
+        from ..zoo import label as zoo_label
+
+        label = zoo_label(spec)
+    elif isinstance(spec, str):
         label = Path(spec).stem if spec.endswith(".zip") or "/" in spec or os.sep in spec else spec
     else:
         label = getattr(spec, "name", None) or getattr(spec, "__name__", None) or type(spec).__name__

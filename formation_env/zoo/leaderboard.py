@@ -1,0 +1,166 @@
+"""The leaderboard: every zoo entry against the paper's controller, from the shipped models only.
+
+For each entry the benchmark scores the baseline and every training seed of
+the entry at the settings the models record, on split episodes none of them
+was selected on (from the largest ``selected_on`` end of the entry's seeds,
+``episodes`` of them). Per metric of :data:`METRICS`:
+
+| column | how |
+|---|---|
+| baseline, entry | IQM over runs x episodes (``success``: the mean, the fraction of successful episodes; an IQM of 0/1 values is 0 or 1), with a 95 % stratified-bootstrap CI (rliable, :mod:`formation_env.benchmark.seeds_report`) |
+| ratio | entry / baseline of those estimates |
+| P(better) | probability that a seed of the entry beats the baseline on an episode, with its CI |
+
+Nothing is retrained; the numbers depend only on the shipped files and the
+split. ``formation-env zoo leaderboard --readme README.md`` writes the table
+between the ``<!-- zoo-leaderboard:start -->`` and ``<!-- zoo-leaderboard:end -->``
+markers of the README.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import Entry, entries
+
+METRICS = ("success", "final_distance_error", "final_tracking_error", "agent_collisions",
+           "obstacle_collisions", "control_effort")
+START_MARK, END_MARK = "<!-- zoo-leaderboard:start -->", "<!-- zoo-leaderboard:end -->"
+
+
+def held_out_start(entry: Entry) -> int:
+    """The first split episode none of the entry's seeds was selected on."""
+    from ..benchmark.policies import recorded_settings
+
+    ends = [int((recorded_settings(s) or {}).get("selected_on", [0, 0])[1]) for s in entry.seed_specs()]
+    return max(ends, default=0)
+
+
+def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, progress: bool = False,
+                reps: int = 2000) -> dict:
+    """The leaderboard rows of one entry (see the module docs) as a dict."""
+    from ..benchmark import benchmark
+    from ..benchmark.seeds_report import seeds_report
+
+    start = held_out_start(entry)
+    specs = entry.seed_specs()
+    res = benchmark(["baseline", *specs], variants=entry.variant, episodes=episodes, start=start,
+                    workers=workers, progress=progress)
+    v = entry.variant
+    seed_labels = [lab for lab in res.policies if lab != res.reference_of(lab, v)]
+    ref = res.reference_of(seed_labels[0], v)
+    eps = {lab: [e for e in res.episodes if e.policy == lab] for lab in res.policies}
+    row = res.row(seed_labels[0], v)
+    out = {"variant": v, "entry": entry.name, "seeds": list(entry.seeds), "episodes": [start, start + episodes - 1],
+           "split": row["split"], "settings": row["settings"], "decision_dt": row["decision_dt"],
+           "max_cycles": row["max_cycles"], "warnings": [w for _, _, w in res.warnings], "metrics": {},
+           "training": entry.training()}
+    for m in METRICS:
+        base = np.array([[e.metrics[m] for e in eps[ref]]], float)
+        runs = np.array([[e.metrics[m] for e in eps[lab]] for lab in seed_labels], float)
+        if not (np.all(np.isfinite(base)) and np.all(np.isfinite(runs))):
+            out["metrics"][m] = None  # e.g. no goal: no tracking error
+            continue
+        if m == "success":
+            est = {"baseline": (float(base.mean()),), "entry": (float(runs.mean()),)}
+            rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps)
+            lo_b, hi_b = _mean_ci(base, reps)
+            lo_e, hi_e = _mean_ci(runs, reps)
+            cis = {"baseline": (lo_b, hi_b), "entry": (lo_e, hi_e)}
+        else:
+            rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps)
+            est = {k: (rep.iqm[k],) for k in ("baseline", "entry")}
+            cis = rep.iqm_ci
+        b, x = est["baseline"][0], est["entry"][0]
+        out["metrics"][m] = {
+            "baseline": b, "baseline_ci": list(cis["baseline"]), "entry": x, "entry_ci": list(cis["entry"]),
+            "ratio": (x / b) if b not in (0.0,) and math.isfinite(b) else None,
+            "p_better": rep.improvement.get("entry"), "p_better_ci": list(rep.improvement_ci.get("entry", ())),
+            "per_seed": [float(r.mean()) for r in runs],
+            "aggregate": "mean" if m == "success" else "IQM"}
+    return out
+
+
+def _mean_ci(x: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float]:
+    """95 % stratified-bootstrap CI of the mean of runs x episodes (runs resampled per episode, episodes too)."""
+    rng = np.random.default_rng(seed)
+    n_runs, n_eps = x.shape
+    stats = np.empty(reps)
+    for i in range(reps):
+        cols = rng.integers(0, n_eps, n_eps)
+        rows = rng.integers(0, n_runs, (n_runs, n_eps))
+        stats[i] = x[rows, cols[None, :]].mean()
+    lo, hi = np.percentile(stats, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def leaderboard(variants=None, episodes: int = 50, workers: int | None = None, progress: bool = False,
+                reps: int = 2000) -> list[dict]:
+    """:func:`score_entry` of every zoo entry (of ``variants``, if given)."""
+    wanted = None if variants is None else set(variants)
+    return [score_entry(e, episodes, workers, progress, reps) for e in entries()
+            if wanted is None or e.variant in wanted]
+
+
+def _num(x, digits=3) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:.{digits}g}"
+
+
+def markdown(rows: list[dict]) -> str:
+    """The leaderboard as Markdown: one table per variant and entry, then the settings and training cost."""
+    lines = ["| variant | entry | metric | baseline | entry (seeds) | ratio | P(entry better) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for m in METRICS:
+            c = r["metrics"].get(m)
+            if c is None:
+                continue
+            agg = c["aggregate"]
+            lines.append(
+                f"| {r['variant']} | {r['entry']} | {m} ({agg}) | {_num(c['baseline'])} "
+                f"[{_num(c['baseline_ci'][0])}, {_num(c['baseline_ci'][1])}] | {_num(c['entry'])} "
+                f"[{_num(c['entry_ci'][0])}, {_num(c['entry_ci'][1])}] ({len(r['seeds'])}) | {_num(c['ratio'])} | "
+                + (f"{_num(c['p_better'], 2)} [{_num(c['p_better_ci'][0], 2)}, {_num(c['p_better_ci'][1], 2)}]"
+                   if c.get("p_better") is not None and c.get("p_better_ci") else "—") + " |")
+    lines += ["", "| variant | entry | seeds | held-out split episodes | decision interval [s] | horizon [decisions] "
+              "| settings | env-steps per seed | training wall time per seed [min] |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        steps = [t.get("timesteps") for t in r["training"]]
+        walls = [t.get("wall_time_s") for t in r["training"]]
+        steps_txt = ", ".join(f"{s / 1e6:.2g} M" for s in steps if s) or "—"
+        wall_txt = ", ".join(f"{w / 60:.0f}" for w in walls if w) or "—"
+        lines.append(f"| {r['variant']} | {r['entry']} | {', '.join(r['seeds'])} | {r['split']} "
+                     f"{r['episodes'][0]}-{r['episodes'][1]} | {r['decision_dt']:g} | {r['max_cycles']} "
+                     f"| {r['settings']} | {steps_txt} | {wall_txt} |")
+    warn = [(r["variant"], r["entry"], w) for r in rows for w in r["warnings"]]
+    if warn:
+        lines += [""] + [f"- ⚠ {v} / {e}: {w}" for v, e, w in warn]
+    return "\n".join(lines) + "\n"
+
+
+def write_readme(readme, table: str) -> None:
+    """Replace the text between the README's leaderboard markers with ``table``."""
+    path = Path(readme)
+    text = path.read_text()
+    if START_MARK not in text or END_MARK not in text:
+        raise ValueError(f"{path} has no {START_MARK} … {END_MARK} markers to write the leaderboard between.")
+    head, rest = text.split(START_MARK, 1)
+    _, tail = rest.split(END_MARK, 1)
+    path.write_text(f"{head}{START_MARK}\n{table}{END_MARK}{tail}")
+
+
+def save(rows: list[dict], out) -> dict:
+    """``leaderboard.md`` and ``leaderboard.json`` under ``out``."""
+    from ..benchmark.report import clean_json
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "leaderboard.md").write_text(markdown(rows))
+    (out / "leaderboard.json").write_text(json.dumps(clean_json(rows), indent=1))
+    return {"markdown": str(out / "leaderboard.md"), "json": str(out / "leaderboard.json")}

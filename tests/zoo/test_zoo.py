@@ -1,0 +1,96 @@
+"""The model zoo: adding runs, zoo: specs in the benchmark, the leaderboard from shipped files only."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("rliable")
+
+from formation_env import zoo  # noqa: E402
+from formation_env.benchmark import benchmark, load_policy  # noqa: E402
+from formation_env.cli import main as cli_main  # noqa: E402
+from formation_env.zoo.leaderboard import METRICS, held_out_start, markdown, write_readme  # noqa: E402
+from training.recipe import Recipe  # noqa: E402
+from training.sweep import seed_dir, sweep  # noqa: E402
+
+VARIANT = "Tracking"
+TINY = dict(total_timesteps=1536, n_envs=2, env_overrides={"max_cycles": 16}, eval_overrides={"max_cycles": 16},
+            algo_kwargs={"n_steps": 64, "batch_size": 256, "n_epochs": 1}, eval_freq=768, eval_episodes=2,
+            checkpoint_freq=0, net_arch=(16, 16), residual=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_zoo(tmp_path_factory):
+    """A zoo of one entry, two seeds, made by a real 2-seed sweep."""
+    runs, root = tmp_path_factory.mktemp("runs"), tmp_path_factory.mktemp("zoo")
+    sweep(Recipe(variant=VARIANT, **TINY), [0, 1], runs)
+    for s in (0, 1):
+        zoo.add(seed_dir(runs, s), "tiny", dest=root)
+    return root
+
+
+def test_add_copies_what_a_user_needs(tiny_zoo, monkeypatch):
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
+    [entry] = zoo.entries()
+    assert (entry.variant, entry.name, entry.seeds) == (VARIANT, "tiny", ("seed0", "seed1"))
+    folder = entry.folder("seed0")
+    assert {p.name for p in folder.iterdir()} == {"model.zip", "model.json", "recipe.yaml", "versions.json",
+                                                  "training.json"}
+    side = json.loads((folder / "model.json").read_text())
+    assert side["settings"] == {"variant": VARIANT, "overrides": {"max_cycles": 16},
+                                "train_overrides": {"max_cycles": 16}, "selected_on": [0, 2]}
+    info = json.loads((folder / "training.json").read_text())
+    assert info["timesteps"] > 0 and info["wall_time_s"] > 0 and info["evaluations"]
+    import zipfile
+
+    assert "policy.optimizer.pth" not in zipfile.ZipFile(folder / "model.zip").namelist()
+    assert held_out_start(entry) == 2
+
+
+def test_zoo_specs_load_and_expand_in_the_benchmark(tiny_zoo, monkeypatch):
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
+    from formation_env import make_config
+
+    cfg = make_config(VARIANT, max_cycles=16)
+    assert hasattr(load_policy("zoo:Tracking/tiny/seed1", cfg), "act_batch")
+    res = benchmark(["baseline", "zoo:Tracking/tiny"], variants=VARIANT, episodes=2, start=2, workers=1,
+                    progress=False)
+    assert res.policies == ["baseline", "tiny.seed0", "tiny.seed1"]
+    assert res.row("tiny.seed0", VARIANT)["settings_match"] is True and res.warnings == []
+    for bad, match in [("zoo:Tracking/none", "No zoo entry"), ("zoo:Tracking/tiny/seed7", "no seed 'seed7'"),
+                       ("zoo:../../etc", "zoo spec is")]:
+        with pytest.raises(ValueError, match=match):
+            load_policy(bad, cfg)
+    with pytest.raises(ValueError, match="entry of 2 seeds; name one"):
+        load_policy("zoo:Tracking/tiny", cfg)
+
+
+def test_leaderboard_from_the_zoo_alone(tiny_zoo, monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
+    from formation_env.zoo.leaderboard import score_entry
+
+    [entry] = zoo.entries()
+    row = score_entry(entry, episodes=3, workers=1, reps=50)
+    assert row["episodes"] == [2, 4] and row["seeds"] == ["seed0", "seed1"]
+    res = benchmark(["baseline", "zoo:Tracking/tiny"], variants=VARIANT, episodes=3, start=2, workers=1,
+                    progress=False)
+    fde = row["metrics"]["final_distance_error"]
+    per_seed = [res.value(f"tiny.seed{s}", VARIANT, "final_distance_error") for s in (0, 1)]
+    np.testing.assert_allclose(fde["per_seed"], per_seed)
+    assert fde["baseline_ci"][0] <= fde["baseline"] <= fde["baseline_ci"][1]
+    assert row["metrics"]["success"]["entry"] == pytest.approx(
+        np.mean([res.value(f"tiny.seed{s}", VARIANT, "success") for s in (0, 1)]))
+    assert set(row["metrics"]) == set(METRICS)
+    table = markdown([row])
+    assert "| Tracking | tiny | final_distance_error (IQM) |" in table
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- zoo-leaderboard:start -->\nold\n<!-- zoo-leaderboard:end -->\noutro\n")
+    write_readme(readme, table)
+    text = readme.read_text()
+    assert "old" not in text and table in text and text.startswith("intro") and text.endswith("outro\n")
+    assert cli_main(["zoo", "list"]) == 0
+    assert "zoo:Tracking/tiny  (2 seeds: seed0, seed1)" in capsys.readouterr().out
+    assert cli_main(["zoo", "add", str(tmp_path), "--entry", "x"]) == 2
+    assert "not a finished formation-train run" in capsys.readouterr().err
