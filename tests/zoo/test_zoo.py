@@ -94,3 +94,15 @@ def test_leaderboard_from_the_zoo_alone(tiny_zoo, monkeypatch, tmp_path, capsys)
     assert "zoo:Tracking/tiny  (2 seeds: seed0, seed1)" in capsys.readouterr().out
     assert cli_main(["zoo", "add", str(tmp_path), "--entry", "x"]) == 2
     assert "not a finished formation-train run" in capsys.readouterr().err
+
+
+def test_side_by_side_gif_has_a_panel_per_policy(tiny_zoo, monkeypatch, tmp_path):
+    import imageio.v2 as imageio
+
+    from formation_env.zoo.gif import side_by_side
+
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
+    one = imageio.mimread(side_by_side(VARIANT, ["baseline"], 2, tmp_path / "one.gif", n_frames=4))
+    two = imageio.mimread(side_by_side(VARIANT, ["baseline", "zoo:Tracking/tiny/seed0"], 2, tmp_path / "two.gif",
+                                       n_frames=4))
+    assert len(two) == len(one) >= 2 and two[0].shape[1] == 2 * one[0].shape[1]
