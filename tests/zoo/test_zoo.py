@@ -102,7 +102,8 @@ def test_side_by_side_gif_has_a_panel_per_policy(tiny_zoo, monkeypatch, tmp_path
     from formation_env.zoo.gif import side_by_side
 
     monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
-    one = imageio.mimread(side_by_side(VARIANT, ["baseline"], 2, tmp_path / "one.gif", n_frames=4))
+    one = imageio.mimread(side_by_side(VARIANT, ["baseline"], 2, tmp_path / "one.gif", n_frames=4,
+                                       settings={"max_cycles": 16}))
     two = imageio.mimread(side_by_side(VARIANT, ["baseline", "zoo:Tracking/tiny/seed0"], 2, tmp_path / "two.gif",
                                        n_frames=4))
     assert len(two) == len(one) >= 2 and two[0].shape[1] == 2 * one[0].shape[1]
