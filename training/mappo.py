@@ -247,7 +247,7 @@ def make_env(recipe: Recipe, seed: int | None = None) -> CentralStateVecEnv:
     """The recipe's training env (:func:`training.train.make_env`) with the state appended."""
     from .train import make_env as ippo_env
 
-    return CentralStateVecEnv(ippo_env(recipe, seed))
+    return CentralStateVecEnv(ippo_env(recipe, seed, central=False))
 
 
 def make_model(recipe: Recipe, env: CentralStateVecEnv, tensorboard_log: str | None = None):
@@ -309,22 +309,21 @@ def export_actor(model, config: FormationConfig):
     return plain
 
 
-def save_actor(model, path: str | Path, config: FormationConfig, recipe: Recipe | None = None) -> Path:
+def save_actor(model, path: str | Path, config: FormationConfig, recipe: Recipe | None = None,
+               wall_time_s: float | None = None) -> Path:
     """Write :func:`export_actor`'s model to ``path`` (.zip) with the benchmark's sidecar (.json)."""
     from .persist import atomic_write_text, save_model_atomic, sidecar
 
     path = Path(path)
     zip_path = save_model_atomic(export_actor(model, config), path)
-    side = sidecar(recipe) if recipe is not None else {"algorithm": "PPO", "residual": False}
+    side = sidecar(recipe, model, wall_time_s) if recipe is not None else {"algorithm": "PPO", "residual": False}
     atomic_write_text(path.with_suffix(".json"), json.dumps(side, indent=2))
     return zip_path
 
 
 # ---------------------------------------------------------------- a run
-def _callbacks(recipe: Recipe, out: Path):
-    """IPPO's callbacks (:func:`training.train._callbacks`), the evaluation scoring the exported actor."""
+def _actor_eval_callback_class():
     from .callbacks import FormationEvalCallback
-    from .train import _callbacks as ippo_callbacks
 
     class ActorEvalCallback(FormationEvalCallback):
         """The evaluation callback, scoring (and saving as ``best_model.zip``) the exported actor."""
@@ -338,29 +337,23 @@ def _callbacks(recipe: Recipe, out: Path):
             finally:
                 self.model = full
 
-    cbs = ippo_callbacks(recipe, out, resume=False)  # a MAPPO run does not resume (yet)
-    cbs.callbacks = [ActorEvalCallback(recipe, out, c.eval_freq) if isinstance(c, FormationEvalCallback) else c
-                     for c in cbs.callbacks]
-    return cbs
+    return ActorEvalCallback
 
 
-def train(recipe: Recipe, out_dir: str | Path, *, progress_bar: bool = False) -> Path:
-    """Train ``recipe`` with the centralised critic into ``out_dir``; returns ``final_model.zip`` (the actor)."""
-    from .persist import atomic_write, save_model_atomic, write_versions
-    from .recipe import save_recipe
+def __getattr__(name):  # ActorEvalCallback needs SB3 at class creation: built on first use
+    if name == "ActorEvalCallback":
+        cls = _actor_eval_callback_class()
+        globals()[name] = cls
+        return cls
+    raise AttributeError(name)
 
-    torch.set_num_threads(recipe.torch_threads)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    save_recipe(recipe, out / "config.yaml")
-    write_versions(out)
-    env = make_env(recipe)
-    model = make_model(recipe, env, tensorboard_log=str(out / "tb"))
-    model.learn(recipe.total_timesteps, callback=_callbacks(recipe, out), progress_bar=progress_bar,
-                tb_log_name="run")
-    save_model_atomic(model, out / "final_mappo.zip")
-    final = save_actor(model, out / "final_model.zip", recipe.train_config(), recipe)
-    if recipe.normalize_reward:
-        atomic_write(out / "final_vecnormalize.pkl", model.get_vec_normalize_env().save)
-    env.close()
-    return final
+
+def train(recipe: Recipe, out_dir: str | Path, *, progress_bar: bool = False, resume=None) -> Path:
+    """Train ``recipe`` with the centralised critic into ``out_dir``; returns ``final_model.zip`` (the actor).
+
+    The same as ``formation-train`` with ``critic: central`` in the recipe
+    (:func:`training.train.train`: checkpoints, ``resume``, evaluation, sidecars).
+    """
+    from .train import train as run
+
+    return run(recipe.replace(critic="central"), out_dir, resume=resume, progress_bar=progress_bar)

@@ -17,6 +17,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
+| critic | ``shared``: actor and critic read the robot's observation (IPPO); ``central``: the critic also reads the world's state and the robot's index (MAPPO, :mod:`training.mappo`; the saved policy acts from observations alone) | shared |
 | net_arch | hidden layer sizes of actor and critic | [64, 64] |
 | extractor | ``null`` (the flat observation) or ``formation``: robot-centric deep-sets features, the same weights for any N (:mod:`formation_env.benchmark.extractors`) | null |
 | extractor_hidden | width of the extractor's per-robot and per-obstacle networks | 32 |
@@ -44,6 +45,7 @@ from pathlib import Path
 from .persist import atomic_write_text
 
 ALGOS = ("ppo", "sac")
+CRITICS = ("shared", "central")
 MAX_SEED = 2**32 - 1  # numpy's and SB3's set_random_seed limit
 # The metrics an evaluation reports (training.evaluate); best_metric and best_constraints name them.
 REPORTED = ("final_distance_error", "mean_distance_error", "final_orientation_error",
@@ -170,6 +172,7 @@ class Recipe:
     bc_epochs: int = 10
     bc_lr: float = 1e-3
     bc_batch_size: int = 1024
+    critic: str = "shared"
     net_arch: tuple[int, ...] = (64, 64)
     extractor: str | None = None
     extractor_hidden: int = 32
@@ -237,6 +240,13 @@ class Recipe:
                 raise ValueError(f"recipe extractor must be null or one of {sorted(EXTRACTORS)}, got "
                                  f"{self.extractor!r}.")
         _integer("extractor_hidden", self.extractor_hidden, 1, 4096)
+        if self.critic not in CRITICS:
+            raise ValueError(f"recipe critic must be one of {CRITICS}, got {self.critic!r}.")
+        if self.critic == "central":
+            for bad, why in ((self.algo != "ppo", "algo: ppo"), (self.bc_steps != 0, "bc_steps: 0"),
+                             (self.extractor is not None, "extractor: null")):
+                if bad:
+                    raise ValueError(f"recipe critic: central (MAPPO) needs {why}.")
         for name in ("env_overrides", "algo_kwargs", "best_constraints"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"recipe {name} must be a mapping, got {getattr(self, name)!r}.")

@@ -40,6 +40,7 @@ from .persist import (
     make_checkpoint_callback,
     newest_intact_checkpoint,
     save_model,
+    save_model_atomic,
     save_vecnormalize,
     vecnormalize_path,
     write_versions,
@@ -47,9 +48,18 @@ from .persist import (
 from .recipe import Recipe, load_recipe, save_recipe
 
 
-def make_env(recipe: Recipe, seed: int | None = None):
-    """The training VecEnv of a recipe (residual scale / effort cost, monitored, reward-normalised if asked)."""
+def make_env(recipe: Recipe, seed: int | None = None, central: bool = True):
+    """The training VecEnv of a recipe (residual scale / effort cost, monitored, reward-normalised if asked).
+
+    ``critic: central`` recipes get the state appended for the critic (:func:`training.mappo.make_env`)
+    unless ``central`` is false.
+    """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    if recipe.critic == "central" and central:
+        from .mappo import make_env as central_env
+
+        return central_env(recipe, seed)
 
     from baselines import PotentialFieldPolicy
     from formation_env.vector import FormationVecEnv
@@ -76,6 +86,11 @@ def _algo_class(recipe: Recipe):
 def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
     """A fresh SB3 model for ``recipe`` on ``env`` (residual: learned part initialised at zero)."""
     import torch
+
+    if recipe.critic == "central":
+        from .mappo import make_model as central_model
+
+        return central_model(recipe, env, tensorboard_log)
 
     kwargs = dict(recipe.algo_kwargs)
     policy_kwargs = recipe.sb3_policy_kwargs()
@@ -177,7 +192,12 @@ def _callbacks(recipe: Recipe, out: Path, resume: bool):
     if recipe.checkpoint_freq:
         cbs.append(make_checkpoint_callback(max(1, recipe.checkpoint_freq // rows), out / "checkpoints"))
     if recipe.eval_freq:
-        cbs.append(FormationEvalCallback(recipe, out, recipe.eval_freq, resume=resume))
+        if recipe.critic == "central":
+            from .mappo import ActorEvalCallback
+
+            cbs.append(ActorEvalCallback(recipe, out, recipe.eval_freq, resume=resume))
+        else:
+            cbs.append(FormationEvalCallback(recipe, out, recipe.eval_freq, resume=resume))
     return CallbackList(cbs)
 
 
@@ -280,9 +300,16 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
         remaining = recipe.total_timesteps
     model.learn(remaining, callback=_callbacks(recipe, out, ckpt is not None), progress_bar=progress_bar,
                 reset_num_timesteps=ckpt is None, tb_log_name="run")
-    final = save_model(model, out / "final_model.zip", recipe, time.time() - t_start)
+    if recipe.critic == "central":
+        from .mappo import save_actor
+
+        save_model_atomic(model, out / "final_mappo.zip")
+        final = save_actor(model, out / "final_model.zip", recipe.train_config(), recipe,
+                           time.time() - t_start)
+    else:
+        final = save_model(model, out / "final_model.zip", recipe, time.time() - t_start)
     if recipe.normalize_reward:
-        save_vecnormalize(env, out / "final_vecnormalize.json")
+        save_vecnormalize(model.get_vec_normalize_env(), out / "final_vecnormalize.json")
     env.close()
     return final
 
@@ -297,9 +324,11 @@ def load_for_resume(recipe: Recipe, ckpt: Path, env, tb: str, trust_pickle: bool
     from stable_baselines3.common.save_util import load_from_zip_file, recursive_setattr
 
     if recipe.normalize_reward:
+        from stable_baselines3.common.vec_env import unwrap_vec_normalize
+
         stats = vecnormalize_path(ckpt)
         if stats.is_file():
-            apply_vecnormalize_state(env, json.loads(stats.read_text()))
+            apply_vecnormalize_state(unwrap_vec_normalize(env), json.loads(stats.read_text()))
         elif trust_pickle:
             from stable_baselines3.common.vec_env import VecNormalize
 

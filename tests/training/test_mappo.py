@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -200,7 +201,7 @@ def test_a_run_writes_the_actor_the_benchmark_loads(tmp_path):
     final = mappo.train(recipe, tmp_path)
     assert final == tmp_path / "final_model.zip"
     for name in ("config.yaml", "versions.json", "final_mappo.zip", "final_model.json",
-                 "best_model.zip", "best_model.json", "evaluations.jsonl", "final_vecnormalize.pkl"):
+                 "best_model.zip", "best_model.json", "evaluations.jsonl", "final_vecnormalize.json"):
         assert (tmp_path / name).is_file(), name
     assert list((tmp_path / "checkpoints").glob("model_*_steps.zip"))
     config = recipe.eval_config()
@@ -213,3 +214,25 @@ def test_a_run_writes_the_actor_the_benchmark_loads(tmp_path):
     obs = np.random.default_rng(3).normal(size=(5, plain.observation_space.shape[0])).astype(np.float32)
     np.testing.assert_array_equal(full.predict(obs, deterministic=True)[0],
                                   plain.predict(obs, deterministic=True)[0])
+
+
+def test_critic_central_recipe_trains_through_formation_train_and_resumes(tmp_path):
+    from training.cli import main as train_cli
+    from training.recipe import save_recipe
+    from training.train import train
+
+    recipe = _recipe(total_timesteps=200, eval_freq=0, checkpoint_freq=100).replace(critic="central")
+    path = tmp_path / "central.yaml"
+    save_recipe(recipe, path)
+    assert train_cli([str(path), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    run = tmp_path / "run"
+    assert (run / "final_mappo.zip").is_file()
+    side = json.loads((run / "final_model.json").read_text())
+    assert side["settings"]["variant"] == VARIANT and side["training"]["timesteps"] >= 200
+    # Resume from the first checkpoint: continues to a longer budget with the centralised critic.
+    ckpt = sorted((run / "checkpoints").glob("model_*_steps.zip"))[0]
+    longer = recipe.replace(total_timesteps=400)
+    final = train(longer, run, resume=str(ckpt), progress_bar=False)
+    assert PPO.load(run / "final_mappo.zip", device="cpu").num_timesteps >= 400 and final.is_file()
+    with pytest.raises(ValueError, match="critic: central .* needs algo: ppo"):
+        recipe.replace(algo="sac")
