@@ -51,7 +51,11 @@ def _metadata(whl: Path):
 def test_wheel_carries_the_recipes_and_every_package(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert RECIPES and {f"training/configs/{r}" for r in RECIPES} <= names
-    for module in ("formation_env/formation_v0.py", "formation_env/registration.py",
+    zoo = ROOT / "formation_env" / "zoo" / "models"
+    shipped = {str(p.relative_to(ROOT)) for p in zoo.rglob("*") if p.is_file()} if zoo.is_dir() else set()
+    assert shipped <= names, sorted(shipped - names)[:5]  # every zoo model file (`zoo:` specs after pip install)
+    for module in ("formation_env/formation_v0.py", "formation_env/registration.py", "formation_env/zoo/__init__.py",
+                   "formation_env/zoo/leaderboard.py",
                    "formation_env/cli.py", "formation_env/core/world.py",
                    "formation_env/benchmark/api.py", "baselines/__init__.py", "training/cli.py"):
         assert module in names, module

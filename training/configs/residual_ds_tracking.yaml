@@ -11,7 +11,7 @@ residual: true
 residual_scale: 0.5
 effort_cost: [0.0, 0.02]
 extractor: formation
-total_timesteps: 3000000
+total_timesteps: 2000000
 n_envs: 16
 net_arch: [64, 64]
 learning_rate: 0.0003
