@@ -51,8 +51,14 @@ run: $(STAMP)
 	$(BIN)/formation-env reproduce --out results
 
 # ruff, the suite on the newest versions, the oldest supported ones, the MARL libraries.
+# The compat and integration venvs are built in the background while the main suite runs
+# (their log: .venvs-build.log); a failed build fails the target after the suite.
 test: lint $(STAMP)
-	$(BIN)/python -m pytest -q -n auto
+	@$(MAKE) --no-print-directory -j2 $(COMPAT_STAMP) $(INTEG_STAMP) > .venvs-build.log 2>&1 & builder=$$!; \
+	$(BIN)/python -m pytest -q -n auto; suite=$$?; \
+	wait $$builder; built=$$?; \
+	if [ $$built -ne 0 ]; then cat .venvs-build.log; echo "building the compat/integration venvs failed"; fi; \
+	[ $$suite -eq 0 ] && [ $$built -eq 0 ]
 	$(MAKE) test-compat
 	$(MAKE) test-integrations
 
