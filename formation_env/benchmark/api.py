@@ -37,7 +37,7 @@ from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
 from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult, run_episode
 from .journal import Journal, check_out_dir, inside
-from .policies import load_policy, policy_label, recorded_settings
+from .policies import load_policy, model_file, policy_label, recorded_settings
 from .report import markdown_report, save_trajectory, write_all
 from .settings import (
     canonical,
@@ -223,15 +223,17 @@ def _check_int(name: str, value, low: int) -> int:
 
 
 def _spec_identity(spec, label: str) -> dict:
-    """What a policy is, for the journal: the spec, and a model file's sha256."""
+    """What a policy is, for the journal: the spec, and its model file's (and sidecar's) sha256."""
     if not isinstance(spec, str):
         return {"label": label, "object": type(spec).__qualname__}
     out = {"label": label, "spec": spec}
-    if os.path.isfile(spec):
-        with open(spec, "rb") as fh:
+    path = model_file(spec)
+    path = path if path is not None else (Path(spec) if os.path.isfile(spec) else None)
+    if path is not None and path.is_file():
+        with open(path, "rb") as fh:
             out["sha256"] = hashlib.file_digest(fh, "sha256").hexdigest()
-        side = Path(spec).with_suffix(".json")
-        if spec.endswith(".zip") and side.is_file():
+        side = path.with_suffix(".json")
+        if path.suffix == ".zip" and side.is_file():
             out["sidecar_sha256"] = hashlib.sha256(side.read_bytes()).hexdigest()
     return out
 
