@@ -1,0 +1,26 @@
+# Residual PPO with the deep-sets extractor on BlockedPath: a 3 m wall across the leader's path; the baseline presses every robot into it (0/50 successes, 6 wall contact onsets per episode).
+# Full 60 s training episodes (1200 decisions of 0.05 s): the contacts come late. Safety-aware reward:
+# collision x50, clearance x10 (obstacles, a hinge from 0.2 m before contact), agent_clearance x5.
+# Selected on the fewest obstacle_collisions on split episodes 0-9 (no ratio constraint: the baseline's errors are
+# those of a fleet in contact, not a bar to meet).
+variant: BlockedPath
+algo: ppo
+residual: true
+residual_scale: 0.5
+effort_cost: [0.0, 0.02]
+extractor: formation
+total_timesteps: 2000000
+n_envs: 16
+net_arch: [64, 64]
+learning_rate: 0.0003
+seed: 0
+torch_threads: 1
+gamma: 0.99
+log_std_init: -2.0
+algo_kwargs: {n_steps: 128, batch_size: 2048, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2}
+eval_freq: 500000
+eval_episodes: 10
+checkpoint_freq: 500000
+env_overrides: {substeps: 5, max_cycles: 1200, rewards: {formation: 5.0, collision: 50.0, clearance: 10.0, agent_clearance: 5.0}}
+eval_overrides: {substeps: 5, max_cycles: 1200}
+best_metric: obstacle_collisions
