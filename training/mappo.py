@@ -44,9 +44,9 @@ model. The exported model's value head is freshly initialised (the centralised
 critic cannot run on D dims): continue training from the MAPPO checkpoint, not
 from the export.
 
-:func:`train` runs a recipe with the centralised critic. Its run directory is
-that of :func:`training.train.train` except that the zips the benchmark reads
-hold the exported actor:
+A recipe with ``critic: central`` runs with the centralised critic through
+:func:`training.train.train` (``formation-train``). Its run directory is that of
+an IPPO run except that the zips the benchmark reads hold the exported actor:
 
 | file | content |
 |---|---|
@@ -245,16 +245,16 @@ class CentralCriticPolicy(ActorCriticPolicy):
 # --------------------------------------------------------------- training
 def make_env(recipe: Recipe, seed: int | None = None) -> CentralStateVecEnv:
     """The recipe's training env (:func:`training.train.make_env`) with the state appended."""
-    from .train import make_env as ippo_env
+    from .build import make_vec_env
 
-    return CentralStateVecEnv(ippo_env(recipe, seed, central=False))
+    return CentralStateVecEnv(make_vec_env(recipe, seed))
 
 
 def make_model(recipe: Recipe, env: CentralStateVecEnv, tensorboard_log: str | None = None):
     """A PPO model with :class:`CentralCriticPolicy` for ``recipe`` (residual: mean action starts at 0)."""
     from stable_baselines3 import PPO
 
-    from .train import zero_mean_action
+    from .build import zero_mean_action
 
     if recipe.algo != "ppo":
         raise ValueError(f"The centralised critic is a PPO policy; set algo: ppo (got {recipe.algo!r}).")
@@ -346,14 +346,3 @@ def __getattr__(name):  # ActorEvalCallback needs SB3 at class creation: built o
         globals()[name] = cls
         return cls
     raise AttributeError(name)
-
-
-def train(recipe: Recipe, out_dir: str | Path, *, progress_bar: bool = False, resume=None) -> Path:
-    """Train ``recipe`` with the centralised critic into ``out_dir``; returns ``final_model.zip`` (the actor).
-
-    The same as ``formation-train`` with ``critic: central`` in the recipe
-    (:func:`training.train.train`: checkpoints, ``resume``, evaluation, sidecars).
-    """
-    from .train import train as run
-
-    return run(recipe.replace(critic="central"), out_dir, resume=resume, progress_bar=progress_bar)

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .build import make_vec_env, zero_mean_action
 from .callbacks import FormationEvalCallback
 from .persist import (
     apply_vecnormalize_state,
@@ -48,33 +49,14 @@ from .persist import (
 from .recipe import Recipe, load_recipe, save_recipe
 
 
-def make_env(recipe: Recipe, seed: int | None = None, central: bool = True):
-    """The training VecEnv of a recipe (residual scale / effort cost, monitored, reward-normalised if asked).
-
-    ``critic: central`` recipes get the state appended for the critic (:func:`training.mappo.make_env`)
-    unless ``central`` is false.
-    """
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    if recipe.critic == "central" and central:
+def make_env(recipe: Recipe, seed: int | None = None):
+    """The training VecEnv of a recipe (:func:`training.build.make_vec_env`); ``critic: central``
+    recipes get the state appended for the critic (:func:`training.mappo.make_env`)."""
+    if recipe.critic == "central":
         from .mappo import make_env as central_env
 
         return central_env(recipe, seed)
-
-    from baselines import PotentialFieldPolicy
-    from formation_env.vector import FormationVecEnv
-
-    env = FormationVecEnv(recipe.train_config(), recipe.n_envs,
-                          base_policy=PotentialFieldPolicy if recipe.residual else None,
-                          seed=recipe.seed if seed is None else seed)
-    if recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)):
-        from .shaping import ResidualShaping
-
-        env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost)
-    env = VecMonitor(env)
-    if recipe.normalize_reward:
-        env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)
-    return env
+    return make_vec_env(recipe, seed)
 
 
 def _algo_class(recipe: Recipe):
@@ -106,17 +88,6 @@ def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
         with torch.no_grad():
             zero_mean_action(model)
     return model
-
-
-def zero_mean_action(model) -> None:
-    """Zero the layer producing the mean action: a residual policy starts as the baseline."""
-    pol = model.policy
-    if hasattr(pol, "action_net"):  # PPO / A2C
-        layer = pol.action_net
-    else:  # SAC: the actor's mean head
-        layer = pol.actor.mu
-    layer.weight.zero_()
-    layer.bias.zero_()
 
 
 # ------------------------------------------------------------ behaviour cloning

@@ -37,7 +37,7 @@ from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
 from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult, run_episode
 from .journal import Journal, check_out_dir, inside
-from .policies import load_policy, model_file, policy_label, recorded_settings
+from .policies import expand_spec, load_policy, model_file, policy_label, recorded_settings
 from .report import markdown_report, save_trajectory, write_all
 from .settings import (
     canonical,
@@ -280,9 +280,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         policies = [policies]
     if not policies:
         raise ValueError("Give at least one policy, e.g. 'baseline'.")
-    from ..zoo import expand
-
-    policies = [s for spec in policies for s in expand(spec)]
+    policies = [s for spec in policies for s in expand_spec(spec)]
     names = resolve_variants(variants)
     episodes = _check_int("episodes", episodes, 1)
     workers = _check_int("workers", (os.cpu_count() or 1) if workers is None else workers, 1)

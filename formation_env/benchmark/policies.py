@@ -47,8 +47,24 @@ from .sb3 import SB3Policy, load_sb3_model
 
 BUILTIN = ("baseline", "zero", "random")
 _REGISTRY: dict[str, Callable] = {}
-# ``"<prefix>:<rest>"`` specs of the optional integrations: loader(rest, config) → policy.
-PREFIX_LOADERS = {"rllib": "formation_env.integrations.rllib_checkpoint:load", "zoo": "formation_env.zoo:load"}
+# ``"<prefix>:<rest>"`` specs of plug-ins (imported by name, on use): a module with
+# ``load(rest, config)`` → policy and, for model files, ``model_path(rest)``, ``expand(spec)`` (one
+# spec → the specs of its rows) and ``label(spec)``.
+PREFIX_MODULES = {"rllib": "formation_env.integrations.rllib_checkpoint", "zoo": "formation_env.zoo"}
+
+
+def _plugin(spec):
+    """The plug-in module of a ``"<prefix>:<rest>"`` spec, or None."""
+    if not isinstance(spec, str) or ":" not in spec:
+        return None
+    prefix = spec.partition(":")[0]
+    return importlib.import_module(PREFIX_MODULES[prefix]) if prefix in PREFIX_MODULES else None
+
+
+def expand_spec(spec) -> list:
+    """The specs a spec stands for: a plug-in's ``expand`` (``zoo:<Variant>/<entry>`` → its seeds), else [spec]."""
+    mod = _plugin(spec)
+    return list(mod.expand(spec)) if mod is not None and hasattr(mod, "expand") else [spec]
 
 
 def register_policy(name: str, factory: Callable) -> None:
@@ -67,10 +83,9 @@ def policy_label(spec) -> str:
     Only letters, digits and ``. _ : + # = -`` are kept (others become ``_``) and
     leading dots and underscores are dropped, so a label never names a path outside the output folder.
     """
-    if isinstance(spec, str) and spec.startswith("zoo:"):
-        from ..zoo import label as zoo_label
-
-        label = zoo_label(spec)
+    mod = _plugin(spec)
+    if mod is not None and hasattr(mod, "label"):
+        label = mod.label(spec)
     elif isinstance(spec, str):
         label = Path(spec).stem if spec.endswith(".zip") or "/" in spec or os.sep in spec else spec
     else:
@@ -124,10 +139,9 @@ def load_policy(spec, config: FormationConfig, seed: int | None = None, trust_pi
         return _check_policy(_REGISTRY[spec](config), spec)
     if spec.endswith(".zip") or os.path.isfile(spec):
         return load_sb3_policy(spec, config, trust_pickle=trust_pickle)
-    prefix, _, rest = spec.partition(":")
-    if prefix in PREFIX_LOADERS:
-        module_name, _, attr = PREFIX_LOADERS[prefix].partition(":")
-        return _check_policy(getattr(importlib.import_module(module_name), attr)(rest, config), spec)
+    mod = _plugin(spec)
+    if mod is not None:
+        return _check_policy(mod.load(spec.partition(":")[2], config), spec)
     if ":" in spec:
         return _load_callable(spec, config)
     raise ValueError(
@@ -140,10 +154,9 @@ def model_file(spec) -> Path | None:
     """The model zip a spec names (a ``.zip`` path, or a ``zoo:`` entry), None for other specs."""
     if not isinstance(spec, str):
         return None
-    if spec.startswith("zoo:"):
-        from ..zoo import model_path
-
-        return model_path(spec[4:])
+    mod = _plugin(spec)
+    if mod is not None:
+        return mod.model_path(spec.partition(":")[2]) if hasattr(mod, "model_path") else None
     if spec.endswith(".zip") or (os.path.isfile(spec) and spec not in BUILTIN and spec not in _REGISTRY):
         return Path(spec)
     return None

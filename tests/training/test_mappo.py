@@ -198,7 +198,9 @@ def test_bad_input_is_refused():
 def test_a_run_writes_the_actor_the_benchmark_loads(tmp_path):
     recipe = _recipe(total_timesteps=200, eval_freq=100, eval_episodes=1, checkpoint_freq=100,
                      eval_overrides=OVERRIDES)
-    final = mappo.train(recipe, tmp_path)
+    from training.train import train
+
+    final = train(recipe.replace(critic="central"), tmp_path, progress_bar=False)
     assert final == tmp_path / "final_model.zip"
     for name in ("config.yaml", "versions.json", "final_mappo.zip", "final_model.json",
                  "best_model.zip", "best_model.json", "evaluations.jsonl", "final_vecnormalize.json"):
