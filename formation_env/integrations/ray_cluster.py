@@ -18,6 +18,12 @@ nothing else on the machine is touched. Every port is a free one picked on 127.0
 cluster has its own authentication token (``RAY_AUTH_MODE=token``, ``RAY_AUTH_TOKEN`` in
 :attr:`env`), so it neither collides with nor admits another Ray on the machine. A driver joins
 with ``ray.init(address=cluster.address)`` with :attr:`env`'s two variables in its environment.
+
+Ray runs its worker processes at niceness 15 by default (the raylet's ``worker_niceness``), so on
+a machine shared with other work (a training run, the driver, a ``--workers`` pool at niceness
+0) they get only a sliver of a busy core and a distributed run looks as if it did not scale. The
+nodes here start with ``RAY_worker_niceness`` = ``worker_niceness`` (0 by default: workers at the
+priority of the process that started the cluster, as a local pool's are).
 """
 
 from __future__ import annotations
@@ -49,7 +55,8 @@ class LocalRayCluster:
     """``nodes`` Ray nodes of ``cpus_per_node`` CPUs on 127.0.0.1 (see the module docs)."""
 
     def __init__(self, nodes: int = 2, cpus_per_node: int = 1, start_timeout: float = 90.0,
-                 stop_timeout: float = 8.0, env: dict | None = None, isolate: bool = True):
+                 stop_timeout: float = 8.0, env: dict | None = None, isolate: bool = True,
+                 worker_niceness: int = 0):
         if nodes < 1 or cpus_per_node < 1:
             raise ValueError(f"nodes and cpus_per_node must be >= 1, got {nodes}, {cpus_per_node}.")
         self.n_nodes, self.cpus_per_node = int(nodes), int(cpus_per_node)
@@ -58,7 +65,8 @@ class LocalRayCluster:
         self.address = f"127.0.0.1:{self.port}"
         self.token = secrets.token_hex(32)
         self.env = dict(os.environ if env is None else env)
-        self.env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=self.token, RAY_USAGE_STATS_ENABLED="0")
+        self.env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=self.token, RAY_USAGE_STATS_ENABLED="0",
+                        RAY_worker_niceness=str(int(worker_niceness)))
         self.env.pop("RAY_AUTH_TOKEN_PATH", None)
         self.env.pop("RAY_ADDRESS", None)
         self.env.pop("RAY_RUNTIME_ENV_HOOK", None)  # a driver setting; nodes need none
