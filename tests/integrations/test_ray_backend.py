@@ -68,9 +68,24 @@ def test_cluster_benchmark_is_bit_identical_to_serial_and_reruns_a_dead_worker(r
                                       ray_cluster.address, str(marker)])
     assert out["nodes"] == 2
     assert marker.exists(), "the crashing policy never ran"
-    assert out["retried"] == 1  # the one episode whose worker died, run again
+    assert out["retried_batches"] == 1 and out["retried"] == 1  # the one episode whose worker died, run again
     assert out["episodes"] == out["serial_episodes"] == 3 * 2 * 3
+    assert out["batches"] < out["episodes"]  # several episodes per Ray task while many are queued
+    assert out["worker_niceness"] == 0  # the cluster's workers run at the driver's priority
     assert out["diff"] == []
+
+
+def test_batches_are_guided_and_never_empty():
+    from formation_env.benchmark.ray_backend import MAX_BATCH, batch_size
+
+    assert batch_size(100, 2) == MAX_BATCH
+    assert batch_size(9, 2) == 2 and batch_size(3, 2) == 1 and batch_size(0, 2) == 1
+    assert batch_size(100, 2, max_batch=1) == 1
+    sizes, left = [], 18
+    while left:  # as run_tasks_ray takes them from its queue
+        sizes.append(batch_size(left, 2))
+        left -= sizes[-1]
+    assert sizes == [4, 3, 2, 2, 1, 1, 1, 1, 1, 1, 1]
 
 
 def test_cli_benchmark_on_the_cluster(ray_cluster, tmp_path):
