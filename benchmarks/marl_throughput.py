@@ -5,13 +5,15 @@ Prints two tables:
 | table | rows |
 |---|---|
 | PPO training | RLlib 2.60 PPO with 0, 1 and 2 env runners; SB3 PPO on the native ``FormationVecEnv`` (same variant, episode length, batch of env steps per update) |
-| benchmark episodes/s | ``formation-env benchmark`` with 1 worker, ``--workers 2`` (processes) and ``--backend ray`` with 2 workers on a 2-node local cluster |
+| benchmark episodes/s | ``formation-env benchmark`` with 1 worker, ``--workers 2`` (processes) and ``--backend ray`` with 2 workers on a 2-node local cluster (optionally also one at Ray's default worker niceness), ``--repeat`` alternating rounds |
 
 An *env step* is one step of one world (all N robots act); an *agent step* is one robot's
 transition (N per env step; SB3's ``num_timesteps`` counts these). Times include the PPO updates
 (RLlib: after the first, warm-up iteration). The Ray runs use a
 :class:`~formation_env.integrations.ray_cluster.LocalRayCluster` in a loopback-only network
-namespace; cluster start-up and ``ray.init`` are not timed.
+namespace; cluster start-up and ``ray.init`` are not timed. The host is shared (2 cores, other
+jobs), so the benchmark setups run in alternating rounds and each round's ratio to the 1-worker
+run of the same round is printed beside the medians.
 
     python benchmarks/marl_throughput.py                   # needs ray[rllib], stable-baselines3
     python benchmarks/marl_throughput.py --skip-rllib      # only the benchmark table
@@ -124,6 +126,9 @@ def main() -> int:
     p.add_argument("--bench-episodes", type=int, default=6, help="episodes per variant and policy")
     p.add_argument("--bench-horizon", type=int, default=None, help="decisions (default: the variants' full 6000)")
     p.add_argument("--skip-rllib", action="store_true")
+    p.add_argument("--repeat", type=int, default=3, help="alternating rounds of the benchmark table")
+    p.add_argument("--ray-default-niceness", action="store_true",
+                   help="also a 2-node cluster whose workers run at Ray's default niceness 15")
     p.add_argument("--_bench", nargs=2, metavar=("WORKERS", "ADDRESS"), help=argparse.SUPPRESS)
     args = p.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -172,20 +177,51 @@ def main() -> int:
     def local(cmd):
         return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=1800)
 
-    rows = [("1 worker (in process)", driver(local, 1, "-")),
-            ("--workers 2 (processes)", driver(local, 2, "-"))]
-    with LocalRayCluster(nodes=2, cpus_per_node=1, env=env) as cluster:
-        rows.append(("--backend ray, 2 workers on 2 local nodes",
-                     driver(lambda c: cluster.run(c, timeout=1800, cwd=ROOT), 2, cluster.address)))
+    def ray_driver(cluster):
+        return lambda workers, _: driver(lambda c: cluster.run(c, timeout=1800, cwd=ROOT), workers, cluster.address)
+
+    setups = [("1 worker (in process)", lambda w, a: driver(local, w, a), 1),
+              ("--workers 2 (processes)", lambda w, a: driver(local, w, a), 2)]
+    clusters = [LocalRayCluster(nodes=2, cpus_per_node=1, env=env).start()]
+    setups.append(("--backend ray, 2 workers on 2 local nodes", ray_driver(clusters[0]), 2))
+    if args.ray_default_niceness:
+        clusters.append(LocalRayCluster(nodes=2, cpus_per_node=1, env=env, worker_niceness=15).start())
+        setups.append(("--backend ray, 2 local nodes at Ray's default worker niceness 15",
+                       ray_driver(clusters[1]), 2))
+    runs: dict[str, list] = {name: [] for name, _, _ in setups}
+    try:
+        for rep in range(args.repeat):  # alternating, so a change in the host's load hits every setup
+            order = setups[rep % len(setups):] + setups[:rep % len(setups)]
+            for name, run, workers in order:
+                r = run(workers, "-")
+                r["load"] = os.getloadavg()[0]
+                runs[name].append(r)
+                print(f"  round {rep + 1}: {name}: {r['episodes_per_s']:.2f} episodes/s "
+                      f"(load {r['load']:.2f})", file=sys.stderr, flush=True)
+    finally:
+        for c in clusters:
+            c.stop()
     print(cpu_check() + "\n")
-    base = rows[0][1]["episodes_per_s"]
+
+    def median(xs):
+        xs = sorted(xs)
+        return 0.5 * (xs[(len(xs) - 1) // 2] + xs[len(xs) // 2])
+
+    base_name = setups[0][0]
+    base = median([r["episodes_per_s"] for r in runs[base_name]])
     print(f"## Benchmark episodes/s (baseline policy, Tracking + ObstacleTracking, {args.bench_episodes} "
-          f"episodes each, horizon {args.bench_horizon or 'full'}; each in a fresh driver process, "
-          "start-up not timed)\n")
-    print("| setup | episodes/s | × 1 worker | episodes | seconds |\n|---|---|---|---|---|")
-    for name, r in rows:
-        print(f"| {name} | {r['episodes_per_s']:.2f} | {r['episodes_per_s'] / base:.2f} | "
-              f"{r['episodes']} | {r['seconds']:.1f} |")
+          f"episodes each, horizon {args.bench_horizon or 'full'}; each run in a fresh driver process, "
+          f"start-up not timed, the first episode's kernel loading in every worker timed; {args.repeat} "
+          "alternating rounds, median)\n")
+    print("| setup | episodes/s (median) | × 1 worker | per round (episodes/s) | × 1 worker, same round | "
+          "load average after each |\n|---|---|---|---|---|---|")
+    for name, _, _ in setups:
+        rs = runs[name]
+        rate = median([r["episodes_per_s"] for r in rs])
+        same = [r["episodes_per_s"] / b["episodes_per_s"] for r, b in zip(rs, runs[base_name])]
+        each = ", ".join(f"{r['episodes_per_s']:.2f}" for r in rs)
+        loads = ", ".join(f"{r['load']:.1f}" for r in rs)
+        print(f"| {name} | {rate:.2f} | {rate / base:.2f} | {each} | {', '.join(f'{x:.2f}' for x in same)} | {loads} |")
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
 
