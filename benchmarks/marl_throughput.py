@@ -13,7 +13,11 @@ transition (N per env step; SB3's ``num_timesteps`` counts these). Times include
 :class:`~formation_env.integrations.ray_cluster.LocalRayCluster` in a loopback-only network
 namespace; cluster start-up and ``ray.init`` are not timed. The host is shared (2 cores, other
 jobs), so the benchmark setups run in alternating rounds and each round's ratio to the 1-worker
-run of the same round is printed beside the medians.
+run of the same round is printed beside the medians. On a kernel with autogroup scheduling
+(``/proc/sys/kernel/sched_autogroup_enabled`` = 1, printed in the header) CPU time is shared
+between sessions first: each Ray node is a session of its own, while the 1-worker run and the
+``--workers 2`` pool share one session, so on a loaded host the Ray rows get more shares of the
+CPU than the local ones (on an idle host it makes no difference).
 
     python benchmarks/marl_throughput.py                   # needs ray[rllib], stable-baselines3
     python benchmarks/marl_throughput.py --skip-rllib      # only the benchmark table
@@ -117,6 +121,13 @@ def cpu_check(n: int = 6 * 10**7) -> str:
             f"(≈ {2 * one / two:.2f} cores available to this run)")
 
 
+def autogroup() -> str:
+    try:
+        return Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip()
+    except OSError:
+        return "n/a"
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variant", default="Tracking")
@@ -146,7 +157,8 @@ def main() -> int:
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     print(f"# MARL throughput ({platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-          f"python {platform.python_version()}; load average {os.getloadavg()[0]:.2f} at start)\n")
+          f"python {platform.python_version()}; load average {os.getloadavg()[0]:.2f} at start; "
+          f"sched_autogroup_enabled {autogroup()})\n")
     if not args.skip_rllib:
         import ray
 
