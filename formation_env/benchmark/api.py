@@ -127,12 +127,10 @@ def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MPLBACKEND", "Agg")
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - the train extra is optional
-        pass
+    # torch (when a model loads it later) reads OMP_NUM_THREADS; importing it here cost every
+    # worker 2.3 s of CPU. A forked worker that has it already is set to one thread.
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
 
 
 class BenchmarkInterrupted(KeyboardInterrupt):
