@@ -20,7 +20,9 @@ and are pooled (mean and max over robots, max over valid obstacle slots):
 d_ij is the distance to robot j [m], δ_ij its desired distance, r the robot
 radius [m]. Nothing depends on the number or the order of the other robots,
 so the same weights act for any N (issue: swarm transfer) and any neighbour
-slot order. ``hidden`` (default 32) is the width of φ and ψ.
+slot order. With a ``valid`` observation field (formation graphs, lossy
+communication) padded and dropped-out slots are left out of the pooling.
+``hidden`` (default 32) is the width of φ and ψ.
 """
 
 from __future__ import annotations
@@ -31,7 +33,9 @@ import numpy as np
 
 from ..core import ObservationLayout
 
-EXTRACTOR_KWARGS = ("n_agents", "obstacle_slots", "neighbours", "robot_radius", "command_scale", "hidden")
+EXTRACTOR_KWARGS = ("layout", "n_agents", "obstacle_slots", "neighbours", "robot_radius", "command_scale", "hidden")
+# The kwargs that describe the observation layout: set from the variant a model acts in.
+LAYOUT_KWARGS = ("layout", "n_agents", "obstacle_slots", "neighbours")
 
 
 def _formation_class():
@@ -49,10 +53,12 @@ def _formation_class():
     class FormationFeatures(BaseFeaturesExtractor):
         """Robot-centric deep-sets features (see the module docs)."""
 
-        def __init__(self, observation_space, n_agents: int, obstacle_slots: int, neighbours: int | None = None,
+        def __init__(self, observation_space, layout: dict | None = None, n_agents: int | None = None,
+                     obstacle_slots: int | None = None, neighbours: int | None = None,
                      robot_radius: float = 0.1, command_scale=(1.0, 1.0), hidden: int = 32):
-            self.layout = ObservationLayout(int(n_agents), int(obstacle_slots),
-                                            None if neighbours is None else int(neighbours))
+            if layout is None:  # the flat form of the first models
+                layout = {"n_agents": n_agents, "obstacle_slots": obstacle_slots, "neighbours": neighbours}
+            self.layout = ObservationLayout(**layout)
             n_own = 16
             super().__init__(observation_space, features_dim=2 * hidden + hidden + n_own)
             self.r = float(robot_radius)
@@ -80,7 +86,13 @@ def _formation_class():
             per = torch.cat((u, torch.log1p(d), (d - delta).clamp(-2.0, 2.0),
                              torch.exp(-(d - 2 * self.r).clamp_min(0.0) / 0.1), (delta > 0).float()), -1)
             f = self.phi(per)
-            pooled = torch.cat((f.mean(1), f.max(1).values), -1)
+            if "valid" in self.slices:  # padding and dropped-out slots do not count
+                ok = self.field(obs, "valid").reshape(B, -1, 1)
+                mean = (f * ok).sum(1) / ok.sum(1).clamp_min(1.0)
+                f = torch.where(ok > 0.5, f, torch.full_like(f, -1.0))
+                pooled = torch.cat((mean, f.max(1).values), -1)
+            else:
+                pooled = torch.cat((f.mean(1), f.max(1).values), -1)
             obst = self.field(obs, "obstacles").reshape(B, -1, 3)
             valid = obst[..., 2:3]
             uo, do = polar(body(obst[..., :2]))
@@ -123,6 +135,12 @@ def extractor_kwargs(config, hidden: int = 32) -> dict:
 
     high = robot_model(config.dynamics).command_bounds(config)[1]
     scale = [float(x) if math.isfinite(float(x)) and float(x) > 0 else 1.0 for x in np.broadcast_to(high, (2,))]
-    return {"n_agents": int(config.n_agents), "obstacle_slots": int(config.obstacle_slots),
-            "neighbours": None if config.neighbours is None else int(config.neighbours),
-            "robot_radius": float(config.robot_radius), "command_scale": scale, "hidden": int(hidden)}
+    return {"layout": layout_kwargs(config), "robot_radius": float(config.robot_radius), "command_scale": scale,
+            "hidden": int(hidden)}
+
+
+def layout_kwargs(config) -> dict:
+    """The plain fields of the config's :class:`~formation_env.core.ObservationLayout`."""
+    lay = ObservationLayout.from_config(config)
+    return {k: (None if v is None else v if isinstance(v, bool) else int(v))
+            for k, v in lay.__getstate__().items()}

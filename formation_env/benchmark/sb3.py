@@ -62,8 +62,7 @@ ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "Leak
 NETWORK_KWARGS = ("net_arch", "activation_fn", "log_std_init", "use_sde", "ortho_init", "full_std",
                   "use_expln", "squash_output", "share_features_extractor", "n_critics", "clip_mean",
                   "features_extractor_class", "features_extractor_kwargs")
-# Extractor kwargs that describe the observation layout: taken from the variant a model is loaded for.
-LAYOUT_KWARGS = ("n_agents", "obstacle_slots", "neighbours")
+
 _TRAINING_ONLY = ("optimizer_class", "optimizer_kwargs")
 
 
@@ -222,7 +221,7 @@ def _plain_policy_kwargs(data: dict, path) -> dict:
 def _network_kwargs(pk: dict, path, config: FormationConfig | None = None) -> dict:
     import torch
 
-    from .extractors import EXTRACTOR_KWARGS, extractor_class, extractor_kwargs
+    from .extractors import EXTRACTOR_KWARGS, LAYOUT_KWARGS, extractor_class, layout_kwargs
 
     out = {}
     for k, v in pk.items():
@@ -250,7 +249,7 @@ def _network_kwargs(pk: dict, path, config: FormationConfig | None = None) -> di
                 raise ValueError(f"{path}: unknown features_extractor_kwargs {sorted(bad)}; valid are "
                                  f"{list(EXTRACTOR_KWARGS)}.")
             if config is not None:  # the layout of the variant it acts in (the weights do not depend on it)
-                v = {**v, **{key: extractor_kwargs(config)[key] for key in LAYOUT_KWARGS}}
+                v = {**{k: x for k, x in v.items() if k not in LAYOUT_KWARGS}, "layout": layout_kwargs(config)}
         out[k] = v
     if "features_extractor_kwargs" in out and "features_extractor_class" not in out:
         raise ValueError(f"{path}: features_extractor_kwargs without features_extractor_class.")
