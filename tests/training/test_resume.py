@@ -284,12 +284,17 @@ def test_a_training_killed_and_resumed_keeps_the_best_model_and_its_metric(tmp_p
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert not (out / "final_model.zip").exists(), "killed before the end"
+    # None when the kill fell between writing best_model.zip and best.json (a busy host): the
+    # resume then scores best_model.zip again (test_a_stale_best_record_is_rebuilt_...).
     before = read_best(out, r.best_metric)
-    assert before is not None
     assert train_cli([str(tmp_path / "r.yaml"), "--out", str(out), "--no-progress", "--resume", "last"]) == 0
     rows = [json.loads(x) for x in (out / "evaluations.jsonl").read_text().splitlines()]
     after = read_best(out, r.best_metric)  # also checks that best.json belongs to this best_model.zip
-    assert after == min(x["eval"][r.best_metric] for x in rows) <= before
+    best_row = min(x["eval"][r.best_metric] for x in rows)
+    if before is None:  # the re-scored best_model.zip (its row may not have been written) or a better row
+        assert after is not None and after <= best_row
+    else:
+        assert after == best_row <= before
     assert rows[-1]["timesteps"] >= 6912  # PPO stops at the first whole rollout past total_timesteps
 
 
