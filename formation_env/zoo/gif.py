@@ -38,7 +38,9 @@ def side_by_side(variant: str, specs: list, episode: int, out, n_frames: int = 8
         reset_policy(policy, int(split.policy_seeds[episode]))
         world = FormationWorld(cfg, 1, seed=int(split.seeds[episode]))
         world.reset()
-        runs.append((policy_label(spec), cfg, policy, world, Renderer(cfg)))
+        renderer = Renderer(cfg)
+        renderer.ax.set_title(policy_label(spec), fontsize=9)  # before reset: part of the background
+        runs.append((policy_label(spec), cfg, policy, world, renderer))
     horizon = max(cfg.max_cycles for _, cfg, *_ in runs)
     every = max(1, horizon // n_frames)
     frames = []
@@ -53,8 +55,7 @@ def side_by_side(variant: str, specs: list, episode: int, out, n_frames: int = 8
                 renderer.reset(world)
         if t % every == 0 or t == horizon:
             panels = []
-            for label, _, _, world, renderer in runs:
-                renderer.ax.set_title(label, fontsize=9)
+            for _, _, _, world, renderer in runs:
                 panels.append(renderer.draw(world))
             h = min(p.shape[0] for p in panels)
             frames.append(np.concatenate([p[:h] for p in panels], axis=1))
