@@ -129,12 +129,13 @@ def markdown(rows: list[dict]) -> str:
                 + (f"{_num(c['p_better'], 2)} [{_num(c['p_better_ci'][0], 2)}, {_num(c['p_better_ci'][1], 2)}]"
                    if c.get("p_better") is not None and c.get("p_better_ci") else "—") + " |")
     lines += ["", "| variant | entry | seeds | held-out split episodes | decision interval [s] | horizon [decisions] "
-              "| settings | env-steps per seed | training wall time per seed [min] |", "|---|---|---|---|---|---|---|---|---|"]
+              "| settings | env-steps per run (of the selected model) | training wall time per run [min] |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        steps = [t.get("timesteps") for t in r["training"]]
-        walls = [t.get("wall_time_s") for t in r["training"]]
-        steps_txt = ", ".join(f"{s / 1e6:.2g} M" for s in steps if s) or "—"
-        wall_txt = ", ".join(f"{w / 60:.0f}" for w in walls if w) or "—"
+        runs = [(_last(t, "timesteps"), t.get("timesteps"), t.get("final_wall_time_s") or _last(t, "wall_time_s"))
+                for t in r["training"]]
+        steps_txt = ", ".join(f"{a / 1e6:.2g} M ({b / 1e6:.2g} M)" for a, b, _ in runs if a and b) or "—"
+        wall_txt = ", ".join(f"{w / 60:.0f}" for *_, w in runs if w) or "—"
         lines.append(f"| {r['variant']} | {r['entry']} | {', '.join(r['seeds'])} | {r['split']} "
                      f"{r['episodes'][0]}-{r['episodes'][1]} | {r['decision_dt']:g} | {r['max_cycles']} "
                      f"| {r['settings']} | {steps_txt} | {wall_txt} |")
@@ -142,6 +143,12 @@ def markdown(rows: list[dict]) -> str:
     if warn:
         lines += [""] + [f"- ⚠ {v} / {e}: {w}" for v, e, w in warn]
     return "\n".join(lines) + "\n"
+
+
+def _last(training: dict, key: str):
+    """``key`` of the run's last evaluation (the whole run's env-steps or wall time), None if unknown."""
+    evals = training.get("evaluations") or []
+    return evals[-1].get(key) if evals else None
 
 
 def write_readme(readme, table: str) -> None:
