@@ -36,6 +36,7 @@ leader follows J_δ, no goal; 0/1).
 | 9, 10 | is_leader, theta_ref | | | |
 | 11 | θ_ref mode: 0 observed, 1 not controlled, 2 fixed (``par[14]``) | | | |
 | 12 | leader_uses_shape: −1 from the observed goal, 0 False, 1 True | | | |
+| 13 | valid (−1: absent): a slot whose flag is 0 does not pull | | | |
 """
 
 from __future__ import annotations
@@ -145,6 +146,7 @@ def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, sl
     B, N = obs.shape[0], obs.shape[1]
     a_pos, a_des, a_ids, a_bear, a_obs, a_goal = at[0], at[2], at[3], at[4], at[5], at[6]
     M = at[8]
+    a_valid = at[13]
     k_delta, k_alpha, k_g, k_ol, k_of, delta_io = par[0], par[1], par[2], par[3], par[4], par[5]
     d2 = delta_io * delta_io
     pts = pose if use_robots else carts
@@ -166,6 +168,9 @@ def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, sl
                     j = int(np.rint(np.float64(obs[b, i, a_ids + m])))
                 ox = pts[b, j, 0] - px
                 oy = pts[b, j, 1] - py
+                if a_valid >= 0 and not np.float64(obs[b, i, a_valid + m]) > 0.5:
+                    ox = 0.0
+                    oy = 0.0
                 dd = np.float64(obs[b, i, a_des + m])
                 w = (ox * ox + oy * oy) - dd * dd
                 s0 += ox * w

@@ -62,6 +62,11 @@ observes only its k nearest others, so J_δ is restricted to them: robot i's
 shape gradient sums over its k observed neighbours j (their carts, picked by
 the observed ``neighbours`` indices) instead of all N − 1. This is a local
 approximation of the paper's all-pairs J_δ (exact when k = N − 1).
+
+**Formation graphs** (``Formation.with_graph``): the observed slots are robot
+i's fixed graph neighbours, so J_δ sums over the graph's edges at i, the
+potential whose minima are the formation when the graph is rigid. Slots whose
+``valid`` flag is 0 (padding, or a dropout in ``LossyComms``) do not pull.
 """
 
 from __future__ import annotations
@@ -181,7 +186,7 @@ class PotentialFieldPolicy(BatchPolicy):
         self.speed_mode = speed_mode
         self.turn_feedforward = _flag("turn_feedforward", turn_feedforward)
         self.leader_uses_shape = _flag("leader_uses_shape", leader_uses_shape, allow_none=True)
-        self.layout = ObservationLayout(cfg.n_agents, cfg.obstacle_slots, cfg.neighbours)
+        self.layout = ObservationLayout.from_config(cfg)
         self.dt = cfg.decision_dt
         self._rows = np.arange(cfg.n_agents)[:, None]
         self._others = self._others_idx(cfg.n_agents)
@@ -261,12 +266,14 @@ class PotentialFieldPolicy(BatchPolicy):
         # gathers at (rows, leader) do in general; the numbers are the same either way.
         at = (slice(None), 0) if not leader.any() else (np.arange(B), leader)
         pos = obs["position"]
-        if self.layout.neighbours is None:
+        if "neighbours" not in obs:
             off = points[:, None, :, :] - points[:, :, None, :]
             off = off[:, self._rows, self._others]  # (B, N, N−1, 2)
         else:  # only the observed neighbours' carts: a local J_δ (see module docs)
             idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
             off = points[np.arange(B)[:, None, None], idx] - points[:, :, None, :]
+        if "valid" in obs:  # padding and dropped-out slots do not pull
+            off = np.where(obs["valid"][..., None] > 0.5, off, 0.0)
         grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
         orient = task["orient"]
         if orient.any():
@@ -337,9 +344,10 @@ class PotentialFieldPolicy(BatchPolicy):
         if at is None:  # the layout's indices and the modes (attributes may change after __init__)
             at = self._at[modes] = np.array(
                 [sl["position"].start, sl["others"].start, sl["desired_distances"].start,
-                 sl["neighbours"].start if lay.neighbours is not None else -1,
+                 sl["neighbours"].start if "neighbours" in sl else -1,
                  sl["bearing"].start, sl["obstacles"].start, sl["goal"].start, sl["time"].start,
-                 lay.observed_agents, sl["is_leader"].start, sl["theta_ref"].start, *modes],
+                 lay.observed_agents, sl["is_leader"].start, sl["theta_ref"].start, *modes,
+                 sl["valid"].start if "valid" in sl else -1],
                 np.int64)
         par = np.array([g.k_delta, g.k_alpha, g.k_g, g.k_o_leader, g.k_o_follower, g.delta_io,
                         g.k1, g.k2, g.k3, g.v_max, self.saturation_gain, self.dt,

@@ -144,7 +144,7 @@ def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise,
 
 
 @njit(cache=_CACHE)
-def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_radius):
+def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_radius, near, degree):
     """Offsets to the observed agents, distances, nearest obstacle points, hits, formation error.
 
     | arg | shape |
@@ -153,6 +153,8 @@ def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_rad
     | nbr | (1 or B, N, M) indices of the observed agents |
     | desired | (1 or B, N, M) their δ_ij |
     | parts, part_mask, active | (B, O, S, 5), (B, O, S), (B, O) |
+    | near | (1 or B, N, K): contacts are counted among these agents; K = 0: among ``nbr`` |
+    | degree | (N,) the divisor of each agent's formation error (a graph's degrees); (0,): M |
 
     Returns ``others (B,N,M,2), dist (B,N,M), nearest (B,N,O',2), obstacle_dist (B,N,O'),
     obstacle_hits (B,N), agent_hits (B,N), clearance (B,N), formation_error (B,N)`` with
@@ -174,12 +176,22 @@ def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_rad
     two_r = 2.0 * robot_radius
     bn = nbr.shape[0] > 1
     bd = desired.shape[0] > 1
+    K = near.shape[2]
+    bk = near.shape[0] > 1
+    per_degree = degree.shape[0] > 0
     for b in range(B):
         nb = b if bn else 0
         db = b if bd else 0
+        kb = b if bk else 0
         for i in range(N):
             px, py = pose[b, i, 0], pose[b, i, 1]
             hits = 0
+            for m in range(K):
+                j = near[kb, i, m]
+                dx = pose[b, j, 0] - px
+                dy = pose[b, j, 1] - py
+                if math.sqrt(dx * dx + dy * dy) < two_r:
+                    hits += 1
             for m in range(M):
                 j = nbr[nb, i, m]
                 dx = pose[b, j, 0] - px
@@ -188,11 +200,14 @@ def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_rad
                 others[b, i, m, 1] = dy
                 r = math.sqrt(dx * dx + dy * dy)
                 dist[b, i, m] = r
-                if r < two_r:
+                if K == 0 and r < two_r:
                     hits += 1
                 err[m] = abs(r - desired[db, i, m])
             ahits[b, i] = hits
-            ferr[b, i] = _reduce_sum(err, M) / M if M > 0 else np.nan
+            if per_degree:
+                ferr[b, i] = _reduce_sum(err, M) / degree[i]
+            else:
+                ferr[b, i] = _reduce_sum(err, M) / M if M > 0 else np.nan
             clear = np.inf
             oh = 0
             for o in range(O):
@@ -275,7 +290,7 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
 (F_V_LIMIT, F_OMEGA_LIMIT, F_DT, F_OFFSET, F_RADIUS, F_SENSING, F_ACT_NOISE, F_SENSOR_NOISE,
  F_THETA_REF) = range(9)
 (I_SUBSTEPS, I_MODEL, I_SLOTS, I_NEIGHBOURS, I_OBSTACLES, I_HAS_GOAL, I_GOAL_GIVEN, I_ANCHORED,
- I_OBSERVE, I_TERMINATE, I_MAX_CYCLES) = range(11)
+ I_OBSERVE, I_TERMINATE, I_MAX_CYCLES, I_GRAPH) = range(12)
 
 
 @njit(cache=_CACHE)
@@ -393,7 +408,7 @@ def rewards(pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre, th
 
 @njit(cache=_CACHE)
 def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
-            slots, sensing_range, bounds, at, noise, sigma):
+            slots, sensing_range, bounds, at, noise, sigma, drop):
     """Fill the float32 observations ``obs`` (B, N, D) like ``observation.numpy_observe``.
 
     ``at`` holds the start index of the fields: position, heading, command, others,
@@ -401,8 +416,10 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     template holds δ_ij), obstacles, goal, time. With ``sigma`` > 0, ``noise`` holds the
     standard normals of the noisy fields, drawn field after field over the whole batch:
     position (B, N, 2), others (B, N, 2M), leader (B, N, 2), goal (B, N, 2), obstacles
-    (B, N, K, 2). Each row is assembled in float64, rounded to float32 and clipped to
-    the (float32) ``bounds`` (2, D): numpy's order.
+    (B, N, K, 2). ``drop`` (B, N, M) bool, or (0, 0, 0): the slots whose observation
+    dropped out (``others`` (0, 0) after the noise, ``valid`` at ``at[10]`` set to 0).
+    Each row is assembled in float64, rounded to float32 and clipped to the (float32)
+    ``bounds`` (2, D): numpy's order.
     """
     B, N, D = obs.shape
     M = others.shape[2]
@@ -412,6 +429,8 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     row = np.empty(D)
     a_pos, a_head, a_cmd, a_oth, a_lead, a_des, a_ids, a_obs, a_goal, a_time = (
         at[0], at[1], at[2], at[3], at[4], at[5], at[6], at[7], at[8], at[9])
+    a_valid = at[10]
+    dropping = drop.shape[0] > 0
     write_neighbours = a_ids >= 0
     noisy = sigma > 0.0
     BN = B * N
@@ -448,6 +467,10 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
                 else:
                     row[a_oth + 2 * m] = others[b, i, m, 0]
                     row[a_oth + 2 * m + 1] = others[b, i, m, 1]
+                if dropping and drop[b, i, m]:
+                    row[a_oth + 2 * m] = 0.0
+                    row[a_oth + 2 * m + 1] = 0.0
+                    row[a_valid + m] = 0.0
             lx = pose[b, 0, 0] - px
             ly = pose[b, 0, 1] - py
             if noisy:
@@ -601,11 +624,13 @@ def nearest_neighbours(pose, k, coords):
 @njit(cache=_CACHE)
 def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise, arena,
                goal_table, nbr, desired, coords, parts, part_mask, appear_step, weights, codes, pre,
-               alpha, obs_template, obs_bounds, obs_at, obs_noise):
+               alpha, obs_template, obs_bounds, obs_at, obs_noise, near, degree, obs_drop):
     """A whole step in one call: :func:`advance`, the neighbour search (``ic[I_NEIGHBOURS]``
     = k > 0), :func:`sense`, :func:`rewards` and, with ``ic[I_OBSERVE]``, :func:`observe`
-    (with the sensor noise's standard normals ``obs_noise``) — the same arithmetic as
-    calling them one after the other.
+    (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
+    — the same arithmetic as calling them one after the other. With a formation graph
+    (``ic[I_GRAPH]``) ``nbr``/``desired`` stay the graph's slots and the neighbour search
+    gives ``near``, the agents contacts are counted among.
 
     With ``codes`` of length 0 the rewards and the observation are skipped (the caller
     computes numpy terms first and finishes with :func:`rewards` and :func:`observe`).
@@ -622,9 +647,13 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic
         for o in range(O):
             active[b, o] = appear_step[b, o] <= steps[b]
     if ic[I_NEIGHBOURS] > 0 and ok:
-        nbr, desired = nearest_neighbours(pose, ic[I_NEIGHBOURS], coords)
+        if ic[I_GRAPH] != 0:
+            near, _ = nearest_neighbours(pose, ic[I_NEIGHBOURS], coords)
+        else:
+            nbr, desired = nearest_neighbours(pose, ic[I_NEIGHBOURS], coords)
     others, dist, nearest, od, ohits, ahits, clearance, ferr = sense(
-        pose, nbr, desired, parts, part_mask, active, ic[I_OBSTACLES] != 0, fc[F_RADIUS])
+        pose, nbr, desired, parts, part_mask, active, ic[I_OBSTACLES] != 0, fc[F_RADIUS], near,
+        degree)
     flags = np.zeros((3, B), np.bool_)
     for b in range(B):
         hit = False
@@ -638,7 +667,7 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic
     if codes.shape[0] > 0:
         terms, total, obs = finish(pose, command, steps, a, goal, nbr, desired, others, nearest, od,
                                    ohits, ahits, ferr, fc, ic, weights, codes, pre, alpha,
-                                   obs_template, obs_bounds, obs_at, obs_noise)
+                                   obs_template, obs_bounds, obs_at, obs_noise, obs_drop)
     else:
         terms, total = np.empty((0, B, N)), np.empty((B, N))
         obs = np.empty((0, 0, 0), np.float32)
@@ -648,10 +677,11 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic
 
 @njit(cache=_CACHE)
 def finish(pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits, ferr,
-           fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise):
+           fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
+           obs_drop):
     """The end of a step: :func:`rewards` and, with ``ic[I_OBSERVE]``, :func:`observe`
-    (sensor noise from ``obs_noise``); returns ``terms, total, obs`` (obs (0, 0, 0) when
-    skipped)."""
+    (sensor noise from ``obs_noise``, dropouts ``obs_drop``); returns ``terms, total, obs``
+    (obs (0, 0, 0) when skipped)."""
     B, N = pose.shape[0], pose.shape[1]
     has_goal = ic[I_HAS_GOAL] != 0
     terms, total = rewards(pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
@@ -663,7 +693,7 @@ def finish(pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohi
         obs = observe(np.empty((B, N, obs_template.shape[1]), np.float32), obs_template, pose,
                       command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
                       ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
-                      fc[F_SENSOR_NOISE])
+                      fc[F_SENSOR_NOISE], obs_drop)
     else:
         obs = np.empty((0, 0, 0), np.float32)
     return terms, total, obs

@@ -98,7 +98,8 @@ class FormationConfig:
     | obstacles | static obstacles | tuple of :class:`Obstacle` |
     | sensing_range | obstacles closer than this are observed | m, 3.0 |
     | obstacle_slots | observed obstacles per agent (nearest first, padded) | 4 |
-    | neighbours | None: every agent observes all N−1 others (the paper); k: only its k nearest others (large swarms) | count, None |
+    | neighbours | None: every agent observes all N−1 others (the paper); k: only its k nearest others (large swarms). With a formation graph (``formation.edges``) the observed others are the graph neighbours and k only limits contact sensing to the k nearest | count, None |
+    | dropout | probability p that an agent's observation of another robot (a neighbour slot) drops out, per agent, slot and observation; a dropped slot reads (0, 0) with ``valid`` 0; drawn from the world's generator | 1, 0 |
     | robot_radius | robots are discs of this radius for collisions | m, 0.1 |
     | arena_center, arena_half_size | leaving this square ends the episode | m |
     | spawn_center, spawn_half_extent | initial positions uniform in this square | m |
@@ -130,6 +131,7 @@ class FormationConfig:
     sensing_range: float = 3.0
     obstacle_slots: int = 4
     neighbours: int | None = None
+    dropout: float = 0.0
     robot_radius: float = 0.1
     arena_center: tuple[float, float] = (0.0, 0.0)
     arena_half_size: float = 15.0
@@ -166,11 +168,15 @@ class FormationConfig:
                          ("spawn_half_extent", dict(nonneg=True, upper=MAX_LENGTH)),
                          ("spawn_min_separation", dict(nonneg=True, upper=MAX_LENGTH)),
                          ("sensor_noise", dict(nonneg=True, upper=100.0)),
-                         ("actuator_noise", dict(nonneg=True, upper=1.0))):
+                         ("actuator_noise", dict(nonneg=True, upper=1.0)),
+                         ("dropout", dict(nonneg=True, upper=1.0))):
             put(name, check_number(own, name, getattr(self, name), **kw))
         put("substeps", check_int(own, "substeps", self.substeps, low=1, high=10_000))
         put("max_cycles", check_int(own, "max_cycles", self.max_cycles, low=1, high=1 << 40))
         put("obstacle_slots", check_int(own, "obstacle_slots", self.obstacle_slots, low=1, high=1024))
+        if self.dropout >= 1.0:
+            raise ValueError(f"{own}.dropout must be a probability in [0, 1), got {self.dropout!r}; "
+                             "with 1 no other robot is ever observed.")
         if self.neighbours is not None:
             k = self.neighbours
             if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= self.formation.n - 1:

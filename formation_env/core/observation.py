@@ -63,6 +63,9 @@ class ObsContext:
 
 
 def _who(lay: ObservationLayout) -> str:
+    if lay.graph_slots is not None:
+        return (f"each of the (up to) {lay.graph_slots} graph neighbours j, in increasing index "
+                "order (fixed; a shorter row is padded with i itself, δ = 0, valid 0)")
     if lay.neighbours is None:
         return "every other agent j in index order"
     return f"each of the {lay.observed_agents} nearest other agents j, nearest first"
@@ -119,6 +122,8 @@ def _theta_ref(cfg):
 
 
 def _desired_const(cfg):
+    if not cfg.formation.complete:  # the graph's fixed slots
+        return cfg.formation.neighbour_table()[1]
     if cfg.neighbours is not None:  # they change with the neighbours
         return None
     N = cfg.n_agents
@@ -138,7 +143,37 @@ def _heading(ctx):
 
 
 def _neighbour_mode(lay) -> bool:
-    return lay.neighbours is not None
+    return lay.neighbours is not None or lay.graph_slots is not None
+
+
+def _has_validity(lay) -> bool:
+    return lay.validity
+
+
+def _valid_const(cfg):
+    """(N, M) 1 for a slot holding another agent, 0 for padding (before any dropout)."""
+    if cfg.formation.complete:
+        return np.ones((cfg.n_agents, ObservationLayout.from_config(cfg).observed_agents))
+    deg = cfg.formation.neighbour_table()[2]
+    m = ObservationLayout.from_config(cfg).observed_agents
+    return (np.arange(m)[None, :] < deg[:, None]).astype(float)
+
+
+def dropout_mask(rng, config, layout, B: int) -> np.ndarray | None:
+    """(B, N, M) bool: the slots whose observation drops out now (``config.dropout`` = p > 0).
+
+    One uniform draw per (env, agent, slot) from ``rng``, in C order: dropped where < p.
+    None when p = 0 (nothing is drawn).
+    """
+    if config.dropout <= 0.0:
+        return None
+    return rng.random((B, layout.n_agents, layout.observed_agents)) < config.dropout
+
+
+def _desired_fill(ctx):
+    if ctx.config.neighbours is None or not ctx.config.formation.complete:
+        return None  # all pairs or the graph: constant, in the template
+    return ctx.sense["desired"]
 
 
 #: The fields in order. Sensor noise is drawn field by field in ``noise`` order.
@@ -161,11 +196,14 @@ OBSERVATION_FIELDS: list[ObsField] = [
              fill=lambda ctx: ctx.pose[:, :1, :2] - ctx.pose[..., :2], noise=2, kernel=4),
     ObsField("desired_distances", (0, 1, 0), lambda lay: f"δ_ij for {_who(lay)}", "m",
              lambda cfg: (0.0, float(cfg.formation.distances.max())), const=_desired_const,
-             fill=lambda ctx: ctx.sense["desired"] if ctx.config.neighbours is not None else None,
-             kernel=5),
+             fill=_desired_fill, kernel=5),
     ObsField("neighbours", (0, 1, 0), lambda lay: "index j of each of those agents (as a float)",
              "1", lambda cfg: (0.0, float(cfg.n_agents - 1)),
              fill=lambda ctx: ctx.sense["neighbours"], kernel=6, present=_neighbour_mode),
+    ObsField("valid", (0, 1, 0),
+             lambda lay: "1 where that slot holds an observed agent, 0 for padding or a dropout "
+                         "(then its others entry is (0, 0))", "1",
+             lambda cfg: (0.0, 1.0), const=_valid_const, kernel=10, present=_has_validity),
     ObsField("bearing", (1, 0, 0), lambda lay: "α_i1, desired bearing to the leader (0 for the leader)",
              "rad", lambda cfg: (-np.pi, np.pi), const=lambda cfg: cfg.formation.bearings[:, None]),
     ObsField("theta_ref", (2, 0, 0), lambda lay: "cos θ_ref, sin θ_ref; (0, 0) when not controlled",
@@ -185,7 +223,7 @@ OBSERVATION_FIELDS: list[ObsField] = [
              fill=lambda ctx: ctx.tsec[:, None, None] * np.ones(ctx.pose.shape[:2] + (1,)),
              kernel=9),
 ]
-_N_KERNEL_FIELDS = 10
+_N_KERNEL_FIELDS = 11
 # How a field's noise is applied: value + σ·z unless a field says otherwise.
 _NOISE_RULES = {"obstacles": _obstacle_noise}
 
@@ -198,20 +236,33 @@ class ObservationLayout:
     documentation table. With ``neighbours = k`` (the config's neighbour-limited
     mode) ``others`` and ``desired_distances`` hold the k nearest other agents
     (nearest first) and a ``neighbours`` field gives their agent indices.
+
+    With a formation graph (``graph_slots`` = M, the graph's largest degree) the
+    slots hold each agent's graph neighbours in a fixed order (``neighbours`` gives
+    them; padding: the agent itself, δ = 0), whatever ``neighbours`` is. ``validity``
+    adds a ``valid`` flag per slot: 0 for padding and, with ``dropout`` > 0, for a slot
+    whose observation dropped out this step (its ``others`` entry then reads (0, 0)).
     """
 
     n_agents: int
     obstacle_slots: int
     neighbours: int | None = None
+    graph_slots: int | None = None
+    validity: bool = False
 
     @classmethod
     def from_config(cls, config) -> ObservationLayout:
         """The layout of a :class:`FormationConfig` (the one the world and the baseline use)."""
-        return cls(config.n_agents, config.obstacle_slots, config.neighbours)
+        f = config.formation
+        slots = None if f.complete else int(f.neighbour_table()[0].shape[1])
+        return cls(config.n_agents, config.obstacle_slots, config.neighbours, slots,
+                   slots is not None or config.dropout > 0)
 
     @property
     def observed_agents(self) -> int:
-        """How many other agents an agent observes: N − 1, or k in neighbour mode."""
+        """How many other agents an agent observes: N − 1, k in neighbour mode, M with a graph."""
+        if self.graph_slots is not None:
+            return self.graph_slots
         return self.n_agents - 1 if self.neighbours is None else self.neighbours
 
     @functools.cached_property
@@ -246,11 +297,13 @@ class ObservationLayout:
         m = sum(f.size[1] for f in self.entries)
         k = sum(f.size[2] for f in self.entries)
         who = "(N−1)" if self.neighbours is None else "k"
+        if self.graph_slots is not None:
+            who = "M"
         return f"{c} + {m}{who} + {k}K"
 
     @functools.cached_property
     def kernel_starts(self) -> np.ndarray:
-        """(10,) int64 start of each field the compiled kernel writes (−1: absent)."""
+        """(11,) int64 start of each field the compiled kernel writes (−1: absent)."""
         at = np.full(_N_KERNEL_FIELDS, -1, np.int64)
         for f in self.entries:
             if f.kernel >= 0:
@@ -265,8 +318,8 @@ class ObservationLayout:
     def unpack(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Split observations (..., D) into named views; multi-value fields get a trailing shape.
 
-        ``others`` → (..., M, 2) (M = N−1 or k), ``obstacles`` → (..., K, 3),
-        ``desired_distances`` and ``neighbours`` → (..., M), scalars → (...).
+        ``others`` → (..., M, 2) (M = N−1, k or the graph's slots), ``obstacles`` → (..., K, 3),
+        ``desired_distances``, ``neighbours`` and ``valid`` → (..., M), scalars → (...).
         """
         out = {}
         for name, s in self.slices.items():
@@ -275,14 +328,16 @@ class ObservationLayout:
                 v = v.reshape(obs.shape[:-1] + (self.observed_agents, 2))
             elif name == "obstacles":
                 v = v.reshape(obs.shape[:-1] + (self.obstacle_slots, 3))
-            elif s.stop - s.start == 1 and name not in ("desired_distances", "neighbours"):
+            elif s.stop - s.start == 1 and name not in ("desired_distances", "neighbours",
+                                                         "valid"):
                 v = v[..., 0]
             out[name] = v
         return out
 
     def __getstate__(self):  # the cached field entries hold functions: rebuilt on demand
         return {k: v for k, v in self.__dict__.items() if k in ("n_agents", "obstacle_slots",
-                                                                "neighbours")}
+                                                                "neighbours", "graph_slots",
+                                                                "validity")}
 
     def __setstate__(self, d):
         self.__dict__.update(d)
@@ -336,7 +391,9 @@ def numpy_observe(ctx: ObsContext, template, bounds, rng) -> np.ndarray:
     in float64 and casting: rounding to float32 is monotone, the bounds are float32).
     With ``sensor_noise`` σ > 0 each noisy field draws its standard normals, in the
     table's ``noise`` order, whether or not it is observed (a stream that does not depend
-    on what is in view).
+    on what is in view). With ``dropout`` p > 0 the slots' dropout draws
+    (:func:`dropout_mask`) follow the noise; a dropped slot's ``others`` entry is set to
+    (0, 0) (after its noise) and its ``valid`` flag to 0.
     """
     lay, cfg = ctx.layout, ctx.config
     B, N = ctx.pose.shape[:2]
@@ -353,6 +410,11 @@ def numpy_observe(ctx: ObsContext, template, bounds, rng) -> np.ndarray:
                 values[f.name] = rule(v, z, sigma, ctx)
             elif v is not None:  # an absent quantity (no goal) stays zero; its draws are made
                 values[f.name] = v + sigma * z
+    drop = dropout_mask(rng, cfg, lay, B)
+    if drop is not None:
+        values["others"] = np.where(drop[..., None], 0.0,
+                                    values["others"].reshape(B, N, -1, 2)).reshape(B, N, -1)
+        values["valid"] = np.where(drop, 0.0, obs[..., lay.slices["valid"]])
     for name, v in values.items():
         if v is not None:
             obs[..., lay.slices[name]] = v

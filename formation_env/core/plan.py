@@ -57,7 +57,7 @@ class StepPlan:
             cfg.substeps, world.model.kernel, cfg.obstacle_slots, cfg.neighbours or 0,
             int(bool(world.n_obstacles)), int(has_goal), int(self.goal_given),
             int(bool(cfg.anchored)), 1, int(cfg.terminate_on_collision),
-            cfg.max_cycles], np.int64)
+            cfg.max_cycles, int(world.graph)], np.int64)
         self.goal_rows = goal.table if has_goal else np.zeros((1, 2))
 
     def fast(self) -> bool:
@@ -94,7 +94,8 @@ class StepPlan:
         outside = np.any((world.pose[..., :2] < lo) | (world.pose[..., :2] > hi), axis=(-1, -2))
         sense = world.sense()
         total, terms = numpy_rewards(self.context(world, sense, a), cfg.rewards)
-        if cfg.sensor_noise > 0:  # the step draws its observation's noise (see observe())
+        if cfg.sensor_noise > 0 or cfg.dropout > 0:  # the step draws its observation's noise
+            # and dropouts (see observe())
             world._ready_obs = (sense, world._observe_numpy(sense, world.pose, world.command,
                                                             world.time()))
         terminated = outside
@@ -120,13 +121,15 @@ class StepPlan:
         one, lay = self.one_call, world.layout
         obs_noise = (world.rng.standard_normal(world._noise_count(B)) if cfg.sensor_noise > 0
                      else self.no_obs_noise)
+        obs_drop = world._dropout(B)
         (ok, flags, a, goal, nbr, desired, others, dist, nearest, od, ohits, ahits, clearance, ferr,
          terms, total, obs) = kern.fused_step(
             world.pose, a, world.command, world.steps, world.cycles, world.fail_step,
             world._anchored, self.fc, self.ic, noise, self.arena, goal_rows, world._nbr_all,
             world._desired_all, world._coords, world.parts, world.part_mask, world.appear_step,
             self.weights, self.codes if one else self.no_codes, self.pre, self.alpha,
-            world._template, world._bounds2, lay.kernel_starts, obs_noise)
+            world._template, world._bounds2, lay.kernel_starts, obs_noise, world._near_all,
+            world._degree, obs_drop)
         if not ok:
             raise self.non_finite()
         sense = world._cache = {
@@ -142,7 +145,8 @@ class StepPlan:
             terms, total, obs = kern.finish(
                 world.pose, world.command, world.steps, a, goal, nbr, desired, others, nearest,
                 od, ohits, ahits, ferr, self.fc, self.ic, self.weights, self.codes, pre,
-                self.alpha, world._template, world._bounds2, lay.kernel_starts, obs_noise)
+                self.alpha, world._template, world._bounds2, lay.kernel_starts, obs_noise,
+                obs_drop)
         # observe() hands this out once, while the sensing it was computed from is the cache.
         world._ready_obs = (sense, obs) if obs.shape[0] else None
         return total, dict(zip(self.names, terms)), flags, sense

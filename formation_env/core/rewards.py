@@ -57,6 +57,9 @@ class RewardContext:
 
 def _formation(ctx: RewardContext) -> np.ndarray:
     s = ctx.sense
+    f = ctx.config.formation
+    if not f.complete:  # over agent i's graph edges (the padded slots add exactly 0)
+        return -(np.abs(s["dist"] - s["desired"]).sum(-1) / f.neighbour_table()[2])
     return -np.abs(s["dist"] - s["desired"]).mean(-1)
 
 
@@ -128,6 +131,7 @@ class RewardTerm:
 #: The built-in terms, in the order of the weighted sum. ``kernel`` numbers the terms
 #: the compiled kernel computes itself (``_numba_kernels.rewards``).
 REWARD_TERMS: list[RewardTerm] = [
+    # formation: j over all others, or over agent i's graph neighbours (Formation.with_graph)
     RewardTerm("formation", "−mean_j abs(‖p_i − p_j‖ − δ_ij)", "m", "all", 1.0, _formation, 0),
     RewardTerm("orientation", "−abs(e_i), e_i the bearing error", "rad",
                "followers, when θ_ref is set", 0.5, _orientation, 4,

@@ -12,7 +12,7 @@ each agent's k nearest others in the neighbour-limited mode.
 | neighbours, desired | (1 or B, N, M) | their indices and δ_ij [m] |
 | formation_error | (B, N) or None | mean abs(dist − desired) (the kernels' by-product; None on numpy) |
 | nearest, obstacle_dist | (B, N, O, 2), (B, N, O) | nearest point of each obstacle, distance [m] (inf: absent) |
-| obstacle_hits, agent_hits | (B, N) int | obstacles touched, robots overlapped now (in neighbour mode: among the k nearest) |
+| obstacle_hits, agent_hits | (B, N) int | obstacles touched, robots overlapped now (in neighbour mode: among the k nearest; with a formation graph: among the k nearest, or all others without k, not the graph's slots) |
 | clearance | (B, N) | nearest obstacle distance [m] |
 | goal | (B, 2) | the goal point [m] |
 """
@@ -57,11 +57,13 @@ def neighbour_indices(pos: np.ndarray, k: int) -> np.ndarray:
 
 
 def numpy_sense(pose, nbr, desired, others_index, parts, part_mask, active, n_obstacles: int,
-                robot_radius: float, goal) -> dict:
+                robot_radius: float, goal, near=None) -> dict:
     """The sensing dict (module docstring) of the envs whose arrays are given.
 
     ``others_index`` (N, N−1) is the all-pairs index table (None in neighbour mode,
-    where ``nbr`` (B, N, k) holds each env's neighbours).
+    where ``nbr`` (B, N, k) holds each env's neighbours). ``near`` (1 or B, N, K): the
+    agents contacts are sensed among when they are not the observed ones (a formation
+    graph), else None.
     """
     pos = pose[..., :2]
     if others_index is not None:
@@ -79,7 +81,12 @@ def numpy_sense(pose, nbr, desired, others_index, parts, part_mask, active, n_ob
         d = np.zeros(pos.shape[:2] + (0,))
         obstacle_hits = np.zeros(pos.shape[:2], np.int64)
         clearance = np.full(pos.shape[:2], np.inf)
-    hits = (dist < 2 * robot_radius).sum(-1)
+    if near is None:
+        hits = (dist < 2 * robot_radius).sum(-1)
+    else:
+        rows = np.arange(pos.shape[0])[:, None, None] if near.shape[0] > 1 else 0
+        off = pos[rows, near] - pos[:, :, None, :]
+        hits = (np.sqrt(np.einsum("bnmk,bnmk->bnm", off, off)) < 2 * robot_radius).sum(-1)
     return {
         "others": others, "dist": dist, "neighbours": nbr, "desired": desired,
         "formation_error": None, "nearest": nearest, "obstacle_dist": d,

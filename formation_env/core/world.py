@@ -51,6 +51,7 @@ from .episodes import (
 from .observation import (
     ObsContext,
     ObservationLayout,
+    dropout_mask,
     noise_shapes,
     numpy_observe,
     observation_bounds,
@@ -110,6 +111,18 @@ class FormationWorld:
         self._others = np.array([[j for j in range(N) if j != i] for i in range(N)], dtype=np.intp)
         self._nbr_all = np.ascontiguousarray(self._others[None])  # (1, N, N−1): one row for all envs
         self._desired_all = np.ascontiguousarray(f.distances[np.arange(N)[:, None], self._others][None])
+        # The divisor of each agent's formation error: M slots (empty), or its graph degree.
+        self._degree = np.zeros(0)
+        self._near_all = np.zeros((1, N, 0), np.intp)  # contacts among the observed agents
+        self.graph = not f.complete
+        if self.graph:  # fixed slots: the graph's neighbours; contacts among all others (or k nearest)
+            nbr, desired, degree = f.neighbour_table()
+            self._nbr_all = np.ascontiguousarray(nbr[None], dtype=np.intp)
+            self._desired_all = np.ascontiguousarray(desired[None])
+            self._degree = degree.astype(float)
+            self._near_all = self._others[None] if config.neighbours is None else np.zeros(
+                (1, N, 1), np.intp)
+            self._near_all = np.ascontiguousarray(self._near_all)
         self._coords = np.ascontiguousarray(f.coords, dtype=float)
         self._bounds = observation_bounds(config, lay)
         self._bounds2 = np.ascontiguousarray(np.stack(self._bounds))
@@ -335,19 +348,24 @@ class FormationWorld:
         goal = self._goal_at(steps)
         k = cfg.neighbours
         fast = self._fast()
-        if k is None:
+        near = self._near_all
+        if k is None or self.graph:
             nbr, desired = self._nbr_all, self._desired_all
+            if self.graph and k is not None:  # contacts among the k nearest
+                near = (accel.kernels().nearest_neighbours(pose, k, self._coords)[0] if fast
+                        else neighbour_indices(pose[..., :2], k))
         elif fast:
             nbr, desired = accel.kernels().nearest_neighbours(pose, k, self._coords)
         else:
             nbr = neighbour_indices(pose[..., :2], k)
             desired = cfg.formation.distances[np.arange(self.n_agents)[None, :, None], nbr]
         if not fast:
-            return numpy_sense(pose, nbr, desired, self._others if k is None else None, parts,
-                               part_mask, active, self._n_obstacles, cfg.robot_radius, goal)
+            return numpy_sense(pose, nbr, desired, self._others if k is None and not self.graph
+                               else None, parts, part_mask, active, self._n_obstacles,
+                               cfg.robot_radius, goal, near if self.graph else None)
         others, dist, nearest, d, ohits, hits, clearance, ferr = accel.kernels().sense(
             pose, nbr, desired, parts, part_mask, active, bool(self._n_obstacles),
-            float(cfg.robot_radius))
+            float(cfg.robot_radius), near, self._degree)
         return {"others": others, "dist": dist, "neighbours": nbr, "desired": desired,
                 "formation_error": ferr, "nearest": nearest, "obstacle_dist": d,
                 "obstacle_hits": ohits, "agent_hits": hits, "clearance": clearance, "goal": goal}
@@ -387,7 +405,14 @@ class FormationWorld:
             np.empty((B, self.n_agents, self.obs_dim), np.float32), self._template, pose, command,
             sense["others"], sense["neighbours"], sense["desired"], sense["goal"], self.has_goal,
             tsec, sense["nearest"], sense["obstacle_dist"], cfg.obstacle_slots,
-            float(cfg.sensing_range), self._bounds2, self.layout.kernel_starts, noise, sigma)
+            float(cfg.sensing_range), self._bounds2, self.layout.kernel_starts, noise, sigma,
+            self._dropout(B))
+
+    def _dropout(self, B: int) -> np.ndarray:
+        """(B, N, M) bool dropout draws of an observation (:func:`~.observation.dropout_mask`);
+        (0, 0, 0) without dropout (nothing drawn)."""
+        drop = dropout_mask(self.rng, self.config, self.layout, B)
+        return np.zeros((0, 0, 0), np.bool_) if drop is None else drop
 
     def _observe_numpy(self, sense, pose, command, tsec) -> np.ndarray:
         ctx = ObsContext(self.config, self.layout, pose, command, sense, tsec, self.has_goal,
