@@ -44,6 +44,8 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | saturation_gain | 1.0 | [m/s per unit gradient] for ``"saturate"``, in (0, 1e6] |
 | turn_feedforward | False | ω_r from the cart's turning rate instead of ω_r = 0 |
 | leader_uses_shape | None (= from the observed goal) | True: the leader follows J_δ (ignores any goal); False: it follows J_o and J_g only |
+| shape_term | ``"distance"`` | J_δ of eq. 5; or ``"displacement"``: J_d = ½ Σ_j ‖(p_j − p_i) − R(θ)(c_j − c_i)‖² over the observed neighbours j (c: the desired coordinates, θ: θ_ref, 0 when not controlled), see below |
+| speed_mode ``"local"`` | | eq. 21 per neighbourhood: v_r,i = ‖g_i‖ / max over i and its observed neighbours of ‖g_j‖ · v_max |
 
 Every option is off by default, so the default is the paper.
 
@@ -67,6 +69,17 @@ approximation of the paper's all-pairs J_δ (exact when k = N − 1).
 i's fixed graph neighbours, so J_δ sums over the graph's edges at i, the
 potential whose minima are the formation when the graph is rigid. Slots whose
 ``valid`` flag is 0 (padding, or a dropout in ``LossyComms``) do not pull.
+
+**Options for large swarms.** A rigid graph fixes the shape only *locally*:
+from scattered starts J_δ over a sparse graph settles in folded realisations
+(triangles flipped over, edges near their lengths, the shape wrong), and
+eq. 21's global max makes the whole swarm crawl while one robot is far off.
+``shape_term="displacement"`` replaces J_δ by the desired offsets turned by θ
+(a consensus potential, quadratic and convex: no folded minima, for any
+connected graph; it fixes the formation's orientation to θ, which the
+distance-only variants leave free); ``speed_mode="local"`` normalises eq. 21
+over each robot's neighbourhood. Both are off by default (the paper). They run
+on numpy (the compiled kernels implement the paper's terms only).
 """
 
 from __future__ import annotations
@@ -162,6 +175,7 @@ class PotentialFieldPolicy(BatchPolicy):
         saturation_gain: float = 1.0,
         turn_feedforward: bool = False,
         leader_uses_shape: bool | None = None,
+        shape_term: str = "distance",
         **gains,
     ):
         super().__init__(config)
@@ -178,8 +192,13 @@ class PotentialFieldPolicy(BatchPolicy):
                     where=f" (from the config's gains; pass {k}=... to override it)")
         if gradient_at not in ("carts", "robots"):
             raise ValueError(f"gradient_at must be 'carts' or 'robots', got {gradient_at!r}.")
-        if speed_mode not in ("normalize", "saturate"):
-            raise ValueError(f"speed_mode must be 'normalize' or 'saturate', got {speed_mode!r}.")
+        if speed_mode not in ("normalize", "saturate", "local"):
+            raise ValueError(f"speed_mode must be 'normalize', 'saturate' or 'local', got "
+                             f"{speed_mode!r}.")
+        if shape_term not in ("distance", "displacement"):
+            raise ValueError(f"shape_term must be 'distance' (eq. 5) or 'displacement', got "
+                             f"{shape_term!r}.")
+        self.shape_term = shape_term
         self.saturation_gain = _number("saturation_gain", saturation_gain, positive=True)
         self.theta_ref = _theta_ref(theta_ref)
         self.gradient_at = gradient_at
@@ -274,7 +293,10 @@ class PotentialFieldPolicy(BatchPolicy):
             off = points[np.arange(B)[:, None, None], idx] - points[:, :, None, :]
         if "valid" in obs:  # padding and dropped-out slots do not pull
             off = np.where(obs["valid"][..., None] > 0.5, off, 0.0)
-        grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
+        if self.shape_term == "displacement":
+            grad = g.k_delta * self._displacement_gradient(off, obs, task)
+        else:
+            grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
         orient = task["orient"]
         if orient.any():
             to_leader = points[at][:, None, :] - points
@@ -299,6 +321,40 @@ class PotentialFieldPolicy(BatchPolicy):
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
         return grad
 
+    def _slot_indices(self, obs: dict) -> np.ndarray:
+        """(B or 1, N, M) the agent index of each observed slot."""
+        if "neighbours" not in obs:
+            return self._others[None]
+        return np.rint(obs["neighbours"]).astype(np.intp)
+
+    def _displacement_gradient(self, off: np.ndarray, obs: dict, task: dict) -> np.ndarray:
+        """∇_{p_i} J_d = −Σ_j ((p_j − p_i) − R(θ)(c_j − c_i)) over the slots (see module docs)."""
+        c = self.config.formation.coords
+        idx = self._slot_indices(obs)
+        dc = c[idx] - c[None, :, None, :]  # (B or 1, N, M, 2)
+        th = task["theta_ref"][:, None, None]
+        co, si = np.cos(th), np.sin(th)
+        target = np.stack([co * dc[..., 0] - si * dc[..., 1], si * dc[..., 0] + co * dc[..., 1]], -1)
+        err = off - target
+        if "valid" in obs:
+            err = np.where(obs["valid"][..., None] > 0.5, err, 0.0)
+        return -err.sum(-2)
+
+    def _local_speeds(self, grad: np.ndarray, obs: dict) -> tuple[np.ndarray, np.ndarray]:
+        """θ_r and v_r with eq. 21's max taken over each robot and its observed neighbours."""
+        norm = np.sqrt(np.einsum("...k,...k->...", grad, grad))
+        theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        ref = np.where(self._include[None], norm, 0.0)
+        idx = self._slot_indices(obs)
+        B = grad.shape[0]
+        rows = np.arange(B)[:, None, None] if idx.shape[0] > 1 else 0
+        near = ref[rows, idx] if idx.shape[0] > 1 else ref[:, idx[0]]
+        if "valid" in obs:
+            near = np.where(obs["valid"] > 0.5, near, 0.0)
+        top = np.maximum(ref, near.max(-1))
+        v_r = np.where(top > 0, norm / np.where(top > 0, top, 1.0), 0.0) * self.gains.v_max
+        return theta_r, v_r
+
     @staticmethod
     def _others_idx(n: int) -> np.ndarray:
         return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.intp)
@@ -318,7 +374,7 @@ class PotentialFieldPolicy(BatchPolicy):
                 f"Expected observations of shape (B, {cfg.n_agents}, {self.layout.size}), "
                 f"got {obs_arr.shape}."
             )
-        if accel.numba_enabled():
+        if accel.numba_enabled() and self.shape_term == "distance" and self.speed_mode != "local":
             return self._act_batch_numba(obs_arr)
         return self._act_batch_numpy(np.asarray(obs_arr, dtype=float))
 
@@ -386,9 +442,12 @@ class PotentialFieldPolicy(BatchPolicy):
             self.carts[fresh] = pose[fresh]
         points = self.carts[..., :2] if self.gradient_at == "carts" else pose[..., :2]
         grad = self.gradients(points, obs, task)
-        theta_r, v_r = control.cart_velocity(
-            grad, g.v_max, self.speed_mode, self._include[None], self.saturation_gain
-        )
+        if self.speed_mode == "local":
+            theta_r, v_r = self._local_speeds(grad, obs)
+        else:
+            theta_r, v_r = control.cart_velocity(
+                grad, g.v_max, self.speed_mode, self._include[None], self.saturation_gain
+            )
         # Where a cart has no gradient it keeps its heading.
         still = v_r <= 0.0
         theta_r = np.where(still, self.carts[..., 2], theta_r)
@@ -405,3 +464,9 @@ class PotentialFieldPolicy(BatchPolicy):
             action = np.stack([v / cfg.v_limit, w / cfg.omega_limit], -1)
         action = np.where(self._include[None, :, None], action, 0.0)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def swarm_policy(config) -> PotentialFieldPolicy:
+    """The baseline with the large-swarm options (module docs): ``shape_term="displacement"``,
+    ``speed_mode="local"``; for ``--policy baselines.potential_field:swarm_policy``."""
+    return PotentialFieldPolicy(config, shape_term="displacement", speed_mode="local")

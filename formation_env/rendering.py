@@ -92,6 +92,10 @@ class Renderer:
         ax.add_collection(self.trails)
         self.ghost = ax.scatter([], [], s=90, facecolors="none", edgecolors="tab:green",
                                 alpha=0.5, animated=True)
+        # A formation graph's edges, drawn between the ghost's places (none when complete).
+        self.ghost_edges = LineCollection([], colors="tab:green", linewidths=0.6, alpha=0.35,
+                                          animated=True)
+        ax.add_collection(self.ghost_edges)
         colors = ["black"] + ["white"] * (n - 1)
         self.bodies = ax.scatter(np.zeros(n), np.zeros(n), s=60, c=colors, edgecolors="black",
                                  zorder=4, animated=True)
@@ -107,7 +111,7 @@ class Renderer:
                              fontsize=9)
         self.text = ax.text(0.98, 0.97, "", transform=ax.transAxes, va="top", ha="right",
                             fontsize=9, animated=True)
-        self._dynamic = [self.trails, self.ghost, self.bodies, self.headings, self.goal, self.text,
+        self._dynamic = [self.trails, self.ghost_edges, self.ghost, self.bodies, self.headings, self.goal, self.text,
                          self.obstacles]
         self._obstacle_state = None
 
@@ -181,6 +185,9 @@ class Renderer:
         else:
             ghost = cfg.formation.placed(pose[0, :2], theta)
         self.ghost.set_offsets(ghost)
+        if not cfg.formation.complete:
+            e = cfg.formation.edges
+            self.ghost_edges.set_segments(np.stack([ghost[e[:, 0]], ghost[e[:, 1]]], 1))
         self.bodies.set_offsets(pose[:, :2])
         failed = world.failed()[0]
         face = np.array([[1, 1, 1, 1]] * cfg.n_agents, float)

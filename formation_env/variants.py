@@ -202,6 +202,35 @@ def swarm(**kw) -> FormationConfig:
     return base.replace(**kw)
 
 
+def _scale_scene(name: str, n: int, spacing: float, max_cycles: int) -> FormationConfig:
+    """A disc of ``n`` unicycles on its Delaunay graph behind a leader on a slow line, spawned
+    scattered in a square about as wide as the disc (see :func:`large_swarm`)."""
+    formation = make_formation("disc", n, spacing=spacing, graph="delaunay")
+    radius = float(formation.coords[:, 0].min()) / -2.0  # the disc's radius (leader in front)
+    return FormationConfig(
+        name=name, formation=formation, neighbours=8,
+        trajectory=Line(start=(0.0, 0.0), heading=0.0, speed=0.05), max_cycles=max_cycles,
+        spawn_center=(-radius, 0.0), spawn_half_extent=1.1 * radius, spawn_min_separation=0.5,
+        arena_center=(0.0, 0.0), arena_half_size=4.0 * radius + 10.0,
+        gains=ControllerGains(k_delta=10.0, k_alpha=0.0, k_g=100.0), **_UNICYCLE,
+    )
+
+
+def large_swarm(**kw) -> FormationConfig:
+    """200 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line."""
+    return _scale_scene("LargeSwarm", 200, 1.0, 6000).replace(**kw)
+
+
+def huge_swarm(**kw) -> FormationConfig:
+    """1000 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line."""
+    return _scale_scene("HugeSwarm", 1000, 1.0, 12000).replace(**kw)
+
+
+def lossy_comms(**kw) -> FormationConfig:
+    """Fig. 6a where each robot's observation of each other robot drops out with p = 0.3 per step."""
+    return tracking(name="LossyComms", dropout=0.3).replace(**kw)
+
+
 def noisy_tracking(**kw) -> FormationConfig:
     """Fig. 6a with noisy sensing (σ = 5 cm on observed positions) and actuation (σ = 10 % on v, ω)."""
     return tracking(name="NoisyTracking", sensor_noise=0.05, actuator_noise=0.1).replace(**kw)
@@ -226,6 +255,9 @@ VARIANTS: dict[str, Callable[..., FormationConfig]] = {
     "Swarm": swarm,
     "NoisyTracking": noisy_tracking,
     "FollowerFailure": follower_failure,
+    "LargeSwarm": large_swarm,
+    "HugeSwarm": huge_swarm,
+    "LossyComms": lossy_comms,
 }
 
 PAPER_VARIANTS = [

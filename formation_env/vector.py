@@ -367,7 +367,8 @@ class FormationVecEnv(_SB3VecEnv):
 
             obs = self.world.observe()  # the step's sensing is cached: no new sense pass
             ids = np.flatnonzero(done)
-            d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances)
+            d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances,
+                                           self.config.formation.edges)
             for k, b in enumerate(ids):
                 ep = {"distance_error": float(d_err[k]), "contact_steps": self._episode_contact_steps(b)}
                 trunc = bool(res.truncated[b] and not res.terminated[b])

@@ -9,3 +9,18 @@ try:  # two torch threads make SB3 25-50x slower on 2 cores
     torch.set_num_threads(1)
 except ImportError:  # pragma: no cover - the train extra is optional
     pass
+
+
+# Variants of hundreds of robots: the tests that run every variant run these only with
+# `-m slow` (tests/core/test_graphs.py covers them, and their graph mode, in a few seconds).
+LARGE_VARIANTS = ("LargeSwarm", "HugeSwarm")
+
+
+def every_variant() -> list:
+    """``sorted(VARIANTS)`` as pytest params, the large swarms marked slow."""
+    import pytest
+
+    from formation_env.variants import VARIANTS
+
+    return [pytest.param(v, marks=pytest.mark.slow) if v in LARGE_VARIANTS else v
+            for v in sorted(VARIANTS)]

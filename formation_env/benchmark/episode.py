@@ -15,7 +15,7 @@ the decisions before). The benchmark's summary lists such episodes.
 | metric | unit | definition |
 |---|---|---|
 | success | 0/1 | every action finite, stayed in the arena, no collision, final fit error ≤ ``shape_tol`` and, when θ_ref is set, final orientation error ≤ ``orientation_tol`` |
-| final_distance_error, mean_distance_error | m | RMS over pairs of abs(‖p_i − p_j‖ − δ_ij) |
+| final_distance_error, mean_distance_error | m | RMS over pairs (a formation graph: over its edges) of abs(‖p_i − p_j‖ − δ_ij) |
 | final_shape_error, mean_shape_error | m | Procrustes residual (best rotation + translation) |
 | final_orientation_error, mean_orientation_error | rad | abs(formation heading − θ_ref); NaN when θ_ref is not set |
 | final_tracking_error, mean_tracking_error | m | ‖p_leader − p_goal‖; NaN without a goal |
@@ -153,14 +153,14 @@ def run_episode(config: FormationConfig, policy, seed: int, policy_seed: int | N
 
     p = poses[..., :2]
     f = config.formation
-    dist_err = metrics.distance_error(p, f.distances)
+    dist_err = metrics.distance_error(p, f.distances, f.edges)
     shape_err = metrics.shape_error(p, f.coords)
     # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too.
     fit_err = shape_err if config.theta_ref is not None else metrics.shape_error_up_to_reflection(p, f.coords)
     nan = np.full(len(p), np.nan)
     orient_err = metrics.orientation_error(p, f.coords, config.theta_ref) if config.theta_ref is not None else nan
     track_err = metrics.tracking_error(p, goals) if config.trajectory is not None else nan
-    agent_coll = metrics.count_onsets(metrics.overlapping_pairs(p, config.robot_radius))
+    agent_coll = metrics.contact_onsets(p, config.robot_radius)
     obst_coll = metrics.count_onsets(obst_contact)
     in_formation = fit_err[-1] <= shape_tol
     if config.theta_ref is not None:

@@ -33,8 +33,18 @@ def default_path() -> Path:
 
 
 def make_reference(path=None, episodes: int = SPLIT_SIZE, variants="all", workers=None,
-                   progress: bool = True) -> dict:
-    """Run the baseline on the first ``episodes`` of each variant's split and write the JSON."""
+                   progress: bool = True, merge: bool = False) -> dict:
+    """Run the baseline on the first ``episodes`` of each variant's split and write the JSON.
+
+    With ``merge`` the other variants' rows of the existing file are kept (in registration
+    order) and only ``variants`` are run again; a variant whose episode count differs from
+    the file's ``episodes_per_variant`` records its own (``episodes`` of its row), e.g. the
+    10 episodes of ``HugeSwarm``.
+    """
+    from ..variants import VARIANTS
+
+    path = Path(path) if path is not None else default_path()
+    old = load_reference(path) if merge else None
     res = benchmark("baseline", variants=variants, episodes=episodes, workers=workers,
                     progress=progress)
     data = {
@@ -58,7 +68,12 @@ def make_reference(path=None, episodes: int = SPLIT_SIZE, variants="all", worker
                          for e in res.episodes if e.variant == v],
         }
     data = clean_json(data)
-    path = Path(path) if path is not None else default_path()
+    if old is not None:
+        for v, row in data["variants"].items():
+            if int(episodes) != old["episodes_per_variant"]:
+                row["episodes_per_variant"] = int(episodes)
+        rows = {**old["variants"], **data["variants"]}
+        data = {**old, "variants": {v: rows[v] for v in VARIANTS if v in rows}}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n")
     path.with_suffix(".md").write_text(reference_table(data) + "\n")
@@ -80,9 +95,12 @@ def reference_table(data: dict) -> str:
         return f"{fmt(s['mean'], 3)} [{fmt(s['ci_low'], 3)}, {fmt(s['ci_high'], 3)}]"
 
     units = data["metric_units"]
+    own = [f"{v} {d['episodes_per_variant']}" for v, d in data["variants"].items()
+           if "episodes_per_variant" in d]
+    fewer = f" (but: {', '.join(own)})" if own else ""
     lines = [
         f"Baseline (the paper's controller) on the first {data['episodes_per_variant']} episodes of each "
-        f"variant's split (v{data['version']}), full horizon; mean [95 % bootstrap CI]. "
+        f"variant's split{fewer} (v{data['version']}), full horizon; mean [95 % bootstrap CI]. "
         f"Regenerate: `{data['command']}`.",
         "",
         "| variant | " + " | ".join(f"{m} [{units[m]}]" for m in REFERENCE_TABLE) + " |",

@@ -2,7 +2,7 @@
 
 | metric | unit | definition |
 |---|---|---|
-| :func:`distance_error` | m | RMS over pairs i<j of ‖p_i−p_j‖ − δ_ij |
+| :func:`distance_error` | m | RMS over pairs i<j (or a formation graph's edges) of ‖p_i−p_j‖ − δ_ij |
 | :func:`shape_error` | m | RMS position residual after the best rotation + translation (Procrustes, no mirror, no scale) |
 | :func:`formation_heading` | rad | rotation of that best fit: the formation's orientation |
 | :func:`orientation_error` | rad | abs(wrap(formation_heading − θ_ref)) |
@@ -21,8 +21,14 @@ from .geometry import pairwise_distances
 from .potentials import bearing_errors_from_offsets
 
 
-def distance_error(p: np.ndarray, distances: np.ndarray) -> np.ndarray:
-    """(B,) RMS of |‖p_i − p_j‖ − δ_ij| over the pairs i < j [m]."""
+def distance_error(p: np.ndarray, distances: np.ndarray, edges: np.ndarray | None = None) -> np.ndarray:
+    """(B,) RMS of |‖p_i − p_j‖ − δ_ij| over the pairs i < j [m], or over ``edges`` (E, 2)
+    (a formation graph's: ``Formation.edges``) when given."""
+    if edges is not None:
+        e = np.asarray(edges)
+        diff = p[..., e[:, 0], :] - p[..., e[:, 1], :]
+        d = np.sqrt(np.einsum("...k,...k->...", diff, diff))
+        return np.sqrt(np.mean((d - np.asarray(distances)[e[:, 0], e[:, 1]]) ** 2, axis=-1))
     n = p.shape[-2]
     iu = np.triu_indices(n, 1)
     d = pairwise_distances(p)[:, iu[0], iu[1]]
@@ -83,8 +89,20 @@ def tracking_error(p: np.ndarray, goal: np.ndarray, leader: int = 0) -> np.ndarr
     return np.sqrt(np.einsum("...k,...k->...", d, d))
 
 
+# From this many agents on, the episode metrics over all pairs use a k-d tree per state
+# (the (T, N, N) distance array of a 1000-robot episode would not fit in memory).
+SPARSE_PAIRS_MIN_AGENTS = 128
+
+
 def min_interagent_distance(p: np.ndarray) -> np.ndarray:
     """(B,) the smallest distance between two agents [m]."""
+    n = p.shape[-2]
+    if n >= SPARSE_PAIRS_MIN_AGENTS:
+        from scipy.spatial import cKDTree
+
+        flat = p.reshape(-1, n, 2)
+        out = np.array([cKDTree(x).query(x, k=2)[0][:, 1].min() for x in flat])
+        return out.reshape(p.shape[:-2])
     d = pairwise_distances(p)
     n = p.shape[-2]
     d[..., np.arange(n), np.arange(n)] = np.inf
@@ -134,6 +152,30 @@ def count_onsets(active: np.ndarray) -> int:
         return 0
     starts = a[0].sum() + (a[1:] & ~a[:-1]).sum()
     return int(starts)
+
+
+def contact_onsets(p: np.ndarray, radius: float) -> int:
+    """Onsets of overlap over a trajectory ``p`` (T, N, 2): ``count_onsets(overlapping_pairs(p, radius))``.
+
+    From ``SPARSE_PAIRS_MIN_AGENTS`` robots on, the touching pairs of each state come from a
+    k-d tree (``query_pairs``, then the exact test ‖p_i − p_j‖ < 2·radius) instead of the
+    (T, N, N) array; the count is the same.
+    """
+    p = np.asarray(p, float)
+    n = p.shape[-2]
+    if n < SPARSE_PAIRS_MIN_AGENTS:
+        return count_onsets(overlapping_pairs(p, radius))
+    from scipy.spatial import cKDTree
+
+    onsets, before = 0, set()
+    for x in p:
+        pairs = cKDTree(x).query_pairs(2 * radius, output_type="ndarray")
+        diff = x[pairs[:, 0]] - x[pairs[:, 1]]
+        pairs = pairs[np.sqrt(np.einsum("pk,pk->p", diff, diff)) < 2 * radius]
+        now = set(map(tuple, pairs.tolist()))
+        onsets += len(now - before)
+        before = now
+    return onsets
 
 
 def overlapping_pairs(p: np.ndarray, radius: float) -> np.ndarray:

@@ -26,6 +26,8 @@ from formation_env.core import (
 )
 from formation_env.variants import VARIANTS
 
+from ..conftest import every_variant
+
 pytest.importorskip("numba", reason="the numba path needs the fast extra")
 
 OPTION_SETS = [
@@ -70,7 +72,7 @@ def _rollout_both(cfg, options, B=3, steps=120, seed=2, dtype=np.float32):
 
 @pytest.mark.parametrize("options", OPTION_SETS, ids=["paper", "robots-saturate-ff",
                                                       "leader-shape-oriented", "no-orientation"])
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
+@pytest.mark.parametrize("variant", every_variant())
 def test_numba_policy_is_bit_identical_on_every_variant(variant, options, restore_switch):
     cfg = VARIANTS[variant](max_cycles=40)  # three episode ends per env in 120 steps
     ends, biggest = _rollout_both(cfg, options)

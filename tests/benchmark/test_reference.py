@@ -25,8 +25,10 @@ def reference():
 def test_reference_file_covers_every_variant(reference):
     assert list(reference["variants"]) == list(VARIANTS)
     for v, d in reference["variants"].items():
-        assert len(d["episodes"]) == reference["episodes_per_variant"], v
-        assert d["summary"]["success"]["n"] == reference["episodes_per_variant"]
+        n = d.get("episodes_per_variant", reference["episodes_per_variant"])  # HugeSwarm: 10
+        assert n >= 10, v
+        assert len(d["episodes"]) == n, v
+        assert d["summary"]["success"]["n"] == n
     assert "| Tracking |" in reference_table(reference)
 
 

@@ -27,6 +27,8 @@ from formation_env.core import (
 from formation_env.core.sensing import neighbour_indices
 from formation_env.variants import VARIANTS
 
+from ..conftest import every_variant
+
 numba = pytest.importorskip("numba", reason="the numba path needs the fast extra")
 
 
@@ -69,7 +71,7 @@ def _assert_same(ref, fast, r_ref, r_fast, o_ref, o_fast):
     assert fast.rng.bit_generator.state == ref.rng.bit_generator.state
 
 
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
+@pytest.mark.parametrize("variant", every_variant())
 def test_numba_path_is_bit_identical_to_numpy_on_every_variant(variant, restore_switch):
     cfg = VARIANTS[variant](max_cycles=30)  # truncation happens inside the run
     hit_something = False
@@ -232,13 +234,13 @@ def test_grid_neighbour_kernel_matches_the_exhaustive_search(n, k, spread):
 
 
 @pytest.mark.parametrize("numba_on", [False, True])
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
+@pytest.mark.parametrize("variant", every_variant())
 def test_observing_a_subset_of_envs_gives_those_rows_of_the_full_observation(
         variant, numba_on, restore_switch):
     accel.use_numba(numba_on)
     cfg = VARIANTS[variant](max_cycles=30)
-    if cfg.sensor_noise > 0:  # the noise draws depend on how many envs are observed
-        cfg = cfg.replace(sensor_noise=0.0)
+    if cfg.sensor_noise > 0 or cfg.dropout > 0:  # the draws depend on how many envs are observed
+        cfg = cfg.replace(sensor_noise=0.0, dropout=0.0)
     for neighbours in (None, 3):
         w = FormationWorld(cfg.replace(neighbours=neighbours), 5, seed=2)
         w.reset()
