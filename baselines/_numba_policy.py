@@ -136,17 +136,21 @@ def begin(obs, theta, carts, init, use_robots, at, par):
 
 
 @njit(cache=_CACHE)
-def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, slots, par, at):
+def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, slots, par, at,
+             shape):
     """∇J (B, N, 2) of every agent's total potential, as ``PotentialFieldPolicy.gradients``.
 
     ``others`` (N, N−1) are the all-pairs neighbour indices (ignored when
     ``at[3] >= 0``: the observed ``neighbours`` field is used); ``theta_i1``
-    (B, N) is ``arctan2`` of ``to_leader`` (read only where ``orient``).
+    (B, N) is ``arctan2`` of ``to_leader`` (read only where ``orient``). ``shape``
+    (B, N, 2): the already weighted shape term (``shape_term="displacement"``, computed
+    on numpy) used instead of J_δ; (0, 0, 0): J_δ.
     """
     B, N = obs.shape[0], obs.shape[1]
     a_pos, a_des, a_ids, a_bear, a_obs, a_goal = at[0], at[2], at[3], at[4], at[5], at[6]
     M = at[8]
     a_valid = at[13]
+    given = shape.shape[0] > 0
     k_delta, k_alpha, k_g, k_ol, k_of, delta_io = par[0], par[1], par[2], par[3], par[4], par[5]
     d2 = delta_io * delta_io
     pts = pose if use_robots else carts
@@ -161,7 +165,7 @@ def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, sl
             # J_δ: −Σ_m off_m (‖off_m‖² − δ_m²), summed from 0 in m order (einsum's order)
             s0 = 0.0
             s1 = 0.0
-            for m in range(M):
+            for m in range(0 if given else M):
                 if a_ids < 0:
                     j = others[i, m]
                 else:
@@ -175,8 +179,12 @@ def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, sl
                 w = (ox * ox + oy * oy) - dd * dd
                 s0 += ox * w
                 s1 += oy * w
-            g0 = k_delta * -s0
-            g1 = k_delta * -s1
+            if given:
+                g0 = shape[b, i, 0]
+                g1 = shape[b, i, 1]
+            else:
+                g0 = k_delta * -s0
+                g1 = k_delta * -s1
             # J_α (followers; the leader's term is an explicit zero, as in numpy)
             if orient:
                 ga0 = 0.0
@@ -221,9 +229,11 @@ def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, sl
 
 
 @njit(cache=_CACHE)
-def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomic, par):
+def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomic, par, tops):
     """Eq. 21 speeds, eq. 22 carts and the actions, as the end of ``act_batch``.
 
+    ``tops`` (B, N): each robot's own eq. 21 maximum (``speed_mode="local"``, from numpy);
+    (0, 0): the maximum over all robots.
     Returns ``action (B, N, 2) float32`` (clipped to [-1, 1], zero where not
     ``include``), the new carts (B, N, 3) and ``v_r`` (B, N) [m/s].
     """
@@ -234,6 +244,7 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
     new = np.empty((B, N, 3))
     v_r = np.empty((B, N))
     norm = np.empty(N)
+    local = tops.shape[0] > 0
     for b in range(B):
         top = -np.inf
         nan = False
@@ -248,6 +259,8 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
         if nan:
             top = np.nan
         for i in range(N):
+            if local:
+                top = tops[b, i]
             if normalize:
                 v = (norm[i] / top if top > 0 else 0.0) * v_max
             else:

@@ -78,8 +78,9 @@ eq. 21's global max makes the whole swarm crawl while one robot is far off.
 (a consensus potential, quadratic and convex: no folded minima, for any
 connected graph; it fixes the formation's orientation to θ, which the
 distance-only variants leave free); ``speed_mode="local"`` normalises eq. 21
-over each robot's neighbourhood. Both are off by default (the paper). They run
-on numpy (the compiled kernels implement the paper's terms only).
+over each robot's neighbourhood. Both are off by default (the paper). On the
+compiled path their pieces (the displacement gradient, the local maxima) are
+numpy code handed to the kernels, so both paths still agree bit for bit.
 """
 
 from __future__ import annotations
@@ -100,6 +101,8 @@ from formation_env.core import (
 from ._base import BatchPolicy
 
 _kernels = None
+_NO_SHAPE = np.zeros((0, 0, 0))  # the kernels' "not given" arrays
+_NO_TOPS = np.zeros((0, 0))
 
 
 def _policy_kernels():
@@ -285,14 +288,7 @@ class PotentialFieldPolicy(BatchPolicy):
         # gathers at (rows, leader) do in general; the numbers are the same either way.
         at = (slice(None), 0) if not leader.any() else (np.arange(B), leader)
         pos = obs["position"]
-        if "neighbours" not in obs:
-            off = points[:, None, :, :] - points[:, :, None, :]
-            off = off[:, self._rows, self._others]  # (B, N, N−1, 2)
-        else:  # only the observed neighbours' carts: a local J_δ (see module docs)
-            idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
-            off = points[np.arange(B)[:, None, None], idx] - points[:, :, None, :]
-        if "valid" in obs:  # padding and dropped-out slots do not pull
-            off = np.where(obs["valid"][..., None] > 0.5, off, 0.0)
+        off = self._slot_offsets(points, obs)
         if self.shape_term == "displacement":
             grad = g.k_delta * self._displacement_gradient(off, obs, task)
         else:
@@ -321,6 +317,18 @@ class PotentialFieldPolicy(BatchPolicy):
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
         return grad
 
+    def _slot_offsets(self, points: np.ndarray, obs: dict) -> np.ndarray:
+        """(B, N, M, 2) p_j − p_i at ``points`` for the observed slots; 0 where not valid."""
+        if "neighbours" not in obs:
+            off = points[:, None, :, :] - points[:, :, None, :]
+            off = off[:, self._rows, self._others]  # (B, N, N−1, 2)
+        else:  # only the observed neighbours' carts: a local J_δ (see module docs)
+            idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
+            off = points[np.arange(points.shape[0])[:, None, None], idx] - points[:, :, None, :]
+        if "valid" in obs:  # padding and dropped-out slots do not pull
+            off = np.where(obs["valid"][..., None] > 0.5, off, 0.0)
+        return off
+
     def _slot_indices(self, obs: dict) -> np.ndarray:
         """(B or 1, N, M) the agent index of each observed slot."""
         if "neighbours" not in obs:
@@ -340,20 +348,30 @@ class PotentialFieldPolicy(BatchPolicy):
             err = np.where(obs["valid"][..., None] > 0.5, err, 0.0)
         return -err.sum(-2)
 
+    def _slot_view(self, obs_arr: np.ndarray) -> dict:
+        """The float64 ``neighbours`` and ``valid`` fields of raw observations (when present)."""
+        sl = self.layout.slices
+        return {k: obs_arr[..., sl[k]].astype(np.float64) for k in ("neighbours", "valid")
+                if k in sl}
+
     def _local_speeds(self, grad: np.ndarray, obs: dict) -> tuple[np.ndarray, np.ndarray]:
         """θ_r and v_r with eq. 21's max taken over each robot and its observed neighbours."""
         norm = np.sqrt(np.einsum("...k,...k->...", grad, grad))
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        top = self._local_tops(norm, obs)
+        v_r = np.where(top > 0, norm / np.where(top > 0, top, 1.0), 0.0) * self.gains.v_max
+        return theta_r, v_r
+
+    def _local_tops(self, norm: np.ndarray, obs: dict) -> np.ndarray:
+        """(B, N) eq. 21's maximum of ‖g‖ over each robot and its observed (valid) neighbours."""
         ref = np.where(self._include[None], norm, 0.0)
         idx = self._slot_indices(obs)
-        B = grad.shape[0]
+        B = norm.shape[0]
         rows = np.arange(B)[:, None, None] if idx.shape[0] > 1 else 0
         near = ref[rows, idx] if idx.shape[0] > 1 else ref[:, idx[0]]
         if "valid" in obs:
             near = np.where(obs["valid"] > 0.5, near, 0.0)
-        top = np.maximum(ref, near.max(-1))
-        v_r = np.where(top > 0, norm / np.where(top > 0, top, 1.0), 0.0) * self.gains.v_max
-        return theta_r, v_r
+        return np.maximum(ref, near.max(-1))
 
     @staticmethod
     def _others_idx(n: int) -> np.ndarray:
@@ -374,7 +392,7 @@ class PotentialFieldPolicy(BatchPolicy):
                 f"Expected observations of shape (B, {cfg.n_agents}, {self.layout.size}), "
                 f"got {obs_arr.shape}."
             )
-        if accel.numba_enabled() and self.shape_term == "distance" and self.speed_mode != "local":
+        if accel.numba_enabled():
             return self._act_batch_numba(obs_arr)
         return self._act_batch_numpy(np.asarray(obs_arr, dtype=float))
 
@@ -418,12 +436,22 @@ class PotentialFieldPolicy(BatchPolicy):
             cs = obs_arr[rows, task[rows, 0].astype(np.intp), sl["theta_ref"]].astype(np.float64)
             task[rows, 1] = np.arctan2(cs[:, 1], cs[:, 0])
         theta_i1 = np.arctan2(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
+        slots = self._slot_view(obs_arr) if (self.shape_term != "distance"
+                                             or self.speed_mode == "local") else {}
+        shape = _NO_SHAPE
+        if self.shape_term == "displacement":  # numpy's numbers, handed to the kernel
+            pts = pose if use_robots else self.carts
+            shape = g.k_delta * self._displacement_gradient(
+                self._slot_offsets(pts[..., :2], slots), slots, {"theta_ref": task[:, 1]})
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
-                             theta_i1, task, lay.obstacle_slots, par, at)
+                             theta_i1, task, lay.obstacle_slots, par, at, shape)
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        tops = _NO_TOPS
+        if self.speed_mode == "local":
+            tops = self._local_tops(np.sqrt(np.einsum("...k,...k->...", grad, grad)), slots)
         action, self.carts, self.last_v_r = kern.finish(
-            grad, theta_r, self.carts, pose, self._include, self.speed_mode == "normalize",
-            self.turn_feedforward, robot_model(cfg.dynamics).control == "velocity", par)
+            grad, theta_r, self.carts, pose, self._include, self.speed_mode != "saturate",
+            self.turn_feedforward, robot_model(cfg.dynamics).control == "velocity", par, tops)
         return action
 
     def _act_batch_numpy(self, obs_arr: np.ndarray) -> np.ndarray:

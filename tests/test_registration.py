@@ -197,3 +197,15 @@ def test_a_users_own_package_registers_its_variant(tmp_path):
                          env={**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.getcwd()}"})
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok Tracking"
+
+
+def test_the_readme_variant_table_has_a_row_per_registered_variant():
+    from pathlib import Path
+
+    from formation_env.variants import VARIANTS, env_id, make_config
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for name in VARIANTS:
+        cfg = make_config(name)
+        row = (f"| `{env_id(name)}` | {cfg.n_agents} | {cfg.dynamics} | {cfg.max_cycles} | ")
+        assert row in readme, f"README's variant table lacks (or misstates) {row!r}"

@@ -69,7 +69,7 @@ def make_reference(path=None, episodes: int = SPLIT_SIZE, variants="all", worker
         }
     data = clean_json(data)
     if old is not None:
-        for v, row in data["variants"].items():
+        for row in data["variants"].values():
             if int(episodes) != old["episodes_per_variant"]:
                 row["episodes_per_variant"] = int(episodes)
         rows = {**old["variants"], **data["variants"]}

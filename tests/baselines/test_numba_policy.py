@@ -233,3 +233,22 @@ def test_a_bad_leader_mark_raises_before_the_carts_change(restore_switch):
         with pytest.raises(ValueError, match="exactly one robot per env"):
             pol.act_batch(bad)
         np.testing.assert_array_equal(pol.carts, carts)
+
+
+SWARM_OPTIONS = [{"shape_term": "displacement", "speed_mode": "local"},
+                 {"shape_term": "displacement", "theta_ref": 0.7, "k_alpha": 2.0,
+                  "gradient_at": "robots"}]
+
+
+@pytest.mark.parametrize("options", OPTION_SETS[:3] + SWARM_OPTIONS,
+                         ids=["paper", "robots-saturate-ff", "leader-shape-oriented",
+                              "displacement-local", "displacement-oriented"])
+def test_numba_policy_matches_on_a_graph_with_padding_and_dropouts(options, restore_switch):
+    cfg = VARIANTS["LargeSwarm"](formation=make_formation("disc", 30, graph="delaunay"),
+                                 neighbours=4, dropout=0.2, max_cycles=40)
+    ends, biggest = _rollout_both(cfg, options, B=2)
+    assert ends >= 2 and biggest > 0.0
+    # and on the paper's team with all pairs observed
+    if "shape_term" in options:
+        ends, _ = _rollout_both(VARIANTS["LossyComms"](max_cycles=40), options, B=2)
+        assert ends >= 2

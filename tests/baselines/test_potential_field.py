@@ -237,6 +237,7 @@ def test_invalid_gains_are_refused_with_name_and_range(gain, value):
     ({"turn_feedforward": 1}, "turn_feedforward"), ({"turn_feedforward": None}, "turn_feedforward"),
     ({"leader_uses_shape": "no"}, "leader_uses_shape"), ({"leader_uses_shape": 0}, "leader_uses_shape"),
     ({"gradient_at": 5}, "gradient_at"), ({"speed_mode": None}, "speed_mode"),
+    ({"shape_term": "bearing"}, "shape_term"),
 ])
 def test_invalid_options_are_refused(kwargs, match):
     env = formation_env.make_parallel("ObstacleTracking")
@@ -335,3 +336,55 @@ def test_any_drawn_argument_is_refused_or_gives_finite_actions():
             assert act.dtype == np.float32 and np.all(np.abs(act) <= 1.0), (kwargs, act)
 
     check()
+
+
+def _edge_error(world):
+    f = world.config.formation
+    return distance_error(world.pose[..., :2], f.distances, f.edges)
+
+
+@pytest.mark.parametrize("options, steps, drop", [
+    ({}, 400, 0.1),  # the paper's J_δ over the graph (compiled)
+    ({"shape_term": "displacement", "speed_mode": "local"}, 300, 0.18),  # the swarm options
+])
+def test_a_short_large_swarm_rollout_under_the_baseline_reduces_the_shape_error(options, steps,
+                                                                                 drop):
+    # N = 200 on its Delaunay graph, from scattered starts: the error over the graph's edges
+    # falls (seed 0: 8.59 m → 7.49 m in 400 decisions with J_δ, → 6.75 m in 300 with the options).
+    cfg = make_config("LargeSwarm", max_cycles=steps)
+    world = FormationWorld(cfg, 1, seed=0)
+    world.reset()
+    pol = PotentialFieldPolicy(cfg, **options)
+    before = _edge_error(world)[0]
+    for _ in range(steps):
+        world.step(pol.act_batch(world.observe()))
+    assert _edge_error(world)[0] < (1 - drop) * before
+
+
+def test_the_displacement_term_is_the_gradient_of_the_consensus_potential():
+    cfg = make_config("LargeSwarm", formation=formation_env.core.make_formation(
+        "disc", 12, graph="delaunay"), theta_ref=0.4)
+    pol = PotentialFieldPolicy(cfg, shape_term="displacement", k_delta=1.0, k_o_follower=0.0)
+    world = FormationWorld(cfg, 1, seed=3)
+    world.reset()
+    obs = pol.layout.unpack(world.observe().astype(float))
+    p = world.pose[..., :2]
+    task = pol.task(obs)
+    assert task["theta_ref"][0] == pytest.approx(0.4)
+    c, e = cfg.formation.coords, cfg.formation.edges
+    rot = np.array([[np.cos(0.4), -np.sin(0.4)], [np.sin(0.4), np.cos(0.4)]])
+
+    def potential(q):  # J_d = ½ Σ_edges ‖(q_j − q_i) − R(θ)(c_j − c_i)‖², both directions
+        r = (q[e[:, 1]] - q[e[:, 0]]) - (c[e[:, 1]] - c[e[:, 0]]) @ rot.T
+        return 0.5 * (r * r).sum()
+
+    grad = pol.gradients(p, obs, task)[0, 1:]  # followers (the leader chases its goal)
+    h = 1e-6
+    num = np.zeros_like(grad)
+    for i in range(1, 12):
+        for k in range(2):
+            q1, q0 = p[0].copy(), p[0].copy()
+            q1[i, k] += h
+            q0[i, k] -= h
+            num[i - 1, k] = (potential(q1) - potential(q0)) / (2 * h)
+    np.testing.assert_allclose(grad, num, rtol=1e-6, atol=1e-6)

@@ -290,3 +290,16 @@ def test_one_call_numba_step_matches_with_substeps_anchors_and_collisions(sensor
             accel.use_numba(True)
             np.testing.assert_array_equal(fast.observe(), o_ref)
     assert hits > 0 and ended > 0
+
+
+@pytest.mark.parametrize("variant, B, steps", [("LargeSwarm", 2, 8), ("HugeSwarm", 1, 3)])
+def test_numba_path_is_bit_identical_on_the_large_graph_variants(variant, B, steps,
+                                                                  restore_switch):
+    # (The every-variant test above runs them with -m slow; this is its short form.)
+    cfg = VARIANTS[variant](max_cycles=5)
+    for out in _step_both(cfg, B=B, steps=steps):
+        _assert_same(*out)
+    # Without k the contacts are sensed over all pairs, and slots may drop out.
+    cfg = VARIANTS[variant](max_cycles=5, neighbours=None, dropout=0.1)
+    for out in _step_both(cfg, B=1, steps=2):
+        _assert_same(*out)

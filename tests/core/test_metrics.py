@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from formation_env.core import metrics, paper_triangle
 
@@ -29,3 +30,28 @@ def test_hand_computed_distance_error_and_tracking():
     np.testing.assert_allclose(metrics.tracking_error(p, np.array([[3.0, 4.0]])), 5.0)
     np.testing.assert_allclose(metrics.min_interagent_distance(p), 1.5)
     np.testing.assert_allclose(metrics.control_effort(np.array([[1.0, 2.0]]), np.array([[0.5, 0.0]])), 5.25)
+
+
+def test_the_distance_error_of_a_graph_is_over_its_edges():
+    from formation_env.core import make_formation
+
+    f = make_formation("disc", 20, graph="delaunay")
+    p = f.coords[None].copy()
+    assert metrics.distance_error(p, f.distances, f.edges)[0] == 0.0
+    p[0, 5] += (0.3, 0.0)
+    e = f.edges
+    d = np.linalg.norm(p[0, e[:, 0]] - p[0, e[:, 1]], axis=-1) - f.distances[e[:, 0], e[:, 1]]
+    assert metrics.distance_error(p, f.distances, e)[0] == pytest.approx(np.sqrt(np.mean(d * d)))
+    assert metrics.distance_error(p, f.distances)[0] != pytest.approx(np.sqrt(np.mean(d * d)))
+
+
+def test_the_k_d_tree_pair_metrics_agree_with_all_pairs():
+    # From SPARSE_PAIRS_MIN_AGENTS robots on the episode metrics use a k-d tree per state.
+    n = metrics.SPARSE_PAIRS_MIN_AGENTS
+    rng = np.random.default_rng(0)
+    p = np.cumsum(rng.normal(0, 0.05, (6, n, 2)), 0) + rng.uniform(0, 4, (1, n, 2))
+    dense = metrics.count_onsets(metrics.overlapping_pairs(p, 0.1))
+    assert dense > 5 and metrics.contact_onsets(p, 0.1) == dense
+    d = metrics.pairwise_distances(p)
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    np.testing.assert_allclose(metrics.min_interagent_distance(p), d.min(axis=(-1, -2)), rtol=1e-12)
