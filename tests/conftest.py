@@ -24,3 +24,15 @@ def every_variant() -> list:
 
     return [pytest.param(v, marks=pytest.mark.slow) if v in LARGE_VARIANTS else v
             for v in sorted(VARIANTS)]
+
+
+def every_env_id() -> list:
+    """The registered ids as pytest params, the large swarms marked slow (PettingZoo's api
+    tests loop over every agent: about a minute for N = 1000)."""
+    import pytest
+
+    from formation_env import ENV_IDS
+    from formation_env.variants import env_id
+
+    large = {env_id(v) for v in LARGE_VARIANTS}
+    return [pytest.param(e, marks=pytest.mark.slow) if e in large else e for e in ENV_IDS]

@@ -14,6 +14,8 @@ from pettingzoo.utils.conversions import parallel_to_aec
 import formation_env
 from formation_env import ENV_IDS
 
+from .conftest import every_env_id
+
 # Short episodes keep the checkers fast; they still cover a truncation.
 SHORT = {"max_cycles": 60}
 
@@ -25,14 +27,14 @@ def test_every_registered_id_is_covered():
     assert len(ENV_IDS) >= 12
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", every_env_id())
 def test_parallel_api(env_id):
     env = pettingzoo.make("parallel", env_id, **SHORT)
     assert isinstance(env, pettingzoo.ParallelEnv)
     parallel_api_test(env, num_cycles=80)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", every_env_id())
 def test_aec_api_dtypes_and_bounds(env_id):
     api_test(parallel_to_aec(pettingzoo.make("parallel", env_id, **SHORT)), num_cycles=20)
 
@@ -61,7 +63,7 @@ def _rollout(env, seed, steps=500):
     return np.stack(out_obs), np.stack(out_rew)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", every_env_id())
 def test_same_seed_same_trajectory_bit_for_bit(env_id):
     a = _rollout(pettingzoo.make("parallel", env_id), seed=7)
     b = _rollout(pettingzoo.make("parallel", env_id), seed=7)

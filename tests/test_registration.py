@@ -22,6 +22,8 @@ from formation_env.envs import FormationGymEnv, FormationParallelEnv
 from formation_env.registration import env_id, make_config, pettingzoo_has_registry
 from formation_env.vector import FormationGymVectorEnv
 
+from .conftest import every_env_id
+
 PZ_REGISTRY = pettingzoo_has_registry()
 PZ_VERSION = tuple(int(x) for x in pettingzoo.__version__.split(".")[:2])
 
@@ -51,7 +53,7 @@ def test_registering_again_changes_nothing():
     assert ENV_IDS == before and _ours(gymnasium.registry) == set(before)
 
 
-@pytest.mark.parametrize("eid", ENV_IDS)
+@pytest.mark.parametrize("eid", every_env_id())
 def test_aec_env_of_every_id_passes_api_test(eid):
     env = _pz("aec", eid, max_cycles=25)
     assert isinstance(env.unwrapped, FormationParallelEnv)

@@ -10,7 +10,8 @@ with
 That seed fixes everything the env draws at reset: the initial positions and
 headings, the appearing obstacles (``RandomObstacles``), the failing robot
 and its failure time (``FollowerFailure``); sensor and actuator noise
-(``NoisyTracking``) continue from the same generator during the episode.
+(``NoisyTracking``) and observation dropouts (``LossyComms``) continue from the
+same generator during the episode.
 The split depends only on the variant's name and version, so the numbers of
 a split are comparable between runs, machines and papers; a change of a
 variant's layout bumps its version and so its split. The split of size n is
