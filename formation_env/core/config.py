@@ -99,7 +99,7 @@ class FormationConfig:
     | sensing_range | obstacles closer than this are observed | m, 3.0 |
     | obstacle_slots | observed obstacles per agent (nearest first, padded) | 4 |
     | neighbours | None: every agent observes all N−1 others (the paper); k: only its k nearest others (large swarms). With a formation graph (``formation.edges``) the observed others are the graph neighbours and k only limits contact sensing to the k nearest | count, None |
-    | dropout | probability p that an agent's observation of another robot (a neighbour slot) drops out, per agent, slot and observation; a dropped slot reads (0, 0) with ``valid`` 0; drawn from the world's generator | 1, 0 |
+    | dropout | probability p that an agent's observation of another robot (a neighbour slot) drops out, per agent, slot and observation; a dropped slot reads (0, 0) with ``valid`` 0 (the ``leader`` offset, the leader's broadcast, is not dropped; sensing, rewards and metrics are unaffected); drawn from the world's generator | 1, 0 |
     | robot_radius | robots are discs of this radius for collisions | m, 0.1 |
     | arena_center, arena_half_size | leaving this square ends the episode | m |
     | spawn_center, spawn_half_extent | initial positions uniform in this square | m |
