@@ -44,6 +44,8 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | saturation_gain | 1.0 | [m/s per unit gradient] for ``"saturate"``, in (0, 1e6] |
 | turn_feedforward | False | ω_r from the cart's turning rate instead of ω_r = 0 |
 | leader_uses_shape | None (= from the observed goal) | True: the leader follows J_δ (ignores any goal); False: it follows J_o and J_g only |
+| shape_term | ``"distance"`` | J_δ of eq. 5; or ``"displacement"``: J_d = ½ Σ_j ‖(p_j − p_i) − R(θ)(c_j − c_i)‖² over the observed neighbours j (c: the desired coordinates, θ: θ_ref, 0 when not controlled), see below |
+| speed_mode ``"local"`` | | eq. 21 per neighbourhood: v_r,i = ‖g_i‖ / max over i and its observed neighbours of ‖g_j‖ · v_max |
 
 Every option is off by default, so the default is the paper.
 
@@ -62,6 +64,23 @@ observes only its k nearest others, so J_δ is restricted to them: robot i's
 shape gradient sums over its k observed neighbours j (their carts, picked by
 the observed ``neighbours`` indices) instead of all N − 1. This is a local
 approximation of the paper's all-pairs J_δ (exact when k = N − 1).
+
+**Formation graphs** (``Formation.with_graph``): the observed slots are robot
+i's fixed graph neighbours, so J_δ sums over the graph's edges at i, the
+potential whose minima are the formation when the graph is rigid. Slots whose
+``valid`` flag is 0 (padding, or a dropout in ``LossyComms``) do not pull.
+
+**Options for large swarms.** A rigid graph fixes the shape only *locally*:
+from scattered starts J_δ over a sparse graph settles in folded realisations
+(triangles flipped over, edges near their lengths, the shape wrong), and
+eq. 21's global max makes the whole swarm crawl while one robot is far off.
+``shape_term="displacement"`` replaces J_δ by the desired offsets turned by θ
+(a consensus potential, quadratic and convex: no folded minima, for any
+connected graph; it fixes the formation's orientation to θ, which the
+distance-only variants leave free); ``speed_mode="local"`` normalises eq. 21
+over each robot's neighbourhood. Both are off by default (the paper). On the
+compiled path their pieces (the displacement gradient, the local maxima) are
+numpy code handed to the kernels, so both paths still agree bit for bit.
 """
 
 from __future__ import annotations
@@ -82,6 +101,8 @@ from formation_env.core import (
 from ._base import BatchPolicy
 
 _kernels = None
+_NO_SHAPE = np.zeros((0, 0, 0))  # the kernels' "not given" arrays
+_NO_TOPS = np.zeros((0, 0))
 
 
 def _policy_kernels():
@@ -157,6 +178,7 @@ class PotentialFieldPolicy(BatchPolicy):
         saturation_gain: float = 1.0,
         turn_feedforward: bool = False,
         leader_uses_shape: bool | None = None,
+        shape_term: str = "distance",
         **gains,
     ):
         super().__init__(config)
@@ -173,15 +195,20 @@ class PotentialFieldPolicy(BatchPolicy):
                     where=f" (from the config's gains; pass {k}=... to override it)")
         if gradient_at not in ("carts", "robots"):
             raise ValueError(f"gradient_at must be 'carts' or 'robots', got {gradient_at!r}.")
-        if speed_mode not in ("normalize", "saturate"):
-            raise ValueError(f"speed_mode must be 'normalize' or 'saturate', got {speed_mode!r}.")
+        if speed_mode not in ("normalize", "saturate", "local"):
+            raise ValueError(f"speed_mode must be 'normalize', 'saturate' or 'local', got "
+                             f"{speed_mode!r}.")
+        if shape_term not in ("distance", "displacement"):
+            raise ValueError(f"shape_term must be 'distance' (eq. 5) or 'displacement', got "
+                             f"{shape_term!r}.")
+        self.shape_term = shape_term
         self.saturation_gain = _number("saturation_gain", saturation_gain, positive=True)
         self.theta_ref = _theta_ref(theta_ref)
         self.gradient_at = gradient_at
         self.speed_mode = speed_mode
         self.turn_feedforward = _flag("turn_feedforward", turn_feedforward)
         self.leader_uses_shape = _flag("leader_uses_shape", leader_uses_shape, allow_none=True)
-        self.layout = ObservationLayout(cfg.n_agents, cfg.obstacle_slots, cfg.neighbours)
+        self.layout = ObservationLayout.from_config(cfg)
         self.dt = cfg.decision_dt
         self._rows = np.arange(cfg.n_agents)[:, None]
         self._others = self._others_idx(cfg.n_agents)
@@ -261,13 +288,11 @@ class PotentialFieldPolicy(BatchPolicy):
         # gathers at (rows, leader) do in general; the numbers are the same either way.
         at = (slice(None), 0) if not leader.any() else (np.arange(B), leader)
         pos = obs["position"]
-        if self.layout.neighbours is None:
-            off = points[:, None, :, :] - points[:, :, None, :]
-            off = off[:, self._rows, self._others]  # (B, N, N−1, 2)
-        else:  # only the observed neighbours' carts: a local J_δ (see module docs)
-            idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
-            off = points[np.arange(B)[:, None, None], idx] - points[:, :, None, :]
-        grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
+        off = self._slot_offsets(points, obs)
+        if self.shape_term == "displacement":
+            grad = g.k_delta * self._displacement_gradient(off, obs, task)
+        else:
+            grad = g.k_delta * potentials.shape_gradient_from_offsets(off, obs["desired_distances"])
         orient = task["orient"]
         if orient.any():
             to_leader = points[at][:, None, :] - points
@@ -291,6 +316,62 @@ class PotentialFieldPolicy(BatchPolicy):
             lead_grad = g.k_o_leader * grad_o[at] + g.k_g * grad_g
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
         return grad
+
+    def _slot_offsets(self, points: np.ndarray, obs: dict) -> np.ndarray:
+        """(B, N, M, 2) p_j − p_i at ``points`` for the observed slots; 0 where not valid."""
+        if "neighbours" not in obs:
+            off = points[:, None, :, :] - points[:, :, None, :]
+            off = off[:, self._rows, self._others]  # (B, N, N−1, 2)
+        else:  # only the observed neighbours' carts: a local J_δ (see module docs)
+            idx = np.rint(obs["neighbours"]).astype(np.intp)  # (B, N, k)
+            off = points[np.arange(points.shape[0])[:, None, None], idx] - points[:, :, None, :]
+        if "valid" in obs:  # padding and dropped-out slots do not pull
+            off = np.where(obs["valid"][..., None] > 0.5, off, 0.0)
+        return off
+
+    def _slot_indices(self, obs: dict) -> np.ndarray:
+        """(B or 1, N, M) the agent index of each observed slot."""
+        if "neighbours" not in obs:
+            return self._others[None]
+        return np.rint(obs["neighbours"]).astype(np.intp)
+
+    def _displacement_gradient(self, off: np.ndarray, obs: dict, task: dict) -> np.ndarray:
+        """∇_{p_i} J_d = −Σ_j ((p_j − p_i) − R(θ)(c_j − c_i)) over the slots (see module docs)."""
+        c = self.config.formation.coords
+        idx = self._slot_indices(obs)
+        dc = c[idx] - c[None, :, None, :]  # (B or 1, N, M, 2)
+        th = task["theta_ref"][:, None, None]
+        co, si = np.cos(th), np.sin(th)
+        target = np.stack([co * dc[..., 0] - si * dc[..., 1], si * dc[..., 0] + co * dc[..., 1]], -1)
+        err = off - target
+        if "valid" in obs:
+            err = np.where(obs["valid"][..., None] > 0.5, err, 0.0)
+        return -err.sum(-2)
+
+    def _slot_view(self, obs_arr: np.ndarray) -> dict:
+        """The float64 ``neighbours`` and ``valid`` fields of raw observations (when present)."""
+        sl = self.layout.slices
+        return {k: obs_arr[..., sl[k]].astype(np.float64) for k in ("neighbours", "valid")
+                if k in sl}
+
+    def _local_speeds(self, grad: np.ndarray, obs: dict) -> tuple[np.ndarray, np.ndarray]:
+        """θ_r and v_r with eq. 21's max taken over each robot and its observed neighbours."""
+        norm = np.sqrt(np.einsum("...k,...k->...", grad, grad))
+        theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        top = self._local_tops(norm, obs)
+        v_r = np.where(top > 0, norm / np.where(top > 0, top, 1.0), 0.0) * self.gains.v_max
+        return theta_r, v_r
+
+    def _local_tops(self, norm: np.ndarray, obs: dict) -> np.ndarray:
+        """(B, N) eq. 21's maximum of ‖g‖ over each robot and its observed (valid) neighbours."""
+        ref = np.where(self._include[None], norm, 0.0)
+        idx = self._slot_indices(obs)
+        B = norm.shape[0]
+        rows = np.arange(B)[:, None, None] if idx.shape[0] > 1 else 0
+        near = ref[rows, idx] if idx.shape[0] > 1 else ref[:, idx[0]]
+        if "valid" in obs:
+            near = np.where(obs["valid"] > 0.5, near, 0.0)
+        return np.maximum(ref, near.max(-1))
 
     @staticmethod
     def _others_idx(n: int) -> np.ndarray:
@@ -337,9 +418,10 @@ class PotentialFieldPolicy(BatchPolicy):
         if at is None:  # the layout's indices and the modes (attributes may change after __init__)
             at = self._at[modes] = np.array(
                 [sl["position"].start, sl["others"].start, sl["desired_distances"].start,
-                 sl["neighbours"].start if lay.neighbours is not None else -1,
+                 sl["neighbours"].start if "neighbours" in sl else -1,
                  sl["bearing"].start, sl["obstacles"].start, sl["goal"].start, sl["time"].start,
-                 lay.observed_agents, sl["is_leader"].start, sl["theta_ref"].start, *modes],
+                 lay.observed_agents, sl["is_leader"].start, sl["theta_ref"].start, *modes,
+                 sl["valid"].start if "valid" in sl else -1],
                 np.int64)
         par = np.array([g.k_delta, g.k_alpha, g.k_g, g.k_o_leader, g.k_o_follower, g.delta_io,
                         g.k1, g.k2, g.k3, g.v_max, self.saturation_gain, self.dt,
@@ -354,12 +436,22 @@ class PotentialFieldPolicy(BatchPolicy):
             cs = obs_arr[rows, task[rows, 0].astype(np.intp), sl["theta_ref"]].astype(np.float64)
             task[rows, 1] = np.arctan2(cs[:, 1], cs[:, 0])
         theta_i1 = np.arctan2(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
+        slots = self._slot_view(obs_arr) if (self.shape_term != "distance"
+                                             or self.speed_mode == "local") else {}
+        shape = _NO_SHAPE
+        if self.shape_term == "displacement":  # numpy's numbers, handed to the kernel
+            pts = pose if use_robots else self.carts
+            shape = g.k_delta * self._displacement_gradient(
+                self._slot_offsets(pts[..., :2], slots), slots, {"theta_ref": task[:, 1]})
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
-                             theta_i1, task, lay.obstacle_slots, par, at)
+                             theta_i1, task, lay.obstacle_slots, par, at, shape)
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        tops = _NO_TOPS
+        if self.speed_mode == "local":
+            tops = self._local_tops(np.sqrt(np.einsum("...k,...k->...", grad, grad)), slots)
         action, self.carts, self.last_v_r = kern.finish(
-            grad, theta_r, self.carts, pose, self._include, self.speed_mode == "normalize",
-            self.turn_feedforward, robot_model(cfg.dynamics).control == "velocity", par)
+            grad, theta_r, self.carts, pose, self._include, self.speed_mode != "saturate",
+            self.turn_feedforward, robot_model(cfg.dynamics).control == "velocity", par, tops)
         return action
 
     def _act_batch_numpy(self, obs_arr: np.ndarray) -> np.ndarray:
@@ -378,9 +470,12 @@ class PotentialFieldPolicy(BatchPolicy):
             self.carts[fresh] = pose[fresh]
         points = self.carts[..., :2] if self.gradient_at == "carts" else pose[..., :2]
         grad = self.gradients(points, obs, task)
-        theta_r, v_r = control.cart_velocity(
-            grad, g.v_max, self.speed_mode, self._include[None], self.saturation_gain
-        )
+        if self.speed_mode == "local":
+            theta_r, v_r = self._local_speeds(grad, obs)
+        else:
+            theta_r, v_r = control.cart_velocity(
+                grad, g.v_max, self.speed_mode, self._include[None], self.saturation_gain
+            )
         # Where a cart has no gradient it keeps its heading.
         still = v_r <= 0.0
         theta_r = np.where(still, self.carts[..., 2], theta_r)
@@ -397,3 +492,9 @@ class PotentialFieldPolicy(BatchPolicy):
             action = np.stack([v / cfg.v_limit, w / cfg.omega_limit], -1)
         action = np.where(self._include[None, :, None], action, 0.0)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def swarm_policy(config) -> PotentialFieldPolicy:
+    """The baseline with the large-swarm options (module docs): ``shape_term="displacement"``,
+    ``speed_mode="local"``; for ``--policy baselines.potential_field:swarm_policy``."""
+    return PotentialFieldPolicy(config, shape_term="displacement", speed_mode="local")

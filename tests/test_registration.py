@@ -22,6 +22,8 @@ from formation_env.envs import FormationGymEnv, FormationParallelEnv
 from formation_env.registration import env_id, make_config, pettingzoo_has_registry
 from formation_env.vector import FormationGymVectorEnv
 
+from .conftest import every_env_id
+
 PZ_REGISTRY = pettingzoo_has_registry()
 PZ_VERSION = tuple(int(x) for x in pettingzoo.__version__.split(".")[:2])
 
@@ -51,7 +53,7 @@ def test_registering_again_changes_nothing():
     assert ENV_IDS == before and _ours(gymnasium.registry) == set(before)
 
 
-@pytest.mark.parametrize("eid", ENV_IDS)
+@pytest.mark.parametrize("eid", every_env_id())
 def test_aec_env_of_every_id_passes_api_test(eid):
     env = _pz("aec", eid, max_cycles=25)
     assert isinstance(env.unwrapped, FormationParallelEnv)
@@ -197,3 +199,15 @@ def test_a_users_own_package_registers_its_variant(tmp_path):
                          env={**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.getcwd()}"})
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok Tracking"
+
+
+def test_the_readme_variant_table_has_a_row_per_registered_variant():
+    from pathlib import Path
+
+    from formation_env.variants import VARIANTS, env_id, make_config
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for name in VARIANTS:
+        cfg = make_config(name)
+        row = (f"| `{env_id(name)}` | {cfg.n_agents} | {cfg.dynamics} | {cfg.max_cycles} | ")
+        assert row in readme, f"README's variant table lacks (or misstates) {row!r}"
