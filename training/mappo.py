@@ -332,6 +332,7 @@ def _actor_eval_callback_class():
             full = self.model
             self.model = export_actor(full, self.config)
             self.model.set_logger(full.logger)  # the callback logs through self.model
+            self.model.num_timesteps = full.num_timesteps  # the sidecar records the run's env-steps
             try:
                 return super().run_evaluation()
             finally:

@@ -206,6 +206,7 @@ def test_a_run_writes_the_actor_the_benchmark_loads(tmp_path):
                  "best_model.zip", "best_model.json", "evaluations.jsonl", "final_vecnormalize.json"):
         assert (tmp_path / name).is_file(), name
     assert list((tmp_path / "checkpoints").glob("model_*_steps.zip"))
+    assert json.loads((tmp_path / "best_model.json").read_text())["training"]["timesteps"] >= 100
     config = recipe.eval_config()
     for name in ("final_model.zip", "best_model.zip"):
         policy = load_sb3_policy(str(tmp_path / name), config)
