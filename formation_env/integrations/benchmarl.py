@@ -93,6 +93,9 @@ class FormationTask(Task):
     SWARM = None
     NOISYTRACKING = None
     FOLLOWERFAILURE = None
+    LARGESWARM = None
+    HUGESWARM = None
+    LOSSYCOMMS = None
 
     @staticmethod
     def associated_class():
