@@ -1,5 +1,7 @@
 import os
 
+import pytest
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -36,3 +38,13 @@ def every_env_id() -> list:
 
     large = {env_id(v) for v in LARGE_VARIANTS}
     return [pytest.param(e, marks=pytest.mark.slow) if e in large else e for e in ENV_IDS]
+
+
+@pytest.fixture
+def restore_switch():
+    """Leaves the core's numpy / numba switch as the test found it."""
+    from formation_env.core import accel
+
+    before = accel.numba_enabled()
+    yield
+    accel.use_numba(before)

@@ -39,13 +39,6 @@ OPTION_SETS = [
 ]
 
 
-@pytest.fixture
-def restore_switch():
-    before = accel.numba_enabled()
-    yield
-    accel.use_numba(before)
-
-
 def _rollout_both(cfg, options, B=3, steps=120, seed=2, dtype=np.float32):
     """Step a world with the reference policy's actions; compare both policies every step."""
     world = FormationWorld(cfg, B, seed=seed)

@@ -32,13 +32,6 @@ from ..conftest import every_variant
 numba = pytest.importorskip("numba", reason="the numba path needs the fast extra")
 
 
-@pytest.fixture
-def restore_switch():
-    before = accel.numba_enabled()
-    yield
-    accel.use_numba(before)
-
-
 def _step_both(cfg, B=3, steps=40, seed=1, action_scale=1.2):
     """Step twin worlds on the numpy and the numba path; yield both results each step."""
     ref = FormationWorld(cfg, B, seed=seed)

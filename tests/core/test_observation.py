@@ -17,11 +17,13 @@ from formation_env.core import FormationWorld, ObservationLayout, accel, make_fo
 from formation_env.variants import make_config
 
 
-@pytest.fixture
-def restore_switch():
-    before = accel.numba_enabled()
-    yield
-    accel.use_numba(before)
+@pytest.fixture(params=[False, True], ids=["numpy", "numba"])
+def numba_on(request, restore_switch):
+    """Each test on both core paths (the numba one skipped without numba)."""
+    if request.param:
+        pytest.importorskip("numba")
+    accel.use_numba(request.param)
+    return request.param
 
 
 def _graph_config(**kw):
@@ -30,11 +32,7 @@ def _graph_config(**kw):
                        neighbours=4, max_cycles=50, **kw)
 
 
-@pytest.mark.parametrize("numba_on", [False, True])
-def test_the_slots_are_the_graph_neighbours_whatever_the_robots_do(numba_on, restore_switch):
-    if numba_on:
-        pytest.importorskip("numba")
-    accel.use_numba(numba_on)
+def test_the_slots_are_the_graph_neighbours_whatever_the_robots_do(numba_on):
     cfg = _graph_config()
     nbr, desired, degree = cfg.formation.neighbour_table()
     lay = ObservationLayout.from_config(cfg)
@@ -57,11 +55,7 @@ def test_the_slots_are_the_graph_neighbours_whatever_the_robots_do(numba_on, res
         assert not o["others"][:, ~valid].any()  # the padding reads (0, 0)
 
 
-@pytest.mark.parametrize("numba_on", [False, True])
-def test_contacts_are_sensed_among_the_nearest_not_the_graph(numba_on, restore_switch):
-    if numba_on:
-        pytest.importorskip("numba")
-    accel.use_numba(numba_on)
+def test_contacts_are_sensed_among_the_nearest_not_the_graph(numba_on):
     cfg = _graph_config()
     nbr, _, _ = cfg.formation.neighbour_table()
     far = next(j for j in range(cfg.n_agents) if j not in nbr[0] and j != 0)
