@@ -320,9 +320,9 @@ def plot_curves(result, out_dir) -> list[str]:
     return paths
 
 
-def result_dt(result, variant: str, policy: str | None = None) -> float:
+def result_dt(result, variant: str, policy: str) -> float:
     """The decision interval [s] of a row (the variant's own when the row states none)."""
-    row = result.row(policy, variant) if policy is not None and hasattr(result, "row") else {}
+    row = result.row(policy, variant)
     return float(row["decision_dt"]) if row else make_config(variant).decision_dt
 
 

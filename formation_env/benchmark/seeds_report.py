@@ -71,6 +71,7 @@ CONFIDENCE = 0.95
 SEED = 0
 N_TAUS = 101  # thresholds of a performance profile
 EXTRA_HINT = "pip install 'formation-env[report]'"
+AGGREGATES = {"iqm": "IQM", "mean": "mean"}  # rliable's aggregate_iqm / aggregate_mean
 
 
 def _rliable():
@@ -148,6 +149,11 @@ class SeedsReport:
     episode_bootstrap: bool
     confidence: float
     notes: list = field(default_factory=list)
+    aggregate: str = "iqm"
+
+    @property
+    def aggregate_name(self) -> str:
+        return AGGREGATES[self.aggregate]
 
     def markdown(self) -> str:
         unit = METRIC_UNITS.get(self.metric, "")
@@ -157,12 +163,13 @@ class SeedsReport:
             f"# {self.metric} across training seeds",
             "",
             f"Metric `{self.metric}`" + (f" [{unit}]" if unit else "") + f", {better} is better. "
-            f"IQM = interquartile mean over runs x episodes; {pct} CIs from {self.reps} stratified-bootstrap "
+            + ("IQM = interquartile mean over runs x episodes" if self.aggregate == "iqm"
+               else "mean over runs x episodes") + f"; {pct} CIs from {self.reps} stratified-bootstrap "
             f"resamples (seed {self.seed}; runs resampled per episode"
             + ("; episodes resampled too" if self.episode_bootstrap else "") + ") with rliable.",
             "",
         ]
-        head = ["policy", "runs", "episodes", "IQM", f"{pct} CI"]
+        head = ["policy", "runs", "episodes", self.aggregate_name, f"{pct} CI"]
         if self.baseline is not None:
             head += [f"P(better than {self.baseline})", f"{pct} CI"]
         lines.append("| " + " | ".join(head) + " |")
@@ -199,8 +206,8 @@ class SeedsReport:
         ax_iqm.set_yticks(y, self.labels)
         ax_iqm.invert_yaxis()
         unit = METRIC_UNITS.get(self.metric, "")
-        ax_iqm.set_xlabel(f"IQM of {self.metric}" + (f" [{unit}]" if unit else ""))
-        ax_iqm.set_title(f"IQM, {100 * self.confidence:g} % CI")
+        ax_iqm.set_xlabel(f"{self.aggregate_name} of {self.metric}" + (f" [{unit}]" if unit else ""))
+        ax_iqm.set_title(f"{self.aggregate_name}, {100 * self.confidence:g} % CI")
         for lab in self.labels:
             ax_prof.plot(self.taus, self.profiles[lab], color=colors[lab], lw=2, label=lab)
             lo, hi = self.profile_ci[lab]
@@ -219,7 +226,8 @@ class SeedsReport:
 
     def to_dict(self) -> dict:
         return {
-            "metric": self.metric, "higher_is_better": self.higher_is_better, "labels": self.labels,
+            "metric": self.metric, "aggregate": self.aggregate, "higher_is_better": self.higher_is_better,
+            "labels": self.labels,
             "baseline": self.baseline, "n_runs": self.n_runs, "n_episodes": self.n_episodes,
             "iqm": self.iqm, "iqm_ci": {k: list(v) for k, v in self.iqm_ci.items()},
             "improvement": self.improvement,
@@ -248,7 +256,7 @@ def _fmt(x: float, digits: int = 4) -> str:
 def seeds_report(scores: Mapping[str, object], metric: str = "success", *, baseline: str | None = "baseline",
                  higher_is_better: bool | None = None, reps: int = REPS, seed: int = SEED,
                  episode_bootstrap: bool = True, taus=None, confidence: float = CONFIDENCE,
-                 notes: Sequence[str] = ()) -> SeedsReport:
+                 notes: Sequence[str] = (), aggregate: str = "iqm") -> SeedsReport:
     """Aggregate ``scores`` ({label: (n_runs, n_episodes)}) across runs (see the module docs).
 
     | argument | meaning |
@@ -260,11 +268,14 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
     | reps, seed | bootstrap resamples, seed of the bootstrap |
     | episode_bootstrap | resample the episodes too (rliable's ``task_bootstrap``) |
     | taus | thresholds of the profiles (default: 101 points over the scores' range) |
+    | aggregate | ``"iqm"`` (default) or ``"mean"`` (e.g. for 0/1 success, whose IQM is 0 or 1): the estimate in ``iqm`` / ``iqm_ci`` |
 
     Every label must have the same number of episodes (the same split episodes,
     in the same order: column k of every matrix is the same episode).
     """
     library, metrics = _rliable()
+    if aggregate not in AGGREGATES:
+        raise ValueError(f"aggregate must be one of {sorted(AGGREGATES)}, got {aggregate!r}.")
     if not isinstance(scores, Mapping) or not scores:
         raise ValueError("scores must be a non-empty mapping {label: runs x episodes}.")
     if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or reps < 10:
@@ -290,8 +301,10 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
     if taus.ndim != 1 or taus.size < 2 or not np.all(np.isfinite(taus)):
         raise ValueError("taus must be a 1-D list of at least 2 finite thresholds.")
 
+    aggregate_fn = {"iqm": metrics.aggregate_iqm, "mean": metrics.aggregate_mean}[aggregate]
+
     def iqm(x):
-        return np.array([metrics.aggregate_iqm(x)])
+        return np.array([aggregate_fn(x)])
 
     def profile(x, t):  # x in the metric's own units
         flat = np.asarray(x, float).reshape(-1, 1)
@@ -323,7 +336,7 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
         profiles={k: np.asarray(v, float) for k, v in profiles.items()},
         profile_ci={k: np.asarray(v, float) for k, v in profile_ci.items()},
         reps=int(reps), seed=int(seed), episode_bootstrap=bool(episode_bootstrap),
-        confidence=confidence, notes=list(notes))
+        confidence=confidence, notes=list(notes), aggregate=aggregate)
 
 
 def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:

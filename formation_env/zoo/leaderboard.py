@@ -65,37 +65,17 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
         if not (np.all(np.isfinite(base)) and np.all(np.isfinite(runs))):
             out["metrics"][m] = None  # e.g. no goal: no tracking error
             continue
-        if m == "success":
-            est = {"baseline": (float(base.mean()),), "entry": (float(runs.mean()),)}
-            rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps)
-            lo_b, hi_b = _mean_ci(base, reps)
-            lo_e, hi_e = _mean_ci(runs, reps)
-            cis = {"baseline": (lo_b, hi_b), "entry": (lo_e, hi_e)}
-        else:
-            rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps)
-            est = {k: (rep.iqm[k],) for k in ("baseline", "entry")}
-            cis = rep.iqm_ci
-        b, x = est["baseline"][0], est["entry"][0]
+        # 0/1 success: the mean (an IQM of 0/1 values is 0 or 1); the rest: the IQM.
+        rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps,
+                           aggregate="mean" if m == "success" else "iqm")
+        b, x = rep.iqm["baseline"], rep.iqm["entry"]
         out["metrics"][m] = {
-            "baseline": b, "baseline_ci": list(cis["baseline"]), "entry": x, "entry_ci": list(cis["entry"]),
-            "ratio": (x / b) if b not in (0.0,) and math.isfinite(b) else None,
+            "baseline": b, "baseline_ci": list(rep.iqm_ci["baseline"]), "entry": x,
+            "entry_ci": list(rep.iqm_ci["entry"]), "ratio": x / b if b != 0 and math.isfinite(b) else None,
             "p_better": rep.improvement.get("entry"), "p_better_ci": list(rep.improvement_ci.get("entry", ())),
             "per_seed": [float(r.mean()) for r in runs],
-            "aggregate": "mean" if m == "success" else "IQM"}
+            "aggregate": rep.aggregate_name}
     return out
-
-
-def _mean_ci(x: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float]:
-    """95 % stratified-bootstrap CI of the mean of runs x episodes (runs resampled per episode, episodes too)."""
-    rng = np.random.default_rng(seed)
-    n_runs, n_eps = x.shape
-    stats = np.empty(reps)
-    for i in range(reps):
-        cols = rng.integers(0, n_eps, n_eps)
-        rows = rng.integers(0, n_runs, (n_runs, n_eps))
-        stats[i] = x[rows, cols[None, :]].mean()
-    lo, hi = np.percentile(stats, [2.5, 97.5])
-    return float(lo), float(hi)
 
 
 def leaderboard(variants=None, episodes: int = 50, workers: int | None = None, progress: bool = False,

@@ -40,6 +40,17 @@ def test_iqm_is_the_hand_computed_value_and_inside_its_ci():
 
 
 @needs_rliable
+def test_the_mean_aggregate_for_zero_one_scores():
+    x = np.array([[1.0, 1, 1, 0, 1, 1, 0, 1], [1, 1, 0, 1, 1, 1, 1, 0]])  # 75 % ones: the IQM would be 1
+    rep = sr.seeds_report({"run": x}, "success", baseline=None, reps=300, aggregate="mean")
+    assert rep.iqm["run"] == pytest.approx(0.75, abs=1e-12) and rep.aggregate_name == "mean"
+    lo, hi = rep.iqm_ci["run"]
+    assert lo < 0.75 < hi and "| mean |" in rep.markdown()
+    with pytest.raises(ValueError, match="aggregate must be one of"):
+        sr.seeds_report({"run": x}, "success", baseline=None, aggregate="median")
+
+
+@needs_rliable
 def test_probability_of_improvement():
     base = np.linspace(0.0, 1.0, 10)[None, :]  # the controller: one run
     better = base + 5.0 + np.arange(3.0)[:, None]  # every seed better on every episode
