@@ -131,8 +131,8 @@ def expand(spec):
     return [spec]
 
 
-def load(rest: str, config, trust_pickle: bool = False):
-    """The policy of ``zoo:<rest>`` for ``config`` (the prefix loader of the benchmark; weights only)."""
+def load(rest: str, config):
+    """The policy of ``zoo:<rest>`` for ``config`` (the prefix loader of the benchmark; weights only, always)."""
     from ..benchmark.policies import load_sb3_policy
 
     return load_sb3_policy(model_path(rest), config, trust_pickle=False)
