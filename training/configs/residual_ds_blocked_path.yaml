@@ -1,12 +1,14 @@
 # Residual PPO with the deep-sets extractor on BlockedPath: a 3 m wall across the leader's path; the baseline presses every robot into it (0/50 successes, 6 wall contact onsets per episode).
 # Full 60 s training episodes (1200 decisions of 0.05 s): the contacts come late. Safety-aware reward:
 # collision x50, clearance x10 (obstacles, a hinge from 0.2 m before contact), agent_clearance x5.
+# residual_scale 1.0: the residual can cancel the baseline's full forward command (with 0.5 it could only
+# halve it, and a trial at 0.5 never stopped short of the wall: 6 contacts, as the baseline).
 # Selected on the fewest obstacle_collisions on split episodes 0-9 (no ratio constraint: the baseline's errors are
 # those of a fleet in contact, not a bar to meet).
 variant: BlockedPath
 algo: ppo
 residual: true
-residual_scale: 0.5
+residual_scale: 1.0
 effort_cost: [0.0, 0.02]
 extractor: formation
 total_timesteps: 2000000
