@@ -352,7 +352,7 @@ class FormationVecEnv(_SB3VecEnv):
         # after the step (see benchmarks/throughput.py).
         res = self.world.step(core._unclipped_action(self._actions))
         self._actions = None
-        self._count_contacts(res.sense["agent_hits"], res.sense["obstacle_hits"])
+        self._count_contacts(res.contacts[0], res.contacts[1])
         done = res.terminated | res.truncated
         rewards = res.rewards.reshape(-1).astype(np.float32)
         dones = np.repeat(done, N)

@@ -95,18 +95,17 @@ def _reduce_sum(a, n):
 
 @njit(cache=_CACHE)
 def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise, w_noise,
-                     actuator_noise, command, lo, hi):
-    """One integration step of every unicycle; returns the new pose and, per env, whether
-    a robot is outside the arena ``lo``..``hi`` (2,) [m]; writes ``command``.
+                     actuator_noise, command, lo, hi, outside):
+    """One integration step of every unicycle, in place in ``pose``; writes ``command`` and,
+    per env, whether a robot is outside the arena ``lo``..``hi`` (2,) [m] into ``outside``.
 
     ``a`` (B, N, 2) already clipped; ``v_noise``/``w_noise`` (B, N) standard normals
     (ignored when ``actuator_noise`` is 0); ``frozen`` (B, N) robots get (0, 0).
     """
     B, N = pose.shape[0], pose.shape[1]
-    out = np.empty((B, N, 3))
-    outside = np.zeros(B, np.bool_)
     noisy = actuator_noise > 0.0
     for b in range(B):
+        outside[b] = False
         for i in range(N):
             v = a[b, i, 0] * v_limit
             w = a[b, i, 1] * omega_limit
@@ -133,14 +132,13 @@ def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise,
             ay = ay + v * dt * fy
             x1 = ax + offset * c1
             y1 = ay + offset * s1
-            out[b, i, 0] = x1
-            out[b, i, 1] = y1
-            out[b, i, 2] = _wrap(th1)
+            pose[b, i, 0] = x1
+            pose[b, i, 1] = y1
+            pose[b, i, 2] = _wrap(th1)
             command[b, i, 0] = v
             command[b, i, 1] = w
             if x1 < lo[0] or y1 < lo[1] or x1 > hi[0] or y1 > hi[1]:
                 outside[b] = True
-    return out, outside
 
 
 @njit(cache=_CACHE)
@@ -158,20 +156,32 @@ def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_rad
 
     Returns ``others (B,N,M,2), dist (B,N,M), nearest (B,N,O',2), obstacle_dist (B,N,O'),
     obstacle_hits (B,N), agent_hits (B,N), clearance (B,N), formation_error (B,N)`` with
-    O' = O if ``use_obstacles`` else 0.
+    O' = O if ``use_obstacles`` else 0 (:func:`sense_into` writing fresh arrays).
     """
     B, N = pose.shape[0], pose.shape[1]
     M = nbr.shape[2]
     O = parts.shape[1] if use_obstacles else 0
-    S = parts.shape[2]
     others = np.empty((B, N, M, 2))
     dist = np.empty((B, N, M))
     nearest = np.empty((B, N, O, 2))
     od = np.empty((B, N, O))
-    ohits = np.zeros((B, N), np.int64)
-    ahits = np.zeros((B, N), np.int64)
+    ohits = np.empty((B, N), np.int64)
+    ahits = np.empty((B, N), np.int64)
     clearance = np.empty((B, N))
     ferr = np.empty((B, N))
+    sense_into(pose, nbr, desired, parts, part_mask, active, robot_radius, near, degree,
+               others, dist, nearest, od, ohits, ahits, clearance, ferr)
+    return others, dist, nearest, od, ohits, ahits, clearance, ferr
+
+
+@njit(cache=_CACHE)
+def sense_into(pose, nbr, desired, parts, part_mask, active, robot_radius, near, degree,
+               others, dist, nearest, od, ohits, ahits, clearance, ferr):
+    """:func:`sense` into given arrays (the obstacles counted are ``od.shape[2]``)."""
+    B, N = pose.shape[0], pose.shape[1]
+    M = nbr.shape[2]
+    O = od.shape[2]
+    S = parts.shape[2]
     err = np.empty(max(M, 1))
     two_r = 2.0 * robot_radius
     bn = nbr.shape[0] > 1
@@ -244,22 +254,21 @@ def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_rad
                     clear = d
             ohits[b, i] = oh
             clearance[b, i] = clear
-    return others, dist, nearest, od, ohits, ahits, clearance, ferr
 
 
 @njit(cache=_CACHE)
-def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, lo, hi):
-    """One integration step of every material point (``dynamics.Holonomic.advance``).
+def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, lo, hi, outside):
+    """One integration step of every material point (``dynamics.Holonomic.advance``), in
+    place in ``pose``.
 
     ``a`` (B, N, 2) already clipped; ``z`` (B, N, 2) standard normals (ignored when
-    ``actuator_noise`` is 0). Returns the new pose and, per env, whether a robot is
-    outside the arena; writes ``command``.
+    ``actuator_noise`` is 0). Writes ``command`` and, per env, whether a robot is outside
+    the arena into ``outside``.
     """
     B, N = pose.shape[0], pose.shape[1]
-    out = np.empty((B, N, 3))
-    outside = np.zeros(B, np.bool_)
     noisy = actuator_noise > 0.0
     for b in range(B):
+        outside[b] = False
         for i in range(N):
             vx = a[b, i, 0] * v_limit
             vy = a[b, i, 1] * v_limit
@@ -276,14 +285,12 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
                 vy = 0.0
             x1 = pose[b, i, 0] + vx * dt
             y1 = pose[b, i, 1] + vy * dt
-            out[b, i, 0] = x1
-            out[b, i, 1] = y1
-            out[b, i, 2] = pose[b, i, 2]
+            pose[b, i, 0] = x1
+            pose[b, i, 1] = y1
             command[b, i, 0] = vx
             command[b, i, 1] = vy
             if x1 < lo[0] or y1 < lo[1] or x1 > hi[0] or y1 > hi[1]:
                 outside[b] = True
-    return out, outside
 
 
 # Indices of the float and int constants of ``advance`` / ``fused_step`` (world.py packs them).
@@ -295,35 +302,33 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
 
 @njit(cache=_CACHE)
 def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise, arena,
-            goal_table):
+            goal_table, a, goal):
     """Clip the actions, integrate ``substeps`` steps of the robot model, advance the counters.
 
-    Returns ``ok, outside, a, goal`` and writes the new poses into ``pose``; ``ok`` is
+    Returns ``ok, outside``, writes the clipped actions into ``a`` (B, N, 2), the goal
+    into ``goal`` (B, 2) and the new poses into ``pose``; ``ok`` is
     False (and nothing is changed) when an action is NaN or infinite. ``noise`` (substeps, ...) holds the actuator
     draws of every integration step (the model's ``noise_shape``). The goal is the
     table's row at the new step, or with ``ic[I_GOAL_GIVEN]`` row b for env b.
     """
     B, N = pose.shape[0], pose.shape[1]
-    a = np.empty((B, N, 2))
     outside = np.zeros(B, np.bool_)
-    goal = np.empty((B, 2))
     for b in range(B):
         for i in range(N):
             for k in range(2):
                 v = action[b, i, k]
                 if not math.isfinite(v):
-                    return False, outside, a, goal
+                    return False, outside
                 if v < -1.0:
                     v = -1.0
                 elif v > 1.0:
                     v = 1.0
                 a[b, i, k] = v
     substeps, model, any_anchored = ic[I_SUBSTEPS], ic[I_MODEL], ic[I_ANCHORED] != 0
-    start = pose
     act_noise = fc[F_ACT_NOISE]
     frozen = np.empty((B, N), np.bool_)
-    zero = np.zeros((B, N))
-    zero2 = np.zeros((B, N, 2))
+    zero = np.zeros((B, N) if model == 0 else (0, 0))  # noise-free draws of the model
+    zero2 = np.zeros((B, N, 2) if model != 0 else (0, 0, 0))
     lo, hi = arena[0], arena[1]
     for s in range(substeps):
         for b in range(B):
@@ -331,20 +336,19 @@ def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, n
                 frozen[b, i] = fail_step[b, i] <= steps[b] or (any_anchored and anchored[i])
         if model == 0:
             if act_noise > 0.0:
-                pose, outside = unicycle_substep(pose, a, fc[F_V_LIMIT], fc[F_OMEGA_LIMIT], fc[F_DT],
-                                                 fc[F_OFFSET], frozen, noise[s, 0], noise[s, 1],
-                                                 act_noise, command, lo, hi)
+                unicycle_substep(pose, a, fc[F_V_LIMIT], fc[F_OMEGA_LIMIT], fc[F_DT], fc[F_OFFSET],
+                                 frozen, noise[s, 0], noise[s, 1], act_noise, command, lo, hi,
+                                 outside)
             else:
-                pose, outside = unicycle_substep(pose, a, fc[F_V_LIMIT], fc[F_OMEGA_LIMIT], fc[F_DT],
-                                                 fc[F_OFFSET], frozen, zero, zero, 0.0, command, lo, hi)
+                unicycle_substep(pose, a, fc[F_V_LIMIT], fc[F_OMEGA_LIMIT], fc[F_DT], fc[F_OFFSET],
+                                 frozen, zero, zero, 0.0, command, lo, hi, outside)
         else:
             if act_noise > 0.0:
-                pose, outside = holonomic_substep(pose, a, fc[F_V_LIMIT], fc[F_DT], frozen,
-                                                  noise[s], act_noise, command,
-                                                  lo, hi)
+                holonomic_substep(pose, a, fc[F_V_LIMIT], fc[F_DT], frozen, noise[s], act_noise,
+                                  command, lo, hi, outside)
             else:
-                pose, outside = holonomic_substep(pose, a, fc[F_V_LIMIT], fc[F_DT], frozen, zero2,
-                                                  0.0, command, lo, hi)
+                holonomic_substep(pose, a, fc[F_V_LIMIT], fc[F_DT], frozen, zero2, 0.0, command,
+                                  lo, hi, outside)
         for b in range(B):
             steps[b] += 1
     last = goal_table.shape[0] - 1
@@ -354,13 +358,14 @@ def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, n
         k = b if given else min(steps[b], last)
         goal[b, 0] = goal_table[k, 0]
         goal[b, 1] = goal_table[k, 1]
-    start[:] = pose
-    return True, outside, a, goal
+    return True, outside
 
 
 @njit(cache=_CACHE)
-def rewards(pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre, theta_ref, alpha):
-    """The weighted reward terms (T, B, N) in table order and their sum (B, N).
+def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre, theta_ref,
+                 alpha):
+    """Write the reward table ``rec`` (1 + T, B, N): their sum at 0, then the weighted
+    terms in table order.
 
     ``codes[t]`` names what term t is (``rewards.REWARD_TERMS[t].kernel``), computed here
     as the numpy reference does: 0 formation, 1 tracking, 2 collision, 3 effort,
@@ -370,8 +375,6 @@ def rewards(pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre, th
     """
     B, N = pose.shape[0], pose.shape[1]
     T = codes.shape[0]
-    terms = np.empty((T, B, N))
-    total = np.empty((B, N))
     for b in range(B):
         lx, ly = pose[b, 0, 0], pose[b, 0, 1]
         for i in range(N):
@@ -400,10 +403,9 @@ def rewards(pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre, th
                     v = w * r
                 else:
                     v = pre[t, b, i]
-                terms[t, b, i] = v
+                rec[1 + t, b, i] = v
                 acc = v if t == 0 else acc + v
-            total[b, i] = acc
-    return terms, total
+            rec[0, b, i] = acc
 
 
 @njit(cache=_CACHE)
@@ -538,6 +540,14 @@ def nearest_neighbours(pose, k, coords):
     B, N = pose.shape[0], pose.shape[1]
     nbr = np.empty((B, N, k), np.int64)
     desired = np.empty((B, N, k))
+    nearest_neighbours_into(pose, k, coords, nbr, desired)
+    return nbr, desired
+
+
+@njit(cache=_CACHE)
+def nearest_neighbours_into(pose, k, coords, nbr, desired):
+    """:func:`nearest_neighbours` into given ``nbr`` (B, N, k) and ``desired`` (B, N, k)."""
+    B, N = pose.shape[0], pose.shape[1]
     G = max(1, int(math.sqrt(N)))
     cell = np.empty(N, np.int64)
     start = np.empty(G * G + 1, np.int64)
@@ -618,7 +628,21 @@ def nearest_neighbours(pose, k, coords):
                 dx = coords[i, 0] - coords[j, 0]
                 dy = coords[i, 1] - coords[j, 1]
                 desired[b, i, m] = math.sqrt(dx * dx + dy * dy)
-    return nbr, desired
+
+
+@njit(cache=_CACHE)
+def sense_sizes(B, N, M, O, computed):
+    """Lengths of the flat float64 and int64 buffers of :func:`fused_step`'s sensing.
+
+    ``fbuf`` holds, one after the other (C order): others (B, N, M, 2), dist (B, N, M),
+    nearest (B, N, O, 2), obstacle_dist (B, N, O), clearance (B, N), formation_error
+    (B, N), goal (B, 2), the clipped action (B, N, 2) and, when the step searched the
+    neighbours (``computed``), desired (B, N, M); ``ibuf`` holds the searched
+    neighbours (B, N, M) (empty otherwise). ``plan.sense_views`` reads them back.
+    """
+    BN = B * N
+    nf = BN * M * 3 + BN * O * 3 + 2 * BN + 2 * B + 2 * BN + (BN * M if computed else 0)
+    return nf, (BN * M if computed else 0)
 
 
 @njit(cache=_CACHE)
@@ -626,35 +650,75 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic
                goal_table, nbr, desired, coords, parts, part_mask, appear_step, weights, codes, pre,
                alpha, obs_template, obs_bounds, obs_at, obs_noise, near, degree, obs_drop):
     """A whole step in one call: :func:`advance`, the neighbour search (``ic[I_NEIGHBOURS]``
-    = k > 0), :func:`sense`, :func:`rewards` and, with ``ic[I_OBSERVE]``, :func:`observe`
+    = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I_OBSERVE]``, :func:`observe`
     (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
     — the same arithmetic as calling them one after the other. With a formation graph
     (``ic[I_GRAPH]``) ``nbr``/``desired`` stay the graph's slots and the neighbour search
     gives ``near``, the agents contacts are counted among.
 
     With ``codes`` of length 0 the rewards and the observation are skipped (the caller
-    computes numpy terms first and finishes with :func:`rewards` and :func:`observe`).
-    Writes the new poses into ``pose``; returns ``ok, flags, a, goal, nbr, desired, others,
-    dist, nearest, obstacle_dist, obstacle_hits, agent_hits, clearance, formation_error, terms,
-    total, obs`` with ``flags`` (3, B): left the arena, terminated, truncated.
+    computes numpy terms first and finishes with :func:`finish`).
+    Writes the new poses into ``pose``; returns ``ok, flags, rec, hits, fbuf, ibuf, obs``:
+
+    | output | shape | |
+    |---|---|---|
+    | ok | bool | False: an action was NaN or infinite, nothing changed |
+    | flags | (3, B) bool | left the arena, terminated, truncated |
+    | rec | (1 + T, B, N) | reward sum, then the weighted terms (:func:`rewards_into`) |
+    | hits | (2, B, N) int64 | agent_hits, obstacle_hits |
+    | fbuf, ibuf | flat float64, int64 | the rest of the sensing (:func:`sense_sizes`) |
+    | obs | (B, N, D) float32 | the next observation; (0, 0, 0) when skipped |
+
+    Few, large outputs: each array handed back to Python costs about as much as the
+    arithmetic of a small step.
     """
     B, N = pose.shape[0], pose.shape[1]
-    ok, outside, a, goal = advance(pose, action, command, steps, cycles, fail_step, anchored, fc,
-                                   ic, noise, arena, goal_table)
-    O = appear_step.shape[1]
-    active = np.empty((B, O), np.bool_)
-    for b in range(B):
-        for o in range(O):
-            active[b, o] = appear_step[b, o] <= steps[b]
-    if ic[I_NEIGHBOURS] > 0 and ok:
-        if ic[I_GRAPH] != 0:
-            near, _ = nearest_neighbours(pose, ic[I_NEIGHBOURS], coords)
-        else:
-            nbr, desired = nearest_neighbours(pose, ic[I_NEIGHBOURS], coords)
-    others, dist, nearest, od, ohits, ahits, clearance, ferr = sense(
-        pose, nbr, desired, parts, part_mask, active, ic[I_OBSTACLES] != 0, fc[F_RADIUS], near,
-        degree)
+    T = weights.shape[0]
+    k = ic[I_NEIGHBOURS]
+    computed = k > 0 and ic[I_GRAPH] == 0
+    M = k if computed else nbr.shape[2]
+    O = parts.shape[1] if ic[I_OBSTACLES] != 0 else 0
+    nf, ni = sense_sizes(B, N, M, O, computed)
+    rec = np.empty((1 + T, B, N))
+    hits = np.empty((2, B, N), np.int64)
+    fbuf = np.empty(nf)
+    ibuf = np.empty(ni, np.int64)
     flags = np.zeros((3, B), np.bool_)
+    BN = B * N
+    o0 = BN * M * 2
+    o1 = o0 + BN * M
+    o2 = o1 + BN * O * 2
+    o3 = o2 + BN * O
+    o4 = o3 + BN
+    o5 = o4 + BN
+    o6 = o5 + 2 * B
+    o7 = o6 + 2 * BN
+    others = fbuf[:o0].reshape((B, N, M, 2))
+    dist = fbuf[o0:o1].reshape((B, N, M))
+    nearest = fbuf[o1:o2].reshape((B, N, O, 2))
+    od = fbuf[o2:o3].reshape((B, N, O))
+    clearance = fbuf[o3:o4].reshape((B, N))
+    ferr = fbuf[o4:o5].reshape((B, N))
+    goal = fbuf[o5:o6].reshape((B, 2))
+    a = fbuf[o6:o7].reshape((B, N, 2))
+    ok, outside = advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise,
+                          arena, goal_table, a, goal)
+    obs = np.empty((0, 0, 0), np.float32)
+    if not ok:
+        return ok, flags, rec, hits, fbuf, ibuf, obs
+    active = np.empty((B, appear_step.shape[1]), np.bool_)
+    for b in range(B):
+        for o in range(appear_step.shape[1]):
+            active[b, o] = appear_step[b, o] <= steps[b]
+    if computed:
+        nbr = ibuf.reshape((B, N, M))
+        desired = fbuf[o7:].reshape((B, N, M))
+        nearest_neighbours_into(pose, k, coords, nbr, desired)
+    elif k > 0:
+        near, _ = nearest_neighbours(pose, k, coords)
+    ahits, ohits = hits[0], hits[1]
+    sense_into(pose, nbr, desired, parts, part_mask, active, fc[F_RADIUS], near, degree,
+               others, dist, nearest, od, ohits, ahits, clearance, ferr)
     for b in range(B):
         hit = False
         if ic[I_TERMINATE] != 0:
@@ -665,35 +729,29 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic
         flags[1, b] = outside[b] or hit
         flags[2, b] = cycles[b] >= ic[I_MAX_CYCLES] and not flags[1, b]
     if codes.shape[0] > 0:
-        terms, total, obs = finish(pose, command, steps, a, goal, nbr, desired, others, nearest, od,
-                                   ohits, ahits, ferr, fc, ic, weights, codes, pre, alpha,
-                                   obs_template, obs_bounds, obs_at, obs_noise, obs_drop)
-    else:
-        terms, total = np.empty((0, B, N)), np.empty((B, N))
-        obs = np.empty((0, 0, 0), np.float32)
-    return (ok, flags, a, goal, nbr, desired, others, dist, nearest, od, ohits, ahits, clearance,
-            ferr, terms, total, obs)
+        obs = finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
+                     ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
+                     obs_at, obs_noise, obs_drop)
+    return ok, flags, rec, hits, fbuf, ibuf, obs
 
 
 @njit(cache=_CACHE)
-def finish(pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits, ferr,
-           fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
+def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits,
+           ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
            obs_drop):
-    """The end of a step: :func:`rewards` and, with ``ic[I_OBSERVE]``, :func:`observe`
-    (sensor noise from ``obs_noise``, dropouts ``obs_drop``); returns ``terms, total, obs``
-    (obs (0, 0, 0) when skipped)."""
+    """The end of a step: :func:`rewards_into` ``rec`` and, with ``ic[I_OBSERVE]``,
+    :func:`observe` (sensor noise from ``obs_noise``, dropouts ``obs_drop``); returns the
+    observation ((0, 0, 0) when skipped)."""
     B, N = pose.shape[0], pose.shape[1]
     has_goal = ic[I_HAS_GOAL] != 0
-    terms, total = rewards(pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
-                           fc[F_THETA_REF], alpha)
+    rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
+                 fc[F_THETA_REF], alpha)
     if ic[I_OBSERVE] != 0:
         tsec = np.empty(B)
         for b in range(B):
             tsec[b] = steps[b] * fc[F_DT]
-        obs = observe(np.empty((B, N, obs_template.shape[1]), np.float32), obs_template, pose,
-                      command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
-                      ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
-                      fc[F_SENSOR_NOISE], obs_drop)
-    else:
-        obs = np.empty((0, 0, 0), np.float32)
-    return terms, total, obs
+        return observe(np.empty((B, N, obs_template.shape[1]), np.float32), obs_template, pose,
+                       command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
+                       ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
+                       fc[F_SENSOR_NOISE], obs_drop)
+    return np.empty((0, 0, 0), np.float32)

@@ -20,6 +20,46 @@ from . import accel
 from .rewards import REWARD_TERMS, RewardContext, numpy_rewards
 
 
+class SenseRecord:
+    """The sensing of one state (:mod:`~formation_env.core.sensing`'s dict), made on first use.
+
+    A compiled step hands its sensing back as two flat buffers
+    (``_numba_kernels.sense_sizes``); the dict of views into them is built only when
+    someone asks (``world.sense()``, ``StepResult.sense``), so a step whose caller
+    reads only rewards, contacts and observations never pays for it.
+    """
+
+    __slots__ = ("_dict", "_src")
+
+    def __init__(self, d: dict | None = None, src: tuple | None = None):
+        self._dict, self._src = d, src
+
+    def dict(self) -> dict:
+        if self._dict is None:
+            self._dict = sense_views(*self._src)[0]
+        return self._dict
+
+
+def sense_views(fbuf, ibuf, hits, B, N, M, O, nbr, desired):
+    """(sense dict, clipped action) read from a compiled step's buffers (the layout of
+    ``_numba_kernels.sense_sizes``); ``nbr``/``desired``: the world's slots, unless the
+    step searched the neighbours (``ibuf`` not empty)."""
+    BN, at = B * N, 0
+    out = []
+    for shape in ((B, N, M, 2), (B, N, M), (B, N, O, 2), (B, N, O), (B, N), (B, N), (B, 2),
+                  (B, N, 2)):
+        n = int(np.prod(shape))
+        out.append(fbuf[at:at + n].reshape(shape))
+        at += n
+    others, dist, nearest, od, clearance, ferr, goal, a = out
+    if ibuf.shape[0]:
+        nbr, desired = ibuf.reshape(B, N, M), fbuf[at:at + BN * M].reshape(B, N, M)
+    return {"others": others, "dist": dist, "neighbours": nbr, "desired": desired,
+            "formation_error": ferr, "nearest": nearest, "obstacle_dist": od,
+            "obstacle_hits": hits[1], "agent_hits": hits[0], "clearance": clearance,
+            "goal": goal}, a
+
+
 class StepPlan:
     """The constants and stages of one world's step (see the module docstring)."""
 
@@ -41,6 +81,11 @@ class StepPlan:
         self.no_codes = np.zeros(0, np.int64)
         self.no_noise = np.zeros((0, 0, 0, 0))
         self.no_obs_noise = np.zeros(0)
+        self.no_drop = np.zeros((0, 0, 0), np.bool_)
+        self.dropout = cfg.dropout > 0
+        # Observed slots per robot: k in the neighbour mode, else the world's slot table.
+        self.slots = (cfg.neighbours if cfg.neighbours is not None and not world.graph
+                      else world._nbr_all.shape[2])
         self.fc = np.array([cfg.v_limit, cfg.omega_limit, cfg.dt, cfg.offset, cfg.robot_radius,
                             cfg.sensing_range, cfg.actuator_noise, cfg.sensor_noise,
                             0.0 if cfg.theta_ref is None else cfg.theta_ref], float)
@@ -74,8 +119,10 @@ class StepPlan:
         return RewardContext(world.config, world.pose, world.command, a, sense, world.has_goal)
 
     def step(self, world, a: np.ndarray):
-        """(total, terms, flags, sense) of one step of ``world`` with the checked action ``a``;
-        ``flags`` (3, B) bool: left the arena, terminated, truncated."""
+        """(table, flags, contacts, sense) of one step of ``world`` with the checked action
+        ``a``: ``table`` (1 + T, B, N) the reward sum then the weighted terms; ``flags``
+        (3, B) bool: left the arena, terminated, truncated; ``contacts`` (2, B, N) int:
+        agent_hits, obstacle_hits; ``sense`` a :class:`SenseRecord` (also the world's cache)."""
         return self.step_compiled(world, a) if self.fast() else self.step_numpy(world, a)
 
     def step_numpy(self, world, a: np.ndarray):
@@ -93,16 +140,22 @@ class StepPlan:
         lo, hi = self.arena
         outside = np.any((world.pose[..., :2] < lo) | (world.pose[..., :2] > hi), axis=(-1, -2))
         sense = world.sense()
+        record = world._cache
         total, terms = numpy_rewards(self.context(world, sense, a), cfg.rewards)
         if cfg.sensor_noise > 0 or cfg.dropout > 0:  # the step draws its observation's noise
             # and dropouts (see observe())
-            world._ready_obs = (sense, world._observe_numpy(sense, world.pose, world.command,
-                                                            world.time()))
+            world._ready_obs = (record, world._observe_numpy(sense, world.pose, world.command,
+                                                             world.time()))
         terminated = outside
         if cfg.terminate_on_collision:
             terminated = outside | np.any(sense["agent_hits"] + sense["obstacle_hits"] > 0, axis=-1)
         truncated = (world.cycles >= cfg.max_cycles) & ~terminated
-        return total, terms, np.stack([outside, terminated, truncated]), sense
+        table = np.empty((1 + len(self.names),) + total.shape)
+        table[0] = total
+        for k, name in enumerate(self.names):
+            table[1 + k] = terms[name]
+        return (table, np.stack([outside, terminated, truncated]),
+                np.stack([sense["agent_hits"], sense["obstacle_hits"]]), record)
 
     def step_compiled(self, world, a: np.ndarray):
         cfg, kern, B, N = world.config, accel.kernels(), world.batch_size, world.n_agents
@@ -118,38 +171,38 @@ class StepPlan:
             self.ic[6] = int(late)  # the kernel's I_GOAL_GIVEN: row b is env b's goal
             if late:
                 goal_rows = world._goal.at(world.steps + cfg.substeps)
-        one, lay = self.one_call, world.layout
+        lay = world.layout
         obs_noise = (world.rng.standard_normal(world._noise_count(B)) if cfg.sensor_noise > 0
                      else self.no_obs_noise)
-        obs_drop = world._dropout(B)
-        (ok, flags, a, goal, nbr, desired, others, dist, nearest, od, ohits, ahits, clearance, ferr,
-         terms, total, obs) = kern.fused_step(
+        obs_drop = world._dropout(B) if self.dropout else self.no_drop
+        ok, flags, table, contacts, fbuf, ibuf, obs = kern.fused_step(
             world.pose, a, world.command, world.steps, world.cycles, world.fail_step,
             world._anchored, self.fc, self.ic, noise, self.arena, goal_rows, world._nbr_all,
             world._desired_all, world._coords, world.parts, world.part_mask, world.appear_step,
-            self.weights, self.codes if one else self.no_codes, self.pre, self.alpha,
+            self.weights, self.codes if self.one_call else self.no_codes, self.pre, self.alpha,
             world._template, world._bounds2, lay.kernel_starts, obs_noise, world._near_all,
             world._degree, obs_drop)
         if not ok:
             raise self.non_finite()
-        sense = world._cache = {
-            "others": others, "dist": dist, "neighbours": nbr, "desired": desired,
-            "formation_error": ferr, "nearest": nearest, "obstacle_dist": od,
-            "obstacle_hits": ohits, "agent_hits": ahits, "clearance": clearance, "goal": goal,
-        }
-        if not one:
+        O = world.parts.shape[1] if self.ic[4] else 0
+        record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, B, N, self.slots, O,
+                                                 world._nbr_all, world._desired_all))
+        if not self.one_call:
+            sense, a = sense_views(*record._src)
+            record._dict = sense
             ctx = self.context(world, sense, a)
             pre = np.zeros_like(self.pre)
             for k, t in self.numpy_terms:
                 pre[k] = self.weights[k] * t.compute(ctx)
-            terms, total, obs = kern.finish(
-                world.pose, world.command, world.steps, a, goal, nbr, desired, others, nearest,
-                od, ohits, ahits, ferr, self.fc, self.ic, self.weights, self.codes, pre,
-                self.alpha, world._template, world._bounds2, lay.kernel_starts, obs_noise,
-                obs_drop)
+            obs = kern.finish(
+                table, world.pose, world.command, world.steps, a, sense["goal"],
+                sense["neighbours"], sense["desired"], sense["others"], sense["nearest"],
+                sense["obstacle_dist"], contacts[1], contacts[0], sense["formation_error"],
+                self.fc, self.ic, self.weights, self.codes, pre, self.alpha, world._template,
+                world._bounds2, lay.kernel_starts, obs_noise, obs_drop)
         # observe() hands this out once, while the sensing it was computed from is the cache.
-        world._ready_obs = (sense, obs) if obs.shape[0] else None
-        return total, dict(zip(self.names, terms)), flags, sense
+        world._ready_obs = (record, obs) if obs.shape[0] else None
+        return table, flags, contacts, record
 
     # ------------------------------------------------------------ pickling
     def __getstate__(self):

@@ -129,7 +129,7 @@ class RewardTerm:
 
 
 #: The built-in terms, in the order of the weighted sum. ``kernel`` numbers the terms
-#: the compiled kernel computes itself (``_numba_kernels.rewards``).
+#: the compiled kernel computes itself (``_numba_kernels.rewards_into``).
 REWARD_TERMS: list[RewardTerm] = [
     # formation: j over all others, or over agent i's graph neighbours (Formation.with_graph)
     RewardTerm("formation", "−mean_j abs(‖p_i − p_j‖ − δ_ij)", "m", "all", 1.0, _formation, 0),

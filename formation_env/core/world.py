@@ -29,8 +29,6 @@ Randomness comes only from ``world.rng`` (a ``numpy.random.Generator``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from . import accel
@@ -57,31 +55,59 @@ from .observation import (
     observation_bounds,
     observation_template,
 )
-from .plan import StepPlan
+from .plan import SenseRecord, StepPlan
 from .sensing import neighbour_indices, numpy_sense
 from .validation import check_int
 
 
-@dataclass
 class StepResult:
     """What :meth:`FormationWorld.step` returns (arrays over the batch).
 
     | field | shape | meaning |
     |---|---|---|
-    | rewards | (B, N) | weighted sum of the terms |
-    | terms | dict of (B, N) | weighted reward terms (``rewards.REWARD_TERMS`` order) |
+    | rewards | (B, N) | weighted sum of the terms (``table[0]``) |
+    | terms | dict of (B, N) | weighted reward terms (``rewards.REWARD_TERMS`` order; ``table[1:]``) |
+    | table | (1 + T, B, N) | the sum, then the terms, in one array |
     | terminated | (B,) bool | collision (if configured) or an agent left the arena |
     | truncated | (B,) bool | max_cycles reached |
     | left_arena | (B,) bool | an agent left the arena |
-    | sense | dict | distances, nearest points, contacts (see :mod:`~formation_env.core.sensing`) |
+    | flags | (3, B) bool | left_arena, terminated, truncated in one array |
+    | contacts | (2, B, N) int | per robot this step: robots it overlaps, obstacles it touches (``sense``'s ``agent_hits``, ``obstacle_hits``) |
+    | sense | dict | distances, nearest points, contacts (see :mod:`~formation_env.core.sensing`), made on first use |
     """
 
-    rewards: np.ndarray
-    terms: dict
-    terminated: np.ndarray
-    truncated: np.ndarray
-    left_arena: np.ndarray
-    sense: dict
+    __slots__ = ("table", "flags", "contacts", "_names", "_sense", "_terms")
+
+    def __init__(self, table: np.ndarray, flags: np.ndarray, contacts: np.ndarray,
+                 sense: SenseRecord, names):
+        self.table, self.flags, self.contacts = table, flags, contacts
+        self._names, self._sense, self._terms = names, sense, None
+
+    @property
+    def rewards(self) -> np.ndarray:
+        return self.table[0]
+
+    @property
+    def terms(self) -> dict:
+        if self._terms is None:
+            self._terms = dict(zip(self._names, self.table[1:]))
+        return self._terms
+
+    @property
+    def left_arena(self) -> np.ndarray:
+        return self.flags[0]
+
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.flags[1]
+
+    @property
+    def truncated(self) -> np.ndarray:
+        return self.flags[2]
+
+    @property
+    def sense(self) -> dict:
+        return self._sense.dict()
 
 
 class FormationWorld:
@@ -311,8 +337,8 @@ class FormationWorld:
         values outside are clipped; NaN or infinite values raise ``ValueError`` and leave
         the world unchanged.
         """
-        total, terms, flags, sense = self.plan.step(self, self._check_action(action))
-        return StepResult(total, terms, flags[1], flags[2], flags[0], sense)
+        plan = self.plan
+        return StepResult(*plan.step(self, self._check_action(action)), plan.names)
 
     def _check_action(self, action) -> np.ndarray:
         a = action if type(action) is np.ndarray else np.asarray(action)
@@ -332,8 +358,8 @@ class FormationWorld:
     def sense(self) -> dict:
         """The sensing dict of the current state (:mod:`~formation_env.core.sensing`), cached."""
         if self._cache is None:
-            self._cache = self._compute_sense(None)
-        return self._cache
+            self._cache = SenseRecord(self._compute_sense(None))
+        return self._cache.dict()
 
     def _compute_sense(self, ids) -> dict:
         """:meth:`sense` of the envs ``ids`` (an index array; None: all), not cached."""

@@ -84,8 +84,8 @@ class FormationGymEnv(RenderMixin, gymnasium.Env):
         self._done = term or trunc
         info = {
             "reward_terms": {k: float(v[0].sum()) for k, v in res.terms.items()},
-            "agent_contacts": int(res.sense["agent_hits"][0].sum()) // 2,
-            "obstacle_contacts": int(res.sense["obstacle_hits"][0].sum()),
+            "agent_contacts": int(res.contacts[0, 0].sum()) // 2,
+            "obstacle_contacts": int(res.contacts[1, 0].sum()),
             "left_arena": bool(res.left_arena[0]),
         }
         return obs, float(res.rewards[0].sum()), term, trunc, info

@@ -6,6 +6,7 @@ See :class:`FormationParallelEnv` for the manual.
 from __future__ import annotations
 
 import functools
+import operator
 
 import numpy as np
 from gymnasium import spaces
@@ -122,13 +123,30 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._live = frozenset(self.possible_agents)  # the agents of a running episode
-        self._action_shape = (n, 2)
+        self._action_shape = (1, n, 2)
+        self._fast_paths()
         self.agents: list[str] = []
         low, high = self.world.observation_bounds()
         self._observation_space = spaces.Box(low, high, dtype=np.float32)
         self._action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (self.world.state_dim,), dtype=np.float32)
         self._last_obs: np.ndarray | None = None
+
+    def _fast_paths(self) -> None:
+        """The step's generated helpers (rebuilt after unpickling, not pickled)."""
+        # The agents' actions in order, as a tuple (itemgetter of one key gives the item).
+        getter = operator.itemgetter(*self.possible_agents)
+        self._in_order = getter if len(self.possible_agents) > 1 else (lambda d: (getter(d),))
+        self._infos = _info_dicts(tuple(self.world.plan.names))
+
+    def __getstate__(self):
+        d = super().__getstate__()
+        del d["_in_order"], d["_infos"]
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._fast_paths()
 
     # PettingZoo asks for the same object every time.
     @functools.cache  # noqa: B019 - one entry per agent name
@@ -174,7 +192,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
             self._check_action_keys(actions)
         arr = self._action_array(actions)
         try:
-            res = self.world.step(arr[None])  # refuses NaN/inf and leaves the world unchanged
+            res = self.world.step(arr)  # refuses NaN/inf and leaves the world unchanged
         except ValueError:
             self._check_each_action(actions)  # names the agent whose action is bad
             raise
@@ -182,29 +200,15 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self._last_obs = obs
         self._record_frame()
         agents = self.agents
-        term = bool(res.terminated[0])
-        trunc = bool(res.truncated[0])
-        left = bool(res.left_arena[0])
-        # Every per-agent value comes from one array converted once (``tolist``), not from
+        # Every per-agent value comes from a few arrays converted once (``tolist``), not from
         # N·(terms + 4) numpy scalar conversions; agents are always all N (they end together).
-        rew = res.rewards[0].tolist()
-        cols = [v[0].tolist() for v in res.terms.values()]  # one list per term, N values each
-        term_dicts = _term_dicts(tuple(res.terms))(cols)
-        sense, now = res.sense, int(self.world.steps[0])
-        infos = {
-            a: {
-                "reward_terms": t,
-                "agent_contacts": h,
-                "obstacle_contacts": o,
-                "failed": f <= now,
-                "left_arena": left,
-            }
-            for a, t, h, o, f in zip(agents, term_dicts, sense["agent_hits"][0].tolist(),
-                                     sense["obstacle_hits"][0].tolist(),
-                                     self.world.fail_step[0].tolist())
-        }
+        left, term, trunc = res.flags[:, 0].tolist()
+        cols = res.table[:, 0].tolist()  # the reward sum, then one list per term: N values each
+        hits = res.contacts[:, 0].tolist()
+        infos = self._infos(agents, cols, hits[0], hits[1], self.world.fail_step[0].tolist(),
+                            int(self.world.steps[0]), left)
         observations = dict(zip(agents, obs))  # (D,) views of the one observation array
-        rewards = dict(zip(agents, rew))
+        rewards = dict(zip(agents, cols[0]))
         terminations = dict.fromkeys(agents, term)
         truncations = dict.fromkeys(agents, trunc)
         if term or trunc:
@@ -223,13 +227,13 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
             raise ValueError(f"Missing actions for agent(s) {missing}; give one (2,) action per live agent.")
 
     def _action_array(self, actions: dict) -> np.ndarray:
-        """(N, 2) float64 actions in agent order; one conversion, per-agent checks only on error.
+        """(1, N, 2) float64 actions in agent order; one conversion, per-agent checks only on error.
 
         Finiteness is checked by the world's step (which then changes nothing); on any
         error :meth:`_check_each_action` names the agent and what is wrong.
         """
         try:
-            arr = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+            arr = np.array((self._in_order(actions),), dtype=np.float64)
         except (TypeError, ValueError):
             arr = None
         if arr is None or arr.shape != self._action_shape:
@@ -245,17 +249,23 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
 
 
 @functools.lru_cache(maxsize=16)
-def _term_dicts(names: tuple[str, ...]):
-    """``cols -> [{name: value} per agent]`` for these term names, as one dict display.
+def _info_dicts(names: tuple[str, ...]):
+    """``(agents, cols, agent_hits, obstacle_hits, fail_step, now, left) -> {agent: info}``
+    for these reward term names, as one comprehension of dict displays.
 
-    A display (``{"formation": t0, ...}``) builds each agent's dict about twice as fast
-    as ``dict(zip(names, values))``; the function is made once per tuple of names (the
-    reward table's), with the names as string literals.
+    A display (``{"formation": t0, ...}``) builds each dict about twice as fast as
+    ``dict(zip(names, values))``; the function is made once per tuple of names (the
+    reward table's), with the names as string literals. ``cols`` is the step's reward
+    table as lists: the sum, then one list per term.
     """
     args = ", ".join(f"t{k}" for k in range(len(names)))
-    display = ", ".join(f"{n!r}: t{k}" for k, n in enumerate(names))
+    terms = ", ".join(f"{n!r}: t{k}" for k, n in enumerate(names))
     scope: dict = {}
-    exec(f"def make(cols):\n    return [{{{display}}} for {args}, in zip(*cols)]", scope)
+    exec("def make(agents, cols, agent_hits, obstacle_hits, fail_step, now, left):\n"
+         f"    return {{a: {{'reward_terms': {{{terms}}}, 'agent_contacts': h, "
+         "'obstacle_contacts': o, 'failed': f <= now, 'left_arena': left}\n"
+         f"            for a, {args}, h, o, f in zip(agents, *cols[1:], agent_hits, "
+         "obstacle_hits, fail_step)}", scope)
     return scope["make"]
 
 
