@@ -17,6 +17,9 @@ from .core import FormationConfig, FormationWorld
 
 _TRAIL = 2000  # positions kept per robot for the trails (thinned as the episode grows)
 _HEADING_LENGTH = 0.33  # [m] heading marker drawn from each robot's centre
+# A formation graph's edges are drawn on the ghost up to this many (HugeSwarm's ~2900 would
+# be a third of its frame time, as a mesh too dense to read at 480 px); above, its places only.
+_MAX_GHOST_EDGES = 1500
 
 
 class Renderer:
@@ -88,22 +91,21 @@ class Renderer:
         (self.path,) = ax.plot([], [], "k--", lw=1.0, alpha=0.7, label="reference")
         self.obstacles = LineCollection([], colors="0.15", linewidths=2.5)
         ax.add_collection(self.obstacles)
-        self.trails = LineCollection([], colors="tab:blue", linewidths=0.8, alpha=0.6, animated=True)
-        ax.add_collection(self.trails)
-        self.ghost = ax.scatter([], [], s=90, facecolors="none", edgecolors="tab:green",
-                                alpha=0.5, animated=True)
+        # The per-robot artists are single Line2D paths (segments split by NaN) and marker
+        # lines: Agg stamps a marker once per point and strokes one path, where a
+        # collection builds and draws a path per item (≈ 10× slower at N = 1000).
+        (self.trails,) = ax.plot([], [], color="tab:blue", lw=0.8, alpha=0.6, animated=True)
+        (self.ghost,) = ax.plot([], [], "o", ms=9.5, mfc="none", mec="tab:green", alpha=0.5,
+                                animated=True)
         # A formation graph's edges, drawn between the ghost's places (none when complete).
-        self.ghost_edges = LineCollection([], colors="tab:green", linewidths=0.6, alpha=0.35,
-                                          animated=True)
-        ax.add_collection(self.ghost_edges)
-        colors = ["black"] + ["white"] * (n - 1)
-        self.bodies = ax.scatter(np.zeros(n), np.zeros(n), s=60, c=colors, edgecolors="black",
-                                 zorder=4, animated=True)
-        # Heading markers: one short segment per robot (a LineCollection costs a fraction of
-        # a quiver's arrow-polygon rebuild per frame).
-        self.headings = LineCollection([], colors="tab:red", linewidths=1.8, zorder=5,
-                                       animated=True)
-        ax.add_collection(self.headings)
+        (self.ghost_edges,) = ax.plot([], [], color="tab:green", lw=0.6, alpha=0.35,
+                                      animated=True)
+        body = dict(ls="none", marker="o", ms=7.75, mec="black", zorder=4, animated=True)
+        (self.bodies,) = ax.plot([], [], mfc="white", **body)  # followers
+        (self.leader,) = ax.plot([], [], mfc="black", **body)
+        (self.failed_bodies,) = ax.plot([], [], mfc=(0.85, 0.2, 0.2), **body)
+        # Heading markers: one short segment per robot.
+        (self.headings,) = ax.plot([], [], color="tab:red", lw=1.8, zorder=5, animated=True)
         (self.goal,) = ax.plot([], [], "x", color="tab:orange", ms=9, mew=2, animated=True)
         # The variant's name is static (drawn into the background); only the short clock text
         # is laid out each frame, since glyph rendering is most of a frame's cost.
@@ -111,8 +113,8 @@ class Renderer:
                              fontsize=9)
         self.text = ax.text(0.98, 0.97, "", transform=ax.transAxes, va="top", ha="right",
                             fontsize=9, animated=True)
-        self._dynamic = [self.trails, self.ghost_edges, self.ghost, self.bodies, self.headings, self.goal, self.text,
-                         self.obstacles]
+        self._dynamic = [self.trails, self.ghost_edges, self.ghost, self.bodies, self.leader,
+                         self.failed_bodies, self.headings, self.goal, self.text, self.obstacles]
         self._obstacle_state = None
 
     def reset(self, world: FormationWorld) -> None:
@@ -170,32 +172,32 @@ class Renderer:
         pose = world.pose[0]
         canvas = self.fig.canvas
         canvas.restore_region(self._background)
-        trail = self._trail[: self._n]
-        step = max(1, self._n // 600)
-        self.trails.set_segments([trail[::step, i] for i in range(cfg.n_agents)])
+        n = cfg.n_agents
+        # At most ~600 points per trail, and ~60 k over all trails (large swarms).
+        step = max(1, self._n // 600, -(-self._n * n // 60_000))
+        self.trails.set_data(*_polylines(self._trail[: self._n : step].transpose(1, 0, 2)))
         theta = cfg.theta_ref if cfg.theta_ref is not None else 0.0
         if cfg.theta_ref is None:
             # Without an orientation target, show the ghost at the best-fitting orientation.
             from .core.metrics import formation_heading
-
             theta = float(formation_heading(pose[None, :, :2], cfg.formation.coords)[0])
             ghost = cfg.formation.coords - cfg.formation.coords.mean(0)
             c, s = math.cos(theta), math.sin(theta)
             ghost = ghost @ np.array([[c, s], [-s, c]]) + pose[:, :2].mean(0)
         else:
             ghost = cfg.formation.placed(pose[0, :2], theta)
-        self.ghost.set_offsets(ghost)
-        if not cfg.formation.complete:
+        self.ghost.set_data(ghost[:, 0], ghost[:, 1])
+        if not cfg.formation.complete and len(cfg.formation.edges) <= _MAX_GHOST_EDGES:
             e = cfg.formation.edges
-            self.ghost_edges.set_segments(np.stack([ghost[e[:, 0]], ghost[e[:, 1]]], 1))
-        self.bodies.set_offsets(pose[:, :2])
+            self.ghost_edges.set_data(*_polylines(np.stack([ghost[e[:, 0]], ghost[e[:, 1]]], 1)))
         failed = world.failed()[0]
-        face = np.array([[1, 1, 1, 1]] * cfg.n_agents, float)
-        face[0] = (0, 0, 0, 1)
-        face[failed] = (0.85, 0.2, 0.2, 1)
-        self.bodies.set_facecolors(face)
+        follower = ~failed
+        follower[0] = False
+        self.bodies.set_data(pose[follower, 0], pose[follower, 1])
+        self.leader.set_data(pose[:1, 0] if not failed[0] else [], pose[:1, 1] if not failed[0] else [])
+        self.failed_bodies.set_data(pose[failed, 0], pose[failed, 1])
         tip = pose[:, :2] + _HEADING_LENGTH * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], -1)
-        self.headings.set_segments(np.stack([pose[:, :2], tip], 1))
+        self.headings.set_data(*_polylines(np.stack([pose[:, :2], tip], 1)))
         if world.has_goal:
             g = world.goal()[0]
             self.goal.set_data([g[0]], [g[1]])
@@ -215,6 +217,15 @@ class Renderer:
 
             plt.close(self.fig)
         self.fig = None
+
+
+def _polylines(lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x, y of polylines (K, P, 2) as one path: each line followed by a NaN break."""
+    K, P = lines.shape[:2]
+    out = np.full((K, P + 1, 2), np.nan)
+    out[:, :P] = lines
+    out = out.reshape(-1, 2)
+    return out[:, 0], out[:, 1]
 
 
 def save_animation(frames: list[np.ndarray], path: str, fps: int = 20) -> str:
