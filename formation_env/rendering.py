@@ -83,7 +83,6 @@ class Renderer:
         from matplotlib.collections import LineCollection
 
         ax = self.ax
-        n = self.config.n_agents
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
