@@ -1,7 +1,7 @@
 """numba kernels of :class:`baselines.PotentialFieldPolicy` (see :mod:`formation_env.core.accel`).
 
 ``PotentialFieldPolicy.act_batch`` is ~90 numpy calls per step on the numpy
-path (the reference). These three kernels do the same maths in the same
+path (the reference). These kernels do the same maths in the same
 floating-point order, one loop over (env, agent) each:
 
 | kernel | does | numpy reference |
@@ -9,6 +9,8 @@ floating-point order, one loop over (env, agent) each:
 | :func:`begin` | the task (leader, θ_ref, J_α on/off, goal or not) per env, pose from the observation, carts re-initialised on fresh episodes, offsets to the leader | ``PotentialFieldPolicy.task``, ``act_batch`` up to ``gradients`` |
 | :func:`gradient` | ∇J: shape (all pairs or observed neighbours), orientation, obstacles, goal | ``PotentialFieldPolicy.gradients`` |
 | :func:`finish` | eq. 21 cart speeds, eq. 22 cart update, Kanayama law (or the holonomic drive), clip | ``act_batch`` after ``gradients`` |
+| :func:`displacement` | the swarm option's shape term (``shape_term="displacement"``) | ``_slot_offsets``, ``_displacement_gradient`` |
+| :func:`local_tops` | eq. 21's maximum over each robot's neighbourhood (``speed_mode="local"``) | ``_local_tops`` |
 
 The three ``arctan2`` of the step (heading, bearing to the leader, cart
 heading) stay numpy calls between the kernels: numba's ``atan2`` differs
@@ -300,3 +302,73 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
             action[b, i, 0] = a0
             action[b, i, 1] = a1
     return action, new, v_r
+
+
+@njit(cache=_CACHE)
+def _slot_agent(obs, at, others, b, i, m):
+    """The agent index observed in slot m of robot i (the ``neighbours`` field, else all others)."""
+    if at[3] < 0:
+        return others[i, m]
+    return int(np.rint(np.float64(obs[b, i, at[3] + m])))
+
+
+@njit(cache=_CACHE)
+def _slot_valid(obs, at, b, i, m):
+    return at[13] < 0 or np.float64(obs[b, i, at[13] + m]) > 0.5
+
+
+@njit(cache=_CACHE)
+def displacement(obs, pts, at, coords, others, co, si, k_delta):
+    """The weighted displacement shape term (B, N, 2), ``k_delta`` · ∇_{p_i} J_d =
+    −k_delta Σ_j ((p_j − p_i) − R(θ_b)(c_j − c_i)) over the valid slots, with ``co``/``si``
+    (B,) cos/sin of each env's θ_ref (numpy's), summed over the slots in order as
+    ``PotentialFieldPolicy._displacement_gradient`` (numpy's ``sum(-2)``) does."""
+    B, N = pts.shape[0], pts.shape[1]
+    M = at[8]
+    out = np.empty((B, N, 2))
+    for b in range(B):
+        c, s = co[b], si[b]
+        for i in range(N):
+            px, py = pts[b, i, 0], pts[b, i, 1]
+            cx, cy = coords[i, 0], coords[i, 1]
+            acc0 = acc1 = 0.0
+            for m in range(M):
+                e0 = e1 = 0.0
+                if _slot_valid(obs, at, b, i, m):
+                    j = _slot_agent(obs, at, others, b, i, m)
+                    d0, d1 = coords[j, 0] - cx, coords[j, 1] - cy
+                    e0 = (pts[b, j, 0] - px) - (c * d0 - s * d1)
+                    e1 = (pts[b, j, 1] - py) - (s * d0 + c * d1)
+                if m == 0:
+                    acc0, acc1 = e0, e1
+                else:
+                    acc0 += e0
+                    acc1 += e1
+            out[b, i, 0] = k_delta * -acc0
+            out[b, i, 1] = k_delta * -acc1
+    return out
+
+
+@njit(cache=_CACHE)
+def local_tops(grad, obs, at, include, others):
+    """(B, N) eq. 21's maximum of ‖g‖ over each robot and its valid observed neighbours
+    (``PotentialFieldPolicy._local_tops``; robots not ``include``d count 0, NaN propagates)."""
+    B, N = grad.shape[0], grad.shape[1]
+    M = at[8]
+    ref = np.empty(N)
+    tops = np.empty((B, N))
+    for b in range(B):
+        for i in range(N):
+            g0, g1 = grad[b, i, 0], grad[b, i, 1]
+            ref[i] = math.sqrt(g0 * g0 + g1 * g1) if include[i] else 0.0
+        for i in range(N):
+            t = ref[i]
+            nan = math.isnan(t)
+            for m in range(M):
+                v = ref[_slot_agent(obs, at, others, b, i, m)] if _slot_valid(obs, at, b, i, m) else 0.0
+                if math.isnan(v):
+                    nan = True
+                elif v > t:
+                    t = v
+            tops[b, i] = np.nan if nan else t
+    return tops

@@ -212,6 +212,7 @@ class PotentialFieldPolicy(BatchPolicy):
         self.dt = cfg.decision_dt
         self._rows = np.arange(cfg.n_agents)[:, None]
         self._others = self._others_idx(cfg.n_agents)
+        self._coords = np.ascontiguousarray(cfg.formation.coords, dtype=float)  # (N, 2) c_i [m]
         self._include = np.ones(cfg.n_agents, bool)
         self._include[list(cfg.anchored)] = False
         hint = cfg.theta_ref  # (the numba task kernel's θ_ref hint: cos, sin in float64, float32, θ)
@@ -348,12 +349,6 @@ class PotentialFieldPolicy(BatchPolicy):
             err = np.where(obs["valid"][..., None] > 0.5, err, 0.0)
         return -err.sum(-2)
 
-    def _slot_view(self, obs_arr: np.ndarray) -> dict:
-        """The float64 ``neighbours`` and ``valid`` fields of raw observations (when present)."""
-        sl = self.layout.slices
-        return {k: obs_arr[..., sl[k]].astype(np.float64) for k in ("neighbours", "valid")
-                if k in sl}
-
     def _local_speeds(self, grad: np.ndarray, obs: dict) -> tuple[np.ndarray, np.ndarray]:
         """θ_r and v_r with eq. 21's max taken over each robot and its observed neighbours."""
         norm = np.sqrt(np.einsum("...k,...k->...", grad, grad))
@@ -436,19 +431,18 @@ class PotentialFieldPolicy(BatchPolicy):
             cs = obs_arr[rows, task[rows, 0].astype(np.intp), sl["theta_ref"]].astype(np.float64)
             task[rows, 1] = np.arctan2(cs[:, 1], cs[:, 0])
         theta_i1 = np.arctan2(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
-        slots = self._slot_view(obs_arr) if (self.shape_term != "distance"
-                                             or self.speed_mode == "local") else {}
         shape = _NO_SHAPE
-        if self.shape_term == "displacement":  # numpy's numbers, handed to the kernel
-            pts = pose if use_robots else self.carts
-            shape = g.k_delta * self._displacement_gradient(
-                self._slot_offsets(pts[..., :2], slots), slots, {"theta_ref": task[:, 1]})
+        if self.shape_term == "displacement":  # cos/sin of θ_ref from numpy (its SIMD cos)
+            th = task[:, 1]
+            shape = kern.displacement(obs_arr, pose if use_robots else self.carts, at,
+                                      self._coords, self._others, np.cos(th), np.sin(th),
+                                      float(g.k_delta))
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
                              theta_i1, task, lay.obstacle_slots, par, at, shape)
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":
-            tops = self._local_tops(np.sqrt(np.einsum("...k,...k->...", grad, grad)), slots)
+            tops = kern.local_tops(grad, obs_arr, at, self._include, self._others)
         action, self.carts, self.last_v_r = kern.finish(
             grad, theta_r, self.carts, pose, self._include, self.speed_mode != "saturate",
             self.turn_feedforward, robot_model(cfg.dynamics).control == "velocity", par, tops)
