@@ -34,6 +34,11 @@ Rows (``group``):
 * ``policy``: the scripted baseline's ``act_batch`` (B = 1, 1024) and
   ``act`` (dicts, B = 1) next to the env step it drives;
 * ``render``: one ``rgb_array`` frame (ms/frame);
+* ``swarm``: the registered large swarms, as the swarm issue measures them: the core
+  ``FormationWorld`` of ``HugeSwarm`` (N = 1000 on its Delaunay graph, contacts among the
+  8 nearest) at B = 1 and 32, the training ``FormationVecEnv`` of ``LargeSwarm`` (N = 200,
+  16 worlds: rows/s = agent-steps/s), ``swarm_policy``'s ``act_batch`` at N = 1000 next to
+  that step, and one ``rgb_array`` frame of 1000 robots (``--swarm-only`` runs just these);
 * ``variants``: the ``ParallelEnv.step()`` of every registered variant (its own N,
   obstacles, θ_ref, noise, dynamics), with its time relative to the fastest variant
   and its agent-steps/s against MPE2's ``simple_formation_v1`` (``--variants-only``
@@ -291,6 +296,60 @@ def policy_rows(repeats, budget):
     return out
 
 
+def swarm_rows(repeats, budget):
+    """The ``swarm`` group (see the module docs)."""
+    from baselines.potential_field import swarm_policy
+    from formation_env.registration import make_config
+
+    huge, large = make_config("HugeSwarm"), make_config("LargeSwarm")
+    out = []
+    for B in (1, 32):
+        out.append(row("swarm", f"formation-env FormationWorld (HugeSwarm, {path_name()})", B,
+                       huge.n_agents, measure(world_stepper(huge, B), max(1, repeats // 2), budget)))
+    step_ms = out[0]["ms_per_step"]
+    try:
+        from formation_env.vector import FormationVecEnv
+
+        env = FormationVecEnv(large, n_envs=16, seed=0)
+        env.reset()
+        acts = np.random.default_rng(0).uniform(-1, 1, (8, 16 * large.n_agents, 2)).astype(np.float32)
+        k = [0]
+
+        def vec_step():
+            env.step_async(acts[k[0] % 8])
+            env.step_wait()
+            k[0] += 1
+
+        r = row("swarm", f"formation-env FormationVecEnv (LargeSwarm, {path_name()})", 16,
+                large.n_agents, measure(vec_step, max(1, repeats // 2), budget))
+        r["note"] = "agent-steps/s = training rows/s"
+        out.append(r)
+    except (ImportError, ValueError) as exc:
+        out.append(missing("swarm", "formation-env FormationVecEnv (LargeSwarm)", 16, large.n_agents,
+                           f"not available: {exc}"))
+    world = FormationWorld(huge, 1, seed=0)
+    world.reset()
+    obs = world.observe()
+    pol = swarm_policy(huge)
+    pol.act_batch(obs)
+    r = row("swarm", "swarm_policy.act_batch (HugeSwarm)", 1, huge.n_agents,
+            measure(lambda: pol.act_batch(obs), repeats, budget))
+    r["note"] = f"{r['ms_per_step'] / step_ms:.2f}x the HugeSwarm step it drives ({step_ms:.3f} ms)"
+    out.append(r)
+    env = FormationParallelEnv(huge, render_mode="rgb_array")
+    env.reset(seed=0)
+    acts = {a: np.zeros(2, np.float32) for a in env.possible_agents}
+    for _ in range(20):
+        env.step(acts)
+    env.render()
+    r = row("swarm", "rgb_array frame (HugeSwarm, 1000 robots)", 1, huge.n_agents,
+            measure(env.render, max(1, repeats // 2), budget))
+    r["note"] = "ms per frame"
+    env.close()
+    out.append(r)
+    return out
+
+
 def render_row(repeats, budget):
     env = FormationParallelEnv(paper_config(N_SINGLE), render_mode="rgb_array")
     env.reset(seed=0)
@@ -378,6 +437,7 @@ def main(argv=None):
     ap.add_argument("--out", default="results/throughput.json", help="where to write the JSON")
     ap.add_argument("--variants-only", action="store_true",
                     help="only the per-variant ParallelEnv rows (and MPE2 simple_formation_v1)")
+    ap.add_argument("--swarm-only", action="store_true", help="only the swarm rows")
     args = ap.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 7)
     if repeats < 1:
@@ -392,6 +452,9 @@ def main(argv=None):
         rows = variant_rows(repeats, budget) + [mpe2_single("simple_formation_v1", repeats, budget)]
         add_ratios(rows)
         print_table(rows)
+        return
+    if args.swarm_only:
+        print_table(swarm_rows(repeats, budget))
         return
     rows = [ours_single(repeats, budget)]
     rows += [mpe2_single(m, repeats, budget) for m in ("simple_formation_v1", "simple_spread_v3")]
@@ -417,6 +480,7 @@ def main(argv=None):
             accel.use_numba(True)
     rows += policy_rows(repeats, budget)
     rows.append(render_row(repeats, budget))
+    rows += swarm_rows(repeats, budget)
     rows += variant_rows(repeats, budget)
     add_ratios(rows)
     print_table(rows)
