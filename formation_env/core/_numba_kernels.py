@@ -646,9 +646,9 @@ def sense_sizes(B, N, M, O, computed):
 
 
 @njit(cache=_CACHE)
-def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise, arena,
-               goal_table, nbr, desired, coords, parts, part_mask, appear_step, weights, codes, pre,
-               alpha, obs_template, obs_bounds, obs_at, obs_noise, near, degree, obs_drop):
+def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_table, parts, part_mask,
+               appear_step, obs_noise, obs_drop, codes, anchored, fc, ic, arena, nbr, desired,
+               coords, weights, pre, alpha, obs_template, obs_bounds, obs_at, near, degree):
     """A whole step in one call: :func:`advance`, the neighbour search (``ic[I_NEIGHBOURS]``
     = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I_OBSERVE]``, :func:`observe`
     (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
@@ -670,7 +670,8 @@ def fused_step(pose, action, command, steps, cycles, fail_step, anchored, fc, ic
     | obs | (B, N, D) float32 | the next observation; (0, 0, 0) when skipped |
 
     Few, large outputs: each array handed back to Python costs about as much as the
-    arithmetic of a small step.
+    arithmetic of a small step. The arguments from ``anchored`` on are the world's
+    constants (``StepPlan.consts``, one tuple); those before change between steps.
     """
     B, N = pose.shape[0], pose.shape[1]
     T = weights.shape[0]

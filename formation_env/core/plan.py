@@ -40,10 +40,12 @@ class SenseRecord:
         return self._dict
 
 
-def sense_views(fbuf, ibuf, hits, B, N, M, O, nbr, desired):
+def sense_views(fbuf, ibuf, hits, shape):
     """(sense dict, clipped action) read from a compiled step's buffers (the layout of
-    ``_numba_kernels.sense_sizes``); ``nbr``/``desired``: the world's slots, unless the
-    step searched the neighbours (``ibuf`` not empty)."""
+    ``_numba_kernels.sense_sizes``); ``shape`` = (B, N, M, O, nbr, desired) with the
+    world's slots ``nbr``/``desired``, used unless the step searched the neighbours
+    (``ibuf`` not empty)."""
+    B, N, M, O, nbr, desired = shape
     BN, at = B * N, 0
     out = []
     for shape in ((B, N, M, 2), (B, N, M), (B, N, O, 2), (B, N, O), (B, N), (B, N), (B, 2),
@@ -91,6 +93,11 @@ class StepPlan:
                             0.0 if cfg.theta_ref is None else cfg.theta_ref], float)
         c = np.asarray(cfg.arena_center, float)
         self.arena = np.ascontiguousarray([c - cfg.arena_half_size, c + cfg.arena_half_size])
+        self.substeps = cfg.substeps
+        self.noise_shape = ((cfg.substeps,) + world.model.noise_shape(B, N)
+                            if cfg.actuator_noise > 0 else None)
+        self.sensor_noise = cfg.sensor_noise > 0
+        self.call_codes = self.codes if self.one_call else self.no_codes
         self.update(world)
 
     def update(self, world) -> None:
@@ -104,6 +111,16 @@ class StepPlan:
             int(bool(cfg.anchored)), 1, int(cfg.terminate_on_collision),
             cfg.max_cycles, int(world.graph)], np.int64)
         self.goal_rows = goal.table if has_goal else np.zeros((1, 2))
+        self.late = None  # ic[6] as last written by a step (None: as set here)
+        # What a compiled step reads of the world besides its state, in the kernel's order.
+        self.consts = (world._anchored, self.fc, self.ic, self.arena, world._nbr_all,
+                       world._desired_all, world._coords, self.weights, self.pre, self.alpha,
+                       world._template, world._bounds2, world.layout.kernel_starts,
+                       world._near_all, world._degree)
+        # The shapes a compiled step's sensing is read back with (sense_views).
+        self.sense_shape = (world.batch_size, world.n_agents, self.slots,
+                            world.parts.shape[1] if world.n_obstacles else 0,
+                            world._nbr_all, world._desired_all)
 
     def fast(self) -> bool:
         """Whether a call runs compiled: numba is on (``accel``) and this plan allows it."""
@@ -158,36 +175,35 @@ class StepPlan:
                 np.stack([sense["agent_hits"], sense["obstacle_hits"]]), record)
 
     def step_compiled(self, world, a: np.ndarray):
-        cfg, kern, B, N = world.config, accel.kernels(), world.batch_size, world.n_agents
-        if cfg.actuator_noise > 0:  # the draws of the numpy path, in its order
+        B = world.batch_size
+        if self.noise_shape is not None:  # the draws of the numpy path, in its order
             if not np.isfinite(a).all():
                 raise self.non_finite()
-            noise = world.rng.standard_normal((cfg.substeps,) + world.model.noise_shape(B, N))
+            noise = world.rng.standard_normal(self.noise_shape)
         else:
             noise = self.no_noise
         goal_rows = self.goal_rows
         if self.goal_given:  # a horizon longer than the goal table: past it, goals from numpy
-            late = int(world.steps.max()) + cfg.substeps >= len(goal_rows)
-            self.ic[6] = int(late)  # the kernel's I_GOAL_GIVEN: row b is env b's goal
+            steps = world.steps
+            late = (int(steps[0]) if B == 1 else int(steps.max())) + self.substeps >= len(goal_rows)
+            if late is not self.late:
+                self.ic[6] = int(late)  # the kernel's I_GOAL_GIVEN: row b is env b's goal
+                self.late = late
             if late:
-                goal_rows = world._goal.at(world.steps + cfg.substeps)
-        lay = world.layout
-        obs_noise = (world.rng.standard_normal(world._noise_count(B)) if cfg.sensor_noise > 0
+                goal_rows = world._goal.at(steps + self.substeps)
+        obs_noise = (world.rng.standard_normal(world._noise_count(B)) if self.sensor_noise
                      else self.no_obs_noise)
         obs_drop = world._dropout(B) if self.dropout else self.no_drop
+        kern = accel.kernels()
         ok, flags, table, contacts, fbuf, ibuf, obs = kern.fused_step(
-            world.pose, a, world.command, world.steps, world.cycles, world.fail_step,
-            world._anchored, self.fc, self.ic, noise, self.arena, goal_rows, world._nbr_all,
-            world._desired_all, world._coords, world.parts, world.part_mask, world.appear_step,
-            self.weights, self.codes if self.one_call else self.no_codes, self.pre, self.alpha,
-            world._template, world._bounds2, lay.kernel_starts, obs_noise, world._near_all,
-            world._degree, obs_drop)
+            world.pose, a, world.command, world.steps, world.cycles, world.fail_step, noise,
+            goal_rows, world.parts, world.part_mask, world.appear_step, obs_noise, obs_drop,
+            self.call_codes, *self.consts)
         if not ok:
             raise self.non_finite()
-        O = world.parts.shape[1] if self.ic[4] else 0
-        record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, B, N, self.slots, O,
-                                                 world._nbr_all, world._desired_all))
+        record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, self.sense_shape))
         if not self.one_call:
+            lay = world.layout
             sense, a = sense_views(*record._src)
             record._dict = sense
             ctx = self.context(world, sense, a)
