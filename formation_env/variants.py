@@ -222,8 +222,8 @@ def large_swarm(**kw) -> FormationConfig:
 
 
 def huge_swarm(**kw) -> FormationConfig:
-    """1000 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line for 180 s."""
-    return _scale_scene("HugeSwarm", 1000, 1.0, 18000).replace(**kw)
+    """1000 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line."""
+    return _scale_scene("HugeSwarm", 1000, 1.0, 12000).replace(**kw)
 
 
 def lossy_comms(**kw) -> FormationConfig:
