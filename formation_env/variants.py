@@ -16,6 +16,7 @@ around it and re-form after it.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable
 
 from .core import ControllerGains, FormationConfig, Line, Obstacle, Sine, make_formation
@@ -216,14 +217,29 @@ def _scale_scene(name: str, n: int, spacing: float, max_cycles: int) -> Formatio
     )
 
 
-def large_swarm(**kw) -> FormationConfig:
-    """200 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line."""
-    return _scale_scene("LargeSwarm", 200, 1.0, 6000).replace(**kw)
+def _swarm_size(variant: str, n_agents) -> int:
+    """``n_agents`` of a swarm scene: an integer in [9, 10 000] (each robot observes its 8 nearest)."""
+    if isinstance(n_agents, bool) or not isinstance(n_agents, numbers.Integral) or not 9 <= n_agents <= 10_000:
+        raise ValueError(f"{variant} n_agents must be an integer in [9, 10000] (the robots of its disc; each "
+                         f"observes its 8 nearest), got {n_agents!r}.")
+    return int(n_agents)
 
 
-def huge_swarm(**kw) -> FormationConfig:
-    """1000 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line."""
-    return _scale_scene("HugeSwarm", 1000, 1.0, 12000).replace(**kw)
+def large_swarm(n_agents: int = 200, **kw) -> FormationConfig:
+    """200 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line.
+
+    ``n_agents`` rebuilds the same scene for another team size (the disc, its
+    spawn square and arena scaled with it; the observation, 8 nearest robots
+    and the graph slots, keeps its size), e.g. ``n_agents=24`` to train a
+    policy that is then evaluated at the variant's 200 (issue 14 §5).
+    """
+    return _scale_scene("LargeSwarm", _swarm_size("LargeSwarm", n_agents), 1.0, 6000).replace(**kw)
+
+
+def huge_swarm(n_agents: int = 1000, **kw) -> FormationConfig:
+    """1000 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line
+    (``n_agents`` as in :func:`large_swarm`)."""
+    return _scale_scene("HugeSwarm", _swarm_size("HugeSwarm", n_agents), 1.0, 12000).replace(**kw)
 
 
 def lossy_comms(**kw) -> FormationConfig:

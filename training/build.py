@@ -2,7 +2,7 @@
 
 | function | builds |
 |---|---|
-| :func:`make_vec_env` | a recipe's training VecEnv: the native ``FormationVecEnv`` (residual: the paper's controller as its base policy), residual scale / effort cost, ``VecMonitor``, reward-only ``VecNormalize`` |
+| :func:`make_vec_env` | a recipe's training VecEnv: the native ``FormationVecEnv`` (residual: the recipe's ``baseline`` controller as its base policy), residual scale / effort cost, ``VecMonitor``, reward-only ``VecNormalize`` |
 | :func:`zero_mean_action` | a residual policy's start: the layer producing the mean action zeroed |
 """
 
@@ -15,11 +15,10 @@ def make_vec_env(recipe, seed: int | None = None):
     """The training VecEnv of a recipe (residual scale / effort cost, monitored, reward-normalised if asked)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from baselines import PotentialFieldPolicy
     from formation_env.vector import FormationVecEnv
 
     env = FormationVecEnv(recipe.train_config(), recipe.n_envs,
-                          base_policy=PotentialFieldPolicy if recipe.residual else None,
+                          base_policy=recipe.baseline_policy if recipe.residual else None,
                           seed=recipe.seed if seed is None else seed)
     if recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)):
         from .shaping import ResidualShaping

@@ -29,8 +29,8 @@ def admissible(scores: dict, baseline: dict, constraints: dict) -> bool:
 class FormationEvalCallback(BaseCallback):
     """Every ``eval_freq`` env-steps: score the model, log ``eval/<metric>`` and ``baseline/<metric>``.
 
-    The baseline is scored once, on the same episodes and settings
-    (``recipe.eval_config()``). The model with the lowest
+    The baseline (the recipe's ``baseline`` controller) is scored once, on the
+    same episodes and settings (``recipe.eval_config()``). The model with the lowest
     ``recipe.best_metric`` among the evaluations meeting ``recipe.best_constraints``
     (see :func:`admissible`) is saved as ``best_model.zip`` (with its sidecar)
     and its metric as ``best.json``; each evaluation is appended to
@@ -58,7 +58,7 @@ class FormationEvalCallback(BaseCallback):
         self._t0 = time.time()
         self._last = self.num_timesteps
         if self.baseline is None:
-            self.baseline = baseline_scores(self.config, self.recipe.eval_episodes)
+            self.baseline = baseline_scores(self.config, self.recipe.eval_episodes, 0, self.recipe.baseline)
         if self.resume:
             self.best = self.restore_best()
 
@@ -92,7 +92,8 @@ class FormationEvalCallback(BaseCallback):
 
     def run_evaluation(self) -> dict:
         scores = evaluate(model_policy(self.model, self.config, self.recipe.residual,
-                                       self.recipe.residual_scale), self.config, self.recipe.eval_episodes)
+                                       self.recipe.residual_scale, self.recipe.baseline),
+                          self.config, self.recipe.eval_episodes)
         for k, v in scores.items():
             self.logger.record(f"eval/{k}", v)
             self.logger.record(f"baseline/{k}", self.baseline[k])

@@ -19,16 +19,26 @@ from formation_env.core import FormationConfig
 from .recipe import REPORTED, load_recipe
 
 
-def model_policy(model, config: FormationConfig, residual: bool, residual_scale: float = 1.0):
-    """The benchmark's view of an SB3 ``model`` (deterministic actions, residual if asked)."""
+def model_policy(model, config: FormationConfig, residual: bool, residual_scale: float = 1.0,
+                 baseline: dict | None = None):
+    """The benchmark's view of an SB3 ``model`` (deterministic actions, residual if asked).
+
+    ``baseline``: keyword arguments of the residual's base
+    :class:`~baselines.PotentialFieldPolicy` (a recipe's ``baseline``; None: the paper's).
+    """
     from formation_env.benchmark.policies import ResidualPolicy, SB3Policy
 
     policy = SB3Policy(model, config, "learned")
     if residual:
-        from baselines import PotentialFieldPolicy
-
-        policy = ResidualPolicy(policy, PotentialFieldPolicy(config), residual_scale, "learned")
+        policy = ResidualPolicy(policy, base_policy(config, baseline), residual_scale, "learned")
     return policy
+
+
+def base_policy(config: FormationConfig, baseline: dict | None = None):
+    """:class:`~baselines.PotentialFieldPolicy` for ``config`` with the kwargs ``baseline`` (None: the paper's)."""
+    from baselines import PotentialFieldPolicy
+
+    return PotentialFieldPolicy(config, **dict(baseline or {}))
 
 
 def evaluate(policy, config: FormationConfig, n_episodes: int, start: int = 0) -> dict[str, float]:
@@ -55,11 +65,11 @@ def evaluate(policy, config: FormationConfig, n_episodes: int, start: int = 0) -
     return out
 
 
-def baseline_scores(config: FormationConfig, n_episodes: int, start: int = 0) -> dict[str, float]:
-    """The paper's controller scored like :func:`evaluate` (the reference beside a learned policy)."""
-    from baselines import PotentialFieldPolicy
-
-    return evaluate(PotentialFieldPolicy(config), config, n_episodes, start)
+def baseline_scores(config: FormationConfig, n_episodes: int, start: int = 0,
+                    baseline: dict | None = None) -> dict[str, float]:
+    """The paper's controller (with the kwargs ``baseline``, a recipe's) scored like :func:`evaluate`
+    (the reference beside a learned policy)."""
+    return evaluate(base_policy(config, baseline), config, n_episodes, start)
 
 
 # ---------------------------------------------------------------- command line
@@ -74,8 +84,8 @@ def compare(models: list[str], n_episodes: int, standard: bool = False, start: i
     Settings: the run's ``eval_overrides`` (read from the run's ``config.yaml``,
     next to the first model or one folder up for ``checkpoints/``), or the
     variant's standard split settings if ``standard``. Each model acts as in
-    training (the recipe's ``residual`` and ``residual_scale``), as the
-    evaluation callback scores it. Models are loaded safely (weights only)
+    training (the recipe's ``residual``, ``residual_scale`` and ``baseline``), as the
+    evaluation callback scores it; the baseline row is the recipe's ``baseline``. Models are loaded safely (weights only)
     unless ``trust_pickle``.
     """
     from pathlib import Path
@@ -90,10 +100,10 @@ def compare(models: list[str], n_episodes: int, standard: bool = False, start: i
                          "directory written by formation-train.")
     recipe = load_recipe(cfg_path)
     config = make_config(recipe.variant) if standard else recipe.eval_config()
-    rows = [("baseline", baseline_scores(config, n_episodes, start))]
+    rows = [("baseline", baseline_scores(config, n_episodes, start, recipe.baseline))]
     for m in models:
         model = _load(m, config, trust_pickle)
-        policy = model_policy(model, config, recipe.residual, recipe.residual_scale)
+        policy = model_policy(model, config, recipe.residual, recipe.residual_scale, recipe.baseline)
         rows.append((Path(m).stem, evaluate(policy, config, n_episodes, start)))
     base = rows[0][1]
     out = [f"{recipe.variant}, split episodes {start}-{start + n_episodes - 1}, decisions every {config.decision_dt:g} s, "

@@ -46,7 +46,9 @@ def sidecar(recipe, model=None, wall_time_s: float | None = None) -> dict:
     override the model was trained at (``train_overrides``: the recipe's
     ``env_overrides``) and evaluated / selected at (``overrides``: its
     ``eval_overrides``, ``{}`` for the standard split settings), and the split
-    episodes that selected it (``selected_on``: [first, last + 1]); the benchmark
+    episodes that selected it (``selected_on``: [first, last + 1]); a residual
+    model's ``baseline`` is the recipe's (its base controller's kwargs; left out
+    when empty, the paper's controller). The benchmark
     evaluates the model at ``overrides`` by default. ``training`` has the
     env-steps done (``model.num_timesteps``) when ``model`` is given, and the
     training's wall time so far [s] when ``wall_time_s`` is.
@@ -55,6 +57,8 @@ def sidecar(recipe, model=None, wall_time_s: float | None = None) -> dict:
             "policy_kwargs": recipe.policy_kwargs()}
     if recipe.residual:
         side["residual_scale"] = float(recipe.residual_scale)
+        if recipe.baseline:
+            side["baseline"] = dict(recipe.baseline)
     side["settings"] = {"variant": recipe.variant, "overrides": dict(recipe.eval_overrides or {}),
                         "train_overrides": dict(recipe.env_overrides),
                         "selected_on": [0, int(recipe.eval_episodes)]}

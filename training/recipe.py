@@ -13,6 +13,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | env_overrides | config overrides for training, e.g. ``{substeps: 10, max_cycles: 250}`` | {} |
 | eval_overrides | config overrides for evaluation; ``null`` = the variant's standard split settings | null |
 | residual | learn a correction added to the paper's controller (learned part starts at 0) | false |
+| baseline | keyword arguments of the paper's controller :class:`~baselines.PotentialFieldPolicy` (e.g. ``{shape_term: displacement, speed_mode: local}``, the swarm options): the residual's base policy in training, evaluation and the model's sidecar (so the benchmark rebuilds the same base), the reference the evaluations compare with and the behaviour-cloning teacher | {} (the paper's) |
 | residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
@@ -166,6 +167,7 @@ class Recipe:
     env_overrides: dict = field(default_factory=dict)
     eval_overrides: dict | None = None
     residual: bool = False
+    baseline: dict = field(default_factory=dict)
     residual_scale: float = 1.0
     effort_cost: float | tuple[float, float] = 0.0
     bc_steps: int = 0
@@ -247,7 +249,7 @@ class Recipe:
                              (self.extractor is not None, "extractor: null")):
                 if bad:
                     raise ValueError(f"recipe critic: central (MAPPO) needs {why}.")
-        for name in ("env_overrides", "algo_kwargs", "best_constraints"):
+        for name in ("env_overrides", "algo_kwargs", "best_constraints", "baseline"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"recipe {name} must be a mapping, got {getattr(self, name)!r}.")
         if self.eval_overrides is not None and not isinstance(self.eval_overrides, dict):
@@ -268,6 +270,18 @@ class Recipe:
         # The overrides must make a valid config (fails early with the config's own message).
         self.train_config()
         self.eval_config()
+        self.baseline_policy(self.train_config())  # bad baseline kwargs fail here, not mid-run
+
+    def baseline_policy(self, config):
+        """The recipe's baseline (:class:`~baselines.PotentialFieldPolicy` with ``baseline``'s kwargs) for ``config``."""
+        from baselines import PotentialFieldPolicy
+
+        try:
+            return PotentialFieldPolicy(config, **self.baseline)
+        except (TypeError, ValueError) as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ValueError(f"recipe baseline {self.baseline!r} is not valid PotentialFieldPolicy keyword "
+                             f"arguments: {first.removeprefix('PotentialFieldPolicy.__init__() ')}") from None
 
     # ----------------------------------------------------------- configs
     def policy_kwargs(self) -> dict:
@@ -311,6 +325,7 @@ class Recipe:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["net_arch"] = list(self.net_arch)
+        d["baseline"] = dict(self.baseline)
         if isinstance(self.effort_cost, tuple):
             d["effort_cost"] = list(self.effort_cost)
         return d

@@ -80,7 +80,7 @@ def final_scores(recipe: Recipe, model_path: str | Path) -> dict[str, float]:
 
     config = recipe.eval_config()
     policy = model_policy(_load(str(model_path), config), config, recipe.residual,
-                          recipe.residual_scale)
+                          recipe.residual_scale, recipe.baseline)
     return evaluate(policy, config, recipe.eval_episodes)
 
 

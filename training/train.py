@@ -92,16 +92,15 @@ def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
 
 # ------------------------------------------------------------ behaviour cloning
 def collect_baseline(recipe: Recipe, n_decisions: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(obs (M, D), action (M, 2)) of the paper's controller acting in the training env.
+    """(obs (M, D), action (M, 2)) of the recipe's baseline controller acting in the training env.
 
     ``n_decisions`` steps of the batch, so M = n_decisions · n_envs · N rows.
     """
-    from baselines import PotentialFieldPolicy
     from formation_env.vector import FormationVecEnv
 
     cfg = recipe.train_config()
     env = FormationVecEnv(cfg, recipe.n_envs, seed=seed)
-    policy = PotentialFieldPolicy(cfg)
+    policy = recipe.baseline_policy(cfg)
     B, N = env.n_worlds, cfg.n_agents
     obs = env.reset()
     xs, ys = [], []

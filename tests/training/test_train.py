@@ -318,3 +318,83 @@ def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path):
     assert act.shape == (1, 24, 2) and np.all(np.isfinite(act))
     with pytest.raises(ValueError, match="extractor must be null or one of"):
         tiny("Tracking", extractor="gnn")
+
+
+SWARM = {"shape_term": "displacement", "speed_mode": "local"}
+
+
+def swarm_recipe(**kw) -> Recipe:
+    """LargeSwarm's scene at N = 12, residual over swarm_policy's options (short episodes)."""
+    small = {"n_agents": 12, "substeps": 5, "max_cycles": 12}
+    return tiny("LargeSwarm", residual=True, baseline=SWARM, env_overrides=small, eval_overrides=small, **kw)
+
+
+def test_recipe_baseline_is_the_base_in_training_evaluation_and_the_sidecar(tmp_path):
+    """The recipe's ``baseline`` kwargs: the VecEnv's base, model_policy's, the sidecar's, the benchmark's."""
+    from baselines import PotentialFieldPolicy
+    from baselines.potential_field import swarm_policy
+    from formation_env.benchmark.policies import load_policy
+    from formation_env.core import FormationWorld
+    from training.evaluate import model_policy
+    from training.train import save_model
+
+    r = swarm_recipe(total_timesteps=1, eval_freq=0, checkpoint_freq=0)
+    cfg = r.train_config()
+    assert cfg.n_agents == 12 and load_recipe(_saved(r, tmp_path)).baseline == SWARM
+    env = make_env(r)
+    model = make_model(r, env)  # residual: the learned action starts at 0
+    # Training: with a zero learned action the VecEnv applies swarm_policy's action.
+    venv = env.unwrapped
+    venv.reset()
+    world = venv.world
+    pose0, obs0 = world.pose.copy(), world.observe()
+    want = swarm_policy(cfg).act_batch(obs0)
+    venv.step(np.zeros((venv.num_envs, 2), np.float32))
+    ref = FormationWorld(cfg, r.n_envs, seed=0)
+    ref.reset()
+    ref.set_state(pose=pose0)
+    ref.step(want)
+    np.testing.assert_array_equal(world.pose, ref.pose)
+    # Evaluation and the benchmark's loader rebuild the same base from the sidecar.
+    path = save_model(model, tmp_path / "m.zip", r)
+    assert json.loads((tmp_path / "m.json").read_text())["baseline"] == SWARM
+    for pol in (load_policy(str(path), cfg), model_policy(model, cfg, True, r.residual_scale, r.baseline)):
+        pol.reset()
+        np.testing.assert_array_equal(pol.act_batch(obs0), want)
+    paper = PotentialFieldPolicy(cfg).act_batch(obs0)
+    assert not np.array_equal(paper, want)  # the kwargs matter: the paper's base acts otherwise
+
+
+def _saved(recipe, tmp_path):
+    from training.recipe import save_recipe
+
+    save_recipe(recipe, tmp_path / "config.yaml")
+    return tmp_path / "config.yaml"
+
+
+def test_the_evaluation_baseline_is_the_recipe_baseline(tmp_path):
+    from training.evaluate import baseline_scores
+
+    r = swarm_recipe(total_timesteps=768, eval_freq=768, checkpoint_freq=0,
+                     algo_kwargs={"n_steps": 48, "batch_size": 384, "n_epochs": 1})
+    train(r, tmp_path, progress_bar=False)
+    row = json.loads((tmp_path / "evaluations.jsonl").read_text().splitlines()[0])
+    cfg = r.eval_config()
+
+    def finite(d):  # NaN (no orientation target here) never equals itself
+        return {k: v for k, v in d.items() if not np.isnan(v)}
+
+    assert finite(row["baseline"]) == finite(baseline_scores(cfg, 1, 0, SWARM))
+    assert finite(row["baseline"]) != finite(baseline_scores(cfg, 1))
+
+
+@pytest.mark.parametrize(("baseline", "match"), [
+    ({"shape_term": "displacment"}, r"recipe baseline .*shape_term must be"),
+    ({"k_dleta": 1.0}, r"recipe baseline .*Unknown gain"),
+    ({"v_max": -1.0}, r"recipe baseline .*v_max must be"),
+    ([1, 2], "recipe baseline must be a mapping"),
+])
+def test_bad_baseline_kwargs_fail_when_the_recipe_is_made(baseline, match):
+    with pytest.raises(ValueError, match=match) as err:
+        Recipe(variant="LargeSwarm", residual=True, baseline=baseline, env_overrides={"n_agents": 12})
+    assert "\n" not in str(err.value)
