@@ -8,7 +8,7 @@ margin left, zero when a robot keeps ``margin`` beyond contact:
 | term | value (per robot, per decision) | unit | zero when |
 |---|---|---|---|
 | ``clearance`` | −max(0, r + m − c_i) / m, c_i the distance from robot i's centre to the nearest obstacle | 1 (−1 at contact) | c_i ≥ r + m (no obstacles: always) |
-| ``agent_clearance`` | −Σ_j max(0, 2r + m − d_ij) / m over the robots i observes | 1 (−1 per robot in contact) | every d_ij ≥ 2r + m |
+| ``agent_clearance`` | −Σ_j max(0, 2r + m − d_ij) / m over the robots i observes (not a formation graph's padded slots) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + m |
 
 r is ``config.robot_radius`` [m], m = ``margin`` [m] (default
 :data:`CLEARANCE_MARGIN`). Both default to weight 0 and are computed only for
@@ -51,10 +51,17 @@ def obstacle_clearance(clearance: np.ndarray, robot_radius: float, margin: float
     return -np.maximum(gap, 0.0) / margin
 
 
-def agent_clearance(dist: np.ndarray, robot_radius: float, margin: float) -> np.ndarray:
-    """(B, N) −Σ_j max(0, 2r + m − d_ij) / m for distances ``dist`` (B, N, M) to the observed robots [m]."""
-    gap = (2.0 * robot_radius + margin) - np.asarray(dist, float)
-    return -np.maximum(gap, 0.0).sum(-1) / margin
+def agent_clearance(dist: np.ndarray, robot_radius: float, margin: float, observed=None) -> np.ndarray:
+    """(B, N) −Σ_j max(0, 2r + m − d_ij) / m for distances ``dist`` (B, N, M) to the observed robots [m].
+
+    ``observed`` (broadcast to ``dist``'s shape; None: all) leaves out the slots that hold no
+    other robot: a formation graph pads a shorter row with robot i itself (d = 0, δ = 0),
+    which would otherwise count as a contact in every step.
+    """
+    gap = np.maximum((2.0 * robot_radius + margin) - np.asarray(dist, float), 0.0)
+    if observed is not None:
+        gap = np.where(observed, gap, 0.0)
+    return -gap.sum(-1) / margin
 
 
 def clearance_terms(margin: float = CLEARANCE_MARGIN) -> tuple[RewardTerm, RewardTerm]:
@@ -65,7 +72,8 @@ def clearance_terms(margin: float = CLEARANCE_MARGIN) -> tuple[RewardTerm, Rewar
                    0.0, lambda ctx: obstacle_clearance(ctx.sense["clearance"], ctx.config.robot_radius, m),
                    active=lambda cfg: cfg.rewards.clearance > 0),
         RewardTerm("agent_clearance", f"−Σ_j max(0, 2r + {m:g} m − d_ij) / {m:g} m", "1", "all",
-                   0.0, lambda ctx: agent_clearance(ctx.sense["dist"], ctx.config.robot_radius, m),
+                   0.0, lambda ctx: agent_clearance(ctx.sense["dist"], ctx.config.robot_radius, m,
+                                                    ctx.sense["desired"] > 0),  # δ_ij = 0: padding
                    active=lambda cfg: cfg.rewards.agent_clearance > 0),
     )
 

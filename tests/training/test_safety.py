@@ -59,3 +59,25 @@ def test_registering_is_idempotent_and_refuses_another_margin(registered):
     assert safety.register_clearance_terms() == registered
     with pytest.raises(ValueError, match="registered already"):
         safety.register_clearance_terms(margin=0.5)
+
+
+def test_agent_clearance_leaves_out_a_graphs_padded_slots(registered):
+    """A formation graph pads a robot's shorter row with itself (d = 0): not a contact."""
+    d = np.array([[[0.3, 0.0, 0.0]]])
+    np.testing.assert_allclose(safety.agent_clearance(d, 0.1, 0.2, np.array([[[True, False, False]]])),
+                               [[-0.5]], atol=1e-12)
+    cfg = make_config("LargeSwarm", n_agents=24, rewards={"agent_clearance": 1.0})
+    w = FormationWorld(cfg, 1, seed=0)
+    w.reset()
+    sense = w.sense()
+    assert np.any(sense["desired"] == 0)  # robots of degree < 6 have padded slots
+    # Spread the robots 1 m apart (the lattice itself, scaled): nobody is within 0.4 m of anyone.
+    pose = w.pose.copy()
+    pose[0, :, :2] = cfg.formation.coords * 3.0
+    w.set_state(pose=pose)
+    w.step(np.zeros((1, 24, 2), np.float32))
+    term = next(t for t in REWARD_TERMS if t.name == "agent_clearance")
+    from formation_env.core.rewards import RewardContext
+
+    ctx = RewardContext(cfg, w.pose, w.command, np.zeros((1, 24, 2)), w.sense(), True)
+    np.testing.assert_array_equal(term.compute(ctx), np.zeros((1, 24)))
