@@ -45,8 +45,10 @@ def run_model(run: str | Path, model: str = "best_model.zip") -> Path:
     p = Path(run)
     path = p if p.suffix == ".zip" else p / model
     if not path.is_file():
+        hint = (" (a run writes best_model.zip only for an evaluation that met its best_constraints; "
+                "--model final_model.zip scores the last one)" if p.is_dir() and model == "best_model.zip" else "")
         raise ValueError(f"No model {str(path)!r}; pass a run directory of formation-train (with {model}) "
-                         "or a model zip.")
+                         f"or a model zip{hint}.")
     return path
 
 
