@@ -18,7 +18,8 @@ COMPAT_TESTS := tests/core tests/baselines tests/hardening/test_validation.py \
 INTEG_VENV  ?= .venv-integrations
 INTEG_STAMP := $(INTEG_VENV)/.installed
 INTEG_TESTS := tests/integrations/test_ray_backend.py tests/integrations/test_ray_hook.py \
-               tests/integrations/test_rllib.py tests/integrations/test_torchrl.py
+               tests/integrations/test_rllib.py tests/integrations/test_torchrl.py \
+               tests/integrations/test_benchmarl_actor.py
 CPU_TORCH   := -c examples/constraints-cpu.txt
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1

@@ -11,6 +11,7 @@ interface of :class:`baselines._base.BatchPolicy` (``reset(seed=None)``,
 | ``"random"`` | :class:`baselines.RandomPolicy`, re-seeded from the episode's seed |
 | ``"path/to/model.zip"`` | a saved stable-baselines3 model, shared by all robots (see below) |
 | ``"rllib:<dir>"`` | an RLlib checkpoint (:mod:`formation_env.integrations.rllib_checkpoint`) |
+| ``"benchmarl:<dir>"`` | a BenchMARL actor exported by ``--export <dir>`` (:mod:`formation_env.integrations.benchmarl_actor`; weights only, scored at the settings it records) |
 | ``"zoo:<Variant>/<entry>/<seed>"`` | a model of the shipped zoo (:mod:`formation_env.zoo`); the benchmark expands ``zoo:<Variant>/<entry>`` into every seed |
 | ``"package.module:callable"`` | ``callable(config)`` → an object with ``reset`` and ``act_batch`` |
 | a name added with :func:`register_policy` | ``factory(config)`` |
@@ -49,8 +50,10 @@ BUILTIN = ("baseline", "zero", "random")
 _REGISTRY: dict[str, Callable] = {}
 # ``"<prefix>:<rest>"`` specs of plug-ins (imported by name, on use): a module with
 # ``load(rest, config)`` → policy and, for model files, ``model_path(rest)``, ``expand(spec)`` (one
-# spec → the specs of its rows) and ``label(spec)``.
-PREFIX_MODULES = {"rllib": "formation_env.integrations.rllib_checkpoint", "zoo": "formation_env.zoo"}
+# spec → the specs of its rows), ``label(spec)`` and ``settings(rest)`` (the settings it records, when
+# they are not in an SB3 sidecar next to ``model_path``).
+PREFIX_MODULES = {"rllib": "formation_env.integrations.rllib_checkpoint", "zoo": "formation_env.zoo",
+                  "benchmarl": "formation_env.integrations.benchmarl_actor"}
 
 
 def _plugin(spec):
@@ -165,8 +168,12 @@ def model_file(spec) -> Path | None:
 def recorded_settings(spec) -> dict | None:
     """The env settings a model records (its sidecar's ``settings``); None for a policy without.
 
-    A Python policy object can carry them as a ``settings`` dict attribute.
+    A Python policy object can carry them as a ``settings`` dict attribute; a plug-in, by its
+    ``settings(rest)``.
     """
+    mod = _plugin(spec)
+    if mod is not None and hasattr(mod, "settings"):
+        return mod.settings(spec.partition(":")[2])
     path = model_file(spec)
     if path is not None:
         if not path.is_file():

@@ -7,6 +7,7 @@ started with ``ray_cluster.run`` beside them.
 
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -32,3 +33,11 @@ def run_driver(cluster, args: list[str], timeout: float = 600):
     r = cluster.run([sys.executable, *args], timeout=timeout, cwd=ROOT)
     assert r.returncode == 0, (r.stdout[-1500:], r.stderr[-3000:])
     return r, json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def cli(args, env=None, timeout=300):
+    """``python ARGS`` from the repository root with this checkout first on the path (completed process)."""
+    env = dict(os.environ if env is None else env, MPLBACKEND="Agg", OMP_NUM_THREADS="1")
+    env["PYTHONPATH"] = str(ROOT)
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=timeout)

@@ -10,16 +10,9 @@ import pytest
 
 from formation_env.benchmark import benchmark
 
-from .conftest import ROOT, run_driver
+from .conftest import ROOT, cli, run_driver
 
 KW = dict(variants="Tracking,ObstacleTracking", episodes=3, horizon=40, progress=False)
-
-
-def cli(args, env=None, timeout=300):
-    env = dict(os.environ if env is None else env, MPLBACKEND="Agg", OMP_NUM_THREADS="1")
-    env["PYTHONPATH"] = str(ROOT)
-    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
-                          cwd=ROOT, timeout=timeout)
 
 
 def test_without_ray_the_flags_fail_with_one_line_naming_the_extra(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 
 from formation_env import make_config, make_parallel
 
-from .conftest import ROOT, run_driver
+from .conftest import ROOT, cli, run_driver
 
 pytest.importorskip("ray.rllib")
 EXAMPLE = str(ROOT / "examples" / "rllib_ppo.py")
@@ -78,8 +78,6 @@ def test_per_role_policies_train_and_their_checkpoint_is_a_benchmark_policy(ray_
             logits = ref.forward_inference({"obs": torch.from_numpy(obs[0, rows])})["action_dist_inputs"]
         np.testing.assert_array_equal(ours[0, rows], np.clip(logits[:, :2].numpy(), -1, 1))
     # … and through the benchmark CLI.
-    from .test_ray_backend import cli
-
     r = cli(["-m", "formation_env", "benchmark", "--policy", f"rllib:{ckpt}", "--variants", "Tracking",
              "--episodes", "2", "--horizon", "10", "--workers", "1", "--out", str(tmp_path / "b"),
              "--no-progress"])
