@@ -24,9 +24,8 @@ config.on_policy_n_envs_per_worker = 10
 config.on_policy_minibatch_size = 500
 config.evaluation = False
 config.loggers = ["csv"]
-settings = {"max_cycles": 100}
 experiment = Experiment(
-    task=FormationTask.ORIENTEDAGGREGATION.get_task(settings),
+    task=FormationTask.ORIENTEDAGGREGATION.get_task({"max_cycles": 100}),
     algorithm_config=MappoConfig.get_from_yaml(),
     model_config=MlpConfig.get_from_yaml(),
     critic_model_config=MlpConfig.get_from_yaml(),
@@ -35,5 +34,5 @@ experiment = Experiment(
 )
 experiment.run()
 print("mean return of the last batch:", experiment.mean_return)
-export_actor(experiment, "runs/benchmarl_mappo", settings)
+export_actor(experiment, "runs/benchmarl_mappo")  # records the task's settings (max_cycles 100)
 print("exported to runs/benchmarl_mappo: formation-env benchmark --policy benchmarl:runs/benchmarl_mappo")

@@ -175,12 +175,13 @@ def _mlp_layers(mlp) -> tuple[list, str]:
     return layers, act_name
 
 
-def export_actor(experiment, folder, overrides: dict, variant: str | None = None, training: dict | None = None,
-                 group: str = "robot"):
+def export_actor(experiment, folder, overrides: dict | None = None, variant: str | None = None,
+                 training: dict | None = None, group: str = "robot"):
     """Write the experiment's actor to ``folder`` (``actor.pt`` weights only + ``actor.json``); returns it.
 
-    ``overrides`` are the env settings the run trained at (the task config without ``render_mode``;
-    ``max_cycles``, ``substeps`` …): the benchmark scores the actor at them. The format is
+    ``overrides`` are the env settings the run trained at (default: the task's config, i.e. the
+    ``get_task(config)`` overrides, without ``render_mode``; ``max_cycles``, ``substeps`` …): the
+    benchmark scores the actor at them. The format is
     :mod:`formation_env.integrations.benchmarl_actor`'s; no code is pickled.
     """
     from pathlib import Path
@@ -203,7 +204,8 @@ def export_actor(experiment, folder, overrides: dict, variant: str | None = None
     low_t, high_t = (torch.as_tensor(x, dtype=torch.float32).reshape(-1, sizes[-1] // 2) for x in (low, high))
     if not (bool((low_t == low_t[0]).all()) and bool((high_t == high_t[0]).all())):
         raise ValueError("export_actor: the robots' action bounds differ; the export holds one [low, high].")
-    clean = {k: v for k, v in dict(overrides).items() if k != "render_mode"}
+    source = experiment.task.config if overrides is None else overrides
+    clean = {k: v for k, v in copy.deepcopy(dict(source)).items() if k != "render_mode"}
     meta = {
         "format": fmt.FORMAT, "version": fmt.VERSION,
         "network": {"sizes": sizes, "activation": act_name, "share_params": share, "n_agents": n_agents},

@@ -221,8 +221,9 @@ def test_a_relu_actor_exports_and_acts_as_benchmarl(tmp_path):
     from formation_env.integrations.benchmarl import export_actor
 
     exp = manual_experiment(tmp_path, True, torch.nn.ReLU)
-    folder = export_actor(exp, tmp_path / "relu", {"max_cycles": 30})
-    assert json.loads((folder / fmt.META).read_text())["network"]["activation"] == "relu"
+    folder = export_actor(exp, tmp_path / "relu")  # the settings: the task's config, without render_mode
+    meta = json.loads((folder / fmt.META).read_text())
+    assert meta["network"]["activation"] == "relu" and meta["settings"]["overrides"] == {"max_cycles": 30}
     td = rollout(exp, steps=10)
     ours = pol.load_policy(f"benchmarl:{folder}", make_config("OrientedAggregation", max_cycles=30)).act_batch(
         td["robot", "observation"].numpy())
