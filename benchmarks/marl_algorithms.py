@@ -24,7 +24,7 @@ count robot-decisions). Finished runs are kept: a re-run with the same ``--out``
 (from the measured frames/s) and stops a running one at that time.
 
     python benchmarks/marl_algorithms.py --probe 4096 --probe-only        # frames/s of this machine
-    python benchmarks/marl_algorithms.py --frames 98304 --seeds 0-2 --out runs/marl_algorithms \\
+    python benchmarks/marl_algorithms.py --frames 65536 --seeds 0-2 --out runs/marl_algorithms \\
         --compare "SB3 IPPO=/work/runs/ippo_oa/seed_0/best_model.zip,..." --compare "SB3 MAPPO=..."
 
 Needs the ``benchmarl`` and ``report`` extras (BenchMARL, TorchRL, rliable; SB3 for ``.zip`` models).
@@ -184,7 +184,7 @@ def main() -> int:
     from training.sweep import parse_seeds
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=98304, help="frames per run (multiple of 2048)")
+    p.add_argument("--frames", type=int, default=65536, help="frames per run (multiple of 2048)")
     p.add_argument("--seeds", default="0-2")
     p.add_argument("--algorithms", default="mappo,ippo")
     p.add_argument("--episodes", type=int, default=50, help="split episodes scored per run")
