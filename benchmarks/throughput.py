@@ -224,17 +224,20 @@ def vmas_batched(scenario: str, B: int, repeats, budget):
     return row("batched", name, B, N_SINGLE, measure(step, repeats, budget))
 
 
-def vecenv_batched(B: int, repeats, budget):
-    name = f"formation-env FormationVecEnv (SB3, {path_name()})"
+def vecenv_batched(B: int, repeats, budget, cfg=None, group="batched", label="SB3"):
+    """The training ``FormationVecEnv`` of ``cfg`` (default: the paper's N = 6 scene), B worlds."""
+    cfg = cfg or paper_config(N_SINGLE)
+    N = cfg.n_agents
+    name = f"formation-env FormationVecEnv ({label}, {path_name()})"
     try:
         from formation_env.vector import FormationVecEnv
 
-        env = FormationVecEnv(paper_config(N_SINGLE), n_envs=B, seed=0)
+        env = FormationVecEnv(cfg, n_envs=B, seed=0)
     except (ImportError, ValueError) as exc:
-        return missing("batched", name, B, N_SINGLE, f"not available: {exc}")
+        return missing(group, name, B, N, f"not available: {exc}")
     env.reset()
     rng = np.random.default_rng(0)
-    acts = rng.uniform(-1, 1, (8, B * N_SINGLE, 2)).astype(np.float32)
+    acts = rng.uniform(-1, 1, (8, B * N, 2)).astype(np.float32)
     k = [0]
 
     def step():
@@ -242,7 +245,7 @@ def vecenv_batched(B: int, repeats, budget):
         env.step_wait()
         k[0] += 1
 
-    return row("batched", name, B, N_SINGLE, measure(step, repeats, budget))
+    return row(group, name, B, N, measure(step, repeats, budget))
 
 
 def bare_kernel(B: int, N: int, repeats, budget):
@@ -307,26 +310,9 @@ def swarm_rows(repeats, budget):
         out.append(row("swarm", f"formation-env FormationWorld (HugeSwarm, {path_name()})", B,
                        huge.n_agents, measure(world_stepper(huge, B), max(1, repeats // 2), budget)))
     step_ms = out[0]["ms_per_step"]
-    try:
-        from formation_env.vector import FormationVecEnv
-
-        env = FormationVecEnv(large, n_envs=16, seed=0)
-        env.reset()
-        acts = np.random.default_rng(0).uniform(-1, 1, (8, 16 * large.n_agents, 2)).astype(np.float32)
-        k = [0]
-
-        def vec_step():
-            env.step_async(acts[k[0] % 8])
-            env.step_wait()
-            k[0] += 1
-
-        r = row("swarm", f"formation-env FormationVecEnv (LargeSwarm, {path_name()})", 16,
-                large.n_agents, measure(vec_step, max(1, repeats // 2), budget))
-        r["note"] = "agent-steps/s = training rows/s"
-        out.append(r)
-    except (ImportError, ValueError) as exc:
-        out.append(missing("swarm", "formation-env FormationVecEnv (LargeSwarm)", 16, large.n_agents,
-                           f"not available: {exc}"))
+    r = vecenv_batched(16, max(1, repeats // 2), budget, large, "swarm", "LargeSwarm")
+    r["note"] = r["note"] or "agent-steps/s = training rows/s"
+    out.append(r)
     world = FormationWorld(huge, 1, seed=0)
     world.reset()
     obs = world.observe()
