@@ -9,9 +9,11 @@ margin left, zero when a robot keeps ``margin`` beyond contact:
 |---|---|---|---|
 | ``clearance`` | −max(0, r + m − c_i) / m, c_i the distance from robot i's centre to the nearest obstacle | 1 (−1 at contact) | c_i ≥ r + m (no obstacles: always) |
 | ``agent_clearance`` | −Σ_j max(0, 2r + m − d_ij) / m over the robots i observes (not a formation graph's padded slots) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + m |
+| ``agent_proximity`` | ``agent_clearance`` with the wider margin :data:`PROXIMITY_MARGIN` (an earlier, gentler warning) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + 0.4 m |
 
 r is ``config.robot_radius`` [m], m = ``margin`` [m] (default
-:data:`CLEARANCE_MARGIN`). Both default to weight 0 and are computed only for
+:data:`CLEARANCE_MARGIN`; ``agent_proximity`` always uses :data:`PROXIMITY_MARGIN`, below
+the paper's smallest desired distance of 1 m minus 2r). Both default to weight 0 and are computed only for
 a config that weighs them (``active``), so registering them changes no
 existing reward.
 
@@ -34,8 +36,9 @@ import numpy as np
 
 from formation_env.core import REWARD_TERMS, RewardTerm, register_reward_term
 
-CLEARANCE_TERMS = ("clearance", "agent_clearance")
+CLEARANCE_TERMS = ("clearance", "agent_clearance", "agent_proximity")
 CLEARANCE_MARGIN = 0.2  # [m] distance beyond contact from which the penalty starts (2 robot radii)
+PROXIMITY_MARGIN = 0.4  # [m] agent_proximity's margin: zero from 0.6 m between centres (r = 0.1 m)
 
 
 def _check_margin(margin) -> float:
@@ -64,17 +67,22 @@ def agent_clearance(dist: np.ndarray, robot_radius: float, margin: float, observ
     return -gap.sum(-1) / margin
 
 
-def clearance_terms(margin: float = CLEARANCE_MARGIN) -> tuple[RewardTerm, RewardTerm]:
-    """The two :class:`RewardTerm`\\ s of the module table for ``margin`` [m] (weights 0)."""
+def _agent_term(name: str, m: float) -> RewardTerm:
+    return RewardTerm(name, f"−Σ_j max(0, 2r + {m:g} m − d_ij) / {m:g} m", "1", "all",
+                      0.0, lambda ctx: agent_clearance(ctx.sense["dist"], ctx.config.robot_radius, m,
+                                                       ctx.sense["desired"] > 0),  # δ_ij = 0: padding
+                      active=lambda cfg: getattr(cfg.rewards, name) > 0)
+
+
+def clearance_terms(margin: float = CLEARANCE_MARGIN) -> tuple[RewardTerm, ...]:
+    """The :class:`RewardTerm`\\ s of the module table, the first two for ``margin`` [m] (weights 0)."""
     m = _check_margin(margin)
     return (
         RewardTerm("clearance", f"−max(0, r + {m:g} m − nearest obstacle distance) / {m:g} m", "1", "all",
                    0.0, lambda ctx: obstacle_clearance(ctx.sense["clearance"], ctx.config.robot_radius, m),
                    active=lambda cfg: cfg.rewards.clearance > 0),
-        RewardTerm("agent_clearance", f"−Σ_j max(0, 2r + {m:g} m − d_ij) / {m:g} m", "1", "all",
-                   0.0, lambda ctx: agent_clearance(ctx.sense["dist"], ctx.config.robot_radius, m,
-                                                    ctx.sense["desired"] > 0),  # δ_ij = 0: padding
-                   active=lambda cfg: cfg.rewards.agent_clearance > 0),
+        _agent_term("agent_clearance", m),
+        _agent_term("agent_proximity", PROXIMITY_MARGIN),
     )
 
 

@@ -55,6 +55,23 @@ def test_registered_terms_are_computed_and_weighted(registered):
     np.testing.assert_allclose(res.rewards, res_plain.rewards + want_c + want_a, rtol=1e-9, atol=1e-12)
 
 
+def test_agent_proximity_is_the_wider_hinge(registered):
+    cfg = make_config("Tracking", rewards={"agent_clearance": 1.0, "agent_proximity": 1.0})
+    w = FormationWorld(cfg, 1, seed=0)
+    w.reset()
+    pose = w.pose.copy()
+    pose[0, :, 0] = 2.0 * np.arange(pose.shape[1])  # 2 m apart: no hinge is on
+    pose[0, :, 1] = 0.0
+    pose[0, 1, :2] = (0.5, 0.0)  # robots 0 and 1 0.5 m apart: inside 0.6 m, outside 0.4 m
+    w.set_state(pose=pose)
+    res = w.step(np.zeros((1, pose.shape[1], 2)))
+    d = w.sense()["dist"]
+    want = safety.agent_clearance(d, cfg.robot_radius, safety.PROXIMITY_MARGIN, w.sense()["desired"] > 0)
+    np.testing.assert_allclose(res.terms["agent_proximity"], want, rtol=1e-12)
+    assert want[0, 0] < 0 and want[0, 1] < 0 and np.all(want[0, 2:] == 0)
+    assert np.all(res.terms["agent_clearance"] == 0)
+
+
 def test_registering_is_idempotent_and_refuses_another_margin(registered):
     assert safety.register_clearance_terms() == registered
     with pytest.raises(ValueError, match="registered already"):
