@@ -647,8 +647,9 @@ def sense_sizes(B, N, M, O, computed):
 
 @njit(cache=_CACHE)
 def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_table, parts, part_mask,
-               appear_step, obs_noise, obs_drop, codes, anchored, fc, ic, arena, nbr, desired,
-               coords, weights, pre, alpha, obs_template, obs_bounds, obs_at, near, degree):
+               appear_step, obs_noise, obs_drop, codes, flags, rec, hits, fbuf, ibuf, obs, anchored,
+               fc, ic, arena, nbr, desired, coords, weights, pre, alpha, obs_template, obs_bounds,
+               obs_at, near, degree):
     """A whole step in one call: :func:`advance`, the neighbour search (``ic[I_NEIGHBOURS]``
     = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I_OBSERVE]``, :func:`observe`
     (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
@@ -658,33 +659,29 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
 
     With ``codes`` of length 0 the rewards and the observation are skipped (the caller
     computes numpy terms first and finishes with :func:`finish`).
-    Writes the new poses into ``pose``; returns ``ok, flags, rec, hits, fbuf, ibuf, obs``:
+    Writes the new poses into ``pose`` and the step's outputs into the arrays the caller
+    allocated (``StepPlan.outputs``: fresh ones each step, so a step's results stay valid
+    after the next); returns ``ok``, False when an action was NaN or infinite (then nothing
+    changed and the outputs are not written):
 
     | output | shape | |
     |---|---|---|
-    | ok | bool | False: an action was NaN or infinite, nothing changed |
     | flags | (3, B) bool | left the arena, terminated, truncated |
     | rec | (1 + T, B, N) | reward sum, then the weighted terms (:func:`rewards_into`) |
     | hits | (2, B, N) int64 | agent_hits, obstacle_hits |
     | fbuf, ibuf | flat float64, int64 | the rest of the sensing (:func:`sense_sizes`) |
-    | obs | (B, N, D) float32 | the next observation; (0, 0, 0) when skipped |
+    | obs | (B, N, D) float32 | the next observation (written only with ``codes``) |
 
-    Few, large outputs: each array handed back to Python costs about as much as the
-    arithmetic of a small step. The arguments from ``anchored`` on are the world's
-    constants (``StepPlan.consts``, one tuple); those before change between steps.
+    Outputs passed in, not returned: an array handed back to Python costs about as much
+    as the arithmetic of a small step, one allocated by the caller a fifth of that. The
+    arguments from ``anchored`` on are the world's constants (``StepPlan.consts``, one
+    tuple); those before change between steps.
     """
     B, N = pose.shape[0], pose.shape[1]
-    T = weights.shape[0]
     k = ic[I_NEIGHBOURS]
     computed = k > 0 and ic[I_GRAPH] == 0
     M = k if computed else nbr.shape[2]
     O = parts.shape[1] if ic[I_OBSTACLES] != 0 else 0
-    nf, ni = sense_sizes(B, N, M, O, computed)
-    rec = np.empty((1 + T, B, N))
-    hits = np.empty((2, B, N), np.int64)
-    fbuf = np.empty(nf)
-    ibuf = np.empty(ni, np.int64)
-    flags = np.zeros((3, B), np.bool_)
     BN = B * N
     o0 = BN * M * 2
     o1 = o0 + BN * M
@@ -704,9 +701,8 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     a = fbuf[o6:o7].reshape((B, N, 2))
     ok, outside = advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise,
                           arena, goal_table, a, goal)
-    obs = np.empty((0, 0, 0), np.float32)
     if not ok:
-        return ok, flags, rec, hits, fbuf, ibuf, obs
+        return ok
     active = np.empty((B, appear_step.shape[1]), np.bool_)
     for b in range(B):
         for o in range(appear_step.shape[1]):
@@ -730,20 +726,20 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
         flags[1, b] = outside[b] or hit
         flags[2, b] = cycles[b] >= ic[I_MAX_CYCLES] and not flags[1, b]
     if codes.shape[0] > 0:
-        obs = finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
-                     ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
-                     obs_at, obs_noise, obs_drop)
-    return ok, flags, rec, hits, fbuf, ibuf, obs
+        finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
+               ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
+               obs_at, obs_noise, obs_drop, obs)
+    return ok
 
 
 @njit(cache=_CACHE)
 def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits,
            ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
-           obs_drop):
+           obs_drop, obs):
     """The end of a step: :func:`rewards_into` ``rec`` and, with ``ic[I_OBSERVE]``,
-    :func:`observe` (sensor noise from ``obs_noise``, dropouts ``obs_drop``); returns the
-    observation ((0, 0, 0) when skipped)."""
-    B, N = pose.shape[0], pose.shape[1]
+    :func:`observe` into ``obs`` (B, N, D) (sensor noise from ``obs_noise``, dropouts
+    ``obs_drop``)."""
+    B = pose.shape[0]
     has_goal = ic[I_HAS_GOAL] != 0
     rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
                  fc[F_THETA_REF], alpha)
@@ -751,8 +747,6 @@ def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od
         tsec = np.empty(B)
         for b in range(B):
             tsec[b] = steps[b] * fc[F_DT]
-        return observe(np.empty((B, N, obs_template.shape[1]), np.float32), obs_template, pose,
-                       command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
-                       ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
-                       fc[F_SENSOR_NOISE], obs_drop)
-    return np.empty((0, 0, 0), np.float32)
+        observe(obs, obs_template, pose, command, others, nbr, desired, goal, has_goal, tsec,
+                nearest, od, ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
+                fc[F_SENSOR_NOISE], obs_drop)

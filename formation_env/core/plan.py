@@ -121,6 +121,9 @@ class StepPlan:
         self.sense_shape = (world.batch_size, world.n_agents, self.slots,
                             world.parts.shape[1] if world.n_obstacles else 0,
                             world._nbr_all, world._desired_all)
+        self.out_shapes = None  # the compiled step's output shapes, on its first step
+        self.entry = None  # the compiled step's entry point, and the state arrays it is bound to
+        self.bound = ()
 
     def fast(self) -> bool:
         """Whether a call runs compiled: numba is on (``accel``) and this plan allows it."""
@@ -195,10 +198,27 @@ class StepPlan:
                      else self.no_obs_noise)
         obs_drop = world._dropout(B) if self.dropout else self.no_drop
         kern = accel.kernels()
-        ok, flags, table, contacts, fbuf, ibuf, obs = kern.fused_step(
-            world.pose, a, world.command, world.steps, world.cycles, world.fail_step, noise,
-            goal_rows, world.parts, world.part_mask, world.appear_step, obs_noise, obs_drop,
-            self.call_codes, *self.consts)
+        shapes = self.out_shapes or self._out_shapes(world, kern)
+        # Fresh outputs each step (a StepResult stays valid after the next step).
+        flags = np.empty(shapes[0], np.bool_)
+        table = np.empty(shapes[1])
+        contacts = np.empty(shapes[2], np.int64)
+        fbuf = np.empty(shapes[3])
+        ibuf = np.empty(shapes[4], np.int64)
+        obs = np.empty(shapes[5], np.float32)
+        pose, command, steps, cycles, fail_step, parts, part_mask, appear_step = state = (
+            world.pose, world.command, world.steps, world.cycles, world.fail_step, world.parts,
+            world.part_mask, world.appear_step)
+        args = (pose, a, command, steps, cycles, fail_step, noise, goal_rows, parts, part_mask,
+                appear_step, obs_noise, obs_drop, self.call_codes, flags, table, contacts, fbuf,
+                ibuf, obs, *self.consts)
+        bound = self.bound
+        if bound and not self.late and pose is bound[0] and command is bound[1] \
+                and steps is bound[2] and cycles is bound[3] and fail_step is bound[4] \
+                and parts is bound[5] and part_mask is bound[6] and appear_step is bound[7]:
+            ok = self.entry(*args)
+        else:
+            ok = self._bind(kern.fused_step, state, args)
         if not ok:
             raise self.non_finite()
         record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, self.sense_shape))
@@ -210,20 +230,49 @@ class StepPlan:
             pre = np.zeros_like(self.pre)
             for k, t in self.numpy_terms:
                 pre[k] = self.weights[k] * t.compute(ctx)
-            obs = kern.finish(
+            kern.finish(
                 table, world.pose, world.command, world.steps, a, sense["goal"],
                 sense["neighbours"], sense["desired"], sense["others"], sense["nearest"],
                 sense["obstacle_dist"], contacts[1], contacts[0], sense["formation_error"],
                 self.fc, self.ic, self.weights, self.codes, pre, self.alpha, world._template,
-                world._bounds2, lay.kernel_starts, obs_noise, obs_drop)
+                world._bounds2, lay.kernel_starts, obs_noise, obs_drop, obs)
         # observe() hands this out once, while the sensing it was computed from is the cache.
-        world._ready_obs = (record, obs) if obs.shape[0] else None
+        world._ready_obs = (record, obs) if B else None
         return table, flags, contacts, record
+
+    def _out_shapes(self, world, kern) -> tuple:
+        """The shapes of a compiled step's outputs (``fused_step``'s table), made once."""
+        B, N, M, O = self.sense_shape[:4]
+        k = world.config.neighbours
+        nf, ni = kern.sense_sizes(B, N, M, O, k is not None and not world.graph)
+        self.out_shapes = ((3, B), (1 + len(self.names), B, N), (2, B, N), nf, ni,
+                           (B, N, world._template.shape[1]))
+        return self.out_shapes
+
+    def _bind(self, kernel, state: tuple, args: tuple):
+        """``kernel(*args)`` through numba's dispatcher, which checks every argument's type;
+        then binds ``self.entry``, the compiled entry point of the types seen, to the
+        world's ``state`` arrays.
+
+        The dispatcher types all 36 arguments on each call, a fifth of a small step. The
+        entry point skips that and trusts the types, so :meth:`step_compiled` calls it only
+        while every argument keeps its type: the world's state arrays (made once and written
+        in place; compared by identity with ``self.bound``), the plan's constants (a reset
+        calls :meth:`update`, which unbinds), and the arrays this plan makes fresh each step
+        with fixed dtypes and shapes. A goal row past the goal table (``late``) is a numpy
+        array of another origin: those steps take the dispatcher.
+        """
+        ok = kernel(*args)
+        if not self.late:
+            cres = kernel.overloads.get(tuple(kernel.typeof_pyval(x) for x in args))
+            self.entry, self.bound = (cres.entry_point, state) if cres is not None else (None, ())
+        return ok
 
     # ------------------------------------------------------------ pickling
     def __getstate__(self):
         # The term table holds functions: it is looked up again by name on unpickling.
         d = self.__dict__.copy()
+        d["entry"], d["bound"] = None, ()  # bound again by the first step after unpickling
         d["terms"] = tuple(t.name for t in self.terms)
         d["numpy_terms"] = [(k, t.name) for k, t in self.numpy_terms]
         return d

@@ -200,15 +200,16 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self._last_obs = obs
         self._record_frame()
         agents = self.agents
-        # Every per-agent value comes from a few arrays converted once (``tolist``), not from
-        # N·(terms + 4) numpy scalar conversions; agents are always all N (they end together).
-        left, term, trunc = res.flags[:, 0].tolist()
-        cols = res.table[:, 0].tolist()  # the reward sum, then one list per term: N values each
-        hits = res.contacts[:, 0].tolist()
-        infos = self._infos(agents, cols, hits[0], hits[1], self.world.fail_step[0].tolist(),
-                            int(self.world.steps[0]), left)
+        # Every per-agent value comes from a few arrays converted once (``tolist``, of the
+        # whole B = 1 array: no views), not from N·(terms + 4) numpy scalar conversions;
+        # agents are always all N (they end together).
+        (left,), (term,), (trunc,) = res.flags.tolist()
+        cols = res.table.tolist()  # [[sum over N]], then [[term over N]] per term
+        world = self.world
+        infos = self._infos(agents, cols, res.contacts.tolist(), world.fail_step.tolist(),
+                            world.steps.tolist()[0], left)
         observations = dict(zip(agents, obs))  # (D,) views of the one observation array
-        rewards = dict(zip(agents, cols[0]))
+        rewards = dict(zip(agents, cols[0][0]))
         terminations = dict.fromkeys(agents, term)
         truncations = dict.fromkeys(agents, trunc)
         if term or trunc:
@@ -250,22 +251,24 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
 
 @functools.lru_cache(maxsize=16)
 def _info_dicts(names: tuple[str, ...]):
-    """``(agents, cols, agent_hits, obstacle_hits, fail_step, now, left) -> {agent: info}``
-    for these reward term names, as one comprehension of dict displays.
+    """``(agents, cols, hits, fail_step, now, left) -> {agent: info}`` for these reward term
+    names, as one comprehension of dict displays.
 
     A display (``{"formation": t0, ...}``) builds each dict about twice as fast as
     ``dict(zip(names, values))``; the function is made once per tuple of names (the
-    reward table's), with the names as string literals. ``cols`` is the step's reward
-    table as lists: the sum, then one list per term.
+    reward table's), with the names as string literals. The arrays come as ``tolist()``
+    of the B = 1 world's: ``cols`` the step's reward table (1 + T, 1, N) (the sum, then
+    the terms), ``hits`` its contacts (2, 1, N), ``fail_step`` (1, N).
     """
     args = ", ".join(f"t{k}" for k in range(len(names)))
     terms = ", ".join(f"{n!r}: t{k}" for k, n in enumerate(names))
+    columns = "".join(f"cols[{1 + k}][0], " for k in range(len(names)))
     scope: dict = {}
-    exec("def make(agents, cols, agent_hits, obstacle_hits, fail_step, now, left):\n"
+    exec("def make(agents, cols, hits, fail_step, now, left):\n"
          f"    return {{a: {{'reward_terms': {{{terms}}}, 'agent_contacts': h, "
          "'obstacle_contacts': o, 'failed': f <= now, 'left_arena': left}\n"
-         f"            for a, {args}, h, o, f in zip(agents, *cols[1:], agent_hits, "
-         "obstacle_hits, fail_step)}", scope)
+         f"            for a, {args}{',' if names else ''} h, o, f in zip(agents, {columns}"
+         "hits[0][0], hits[1][0], fail_step[0])}", scope)
     return scope["make"]
 
 
