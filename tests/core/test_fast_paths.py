@@ -181,3 +181,51 @@ def test_parallel_fast_action_path_still_names_the_bad_agent(bad, match):
     with pytest.raises(ValueError, match=match) as err:
         env.step(act)
     assert "robot_2" in str(err.value)
+
+
+# ------------------------------------------------------- the compiled entry point
+def _twins(variant="ObstacleTracking", B=2):
+    from formation_env import make_config
+
+    cfg = make_config(variant)
+    worlds = [FormationWorld(cfg, B, seed=5) for _ in range(2)]
+    for w in worlds:
+        w.reset()
+    return worlds
+
+
+def test_a_steps_outputs_stay_valid_after_the_next_step():
+    """The plan hands each step fresh output arrays: an earlier StepResult is not overwritten."""
+    w, _ = _twins()
+    rng = np.random.default_rng(0)
+    first = w.step(rng.uniform(-1, 1, (2, 6, 2)))
+    kept = (first.table.copy(), first.flags.copy(), first.contacts.copy(),
+            {k: v.copy() for k, v in first.sense.items()})
+    w.step(rng.uniform(-1, 1, (2, 6, 2)))
+    np.testing.assert_array_equal(first.table, kept[0])
+    np.testing.assert_array_equal(first.flags, kept[1])
+    np.testing.assert_array_equal(first.contacts, kept[2])
+    for k, v in first.sense.items():
+        np.testing.assert_array_equal(v, kept[3][k])
+
+
+def test_a_replaced_state_array_is_stepped_through_the_dispatcher():
+    """The entry point is bound to the world's arrays; a world whose ``pose`` was replaced
+    (here by a Fortran-ordered copy, another numba type) steps exactly as its twin."""
+    from formation_env.core import accel
+
+    if not accel.numba_enabled():
+        pytest.skip("numba is off: no compiled step to bind")
+    a, b = _twins()
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(-1, 1, (6, 2, 6, 2))
+    for act in acts[:2]:
+        a.step(act), b.step(act)
+    assert a.plan.entry is not None and a.plan.bound[0] is a.pose
+    b.pose = np.asfortranarray(b.pose)
+    for act in acts[2:]:
+        ra, rb = a.step(act), b.step(act)
+        np.testing.assert_array_equal(ra.table, rb.table)
+        np.testing.assert_array_equal(a.observe(), b.observe())
+    np.testing.assert_array_equal(a.pose, b.pose)
+    assert b.plan.bound[0] is b.pose
