@@ -13,7 +13,7 @@ and are pooled (mean and max over robots, max over valid obstacle slots):
 
 | part | per item | pooled |
 |---|---|---|
-| other robot j | unit bearing (2), log(1 + d_ij), d_ij − δ_ij (clipped to ±2 m), exp(−(d_ij − 2r) / 0.1 m) | mean ‖ max of φ (``hidden``) |
+| other robot j | unit bearing (2), log(1 + d_ij), d_ij − δ_ij (clipped to ±2 m), exp(−(d_ij − 2r) / 0.1 m), δ_ij > 0; with a ``velocities`` field (``observe_velocities``) also v_j − v_i in the own frame (2) and the closing speed −u_ij · (v_j − v_i) [m/s] | mean ‖ max of φ (``hidden``) |
 | obstacle slot k | unit bearing (2), log(1 + d_k), exp(−(d_k − r) / 0.1 m), valid | max over valid slots of ψ (``hidden``) |
 | own | heading (cos, sin), last command over its bound (v / v_limit, ω / ω_limit), leader and goal in the own frame (unit bearing, log(1 + distance)), cos / sin of the desired bearing, θ_ref − θ as (cos, sin) and whether θ_ref is set, is_leader | as is |
 
@@ -63,7 +63,8 @@ def _formation_class():
             super().__init__(observation_space, features_dim=2 * hidden + hidden + n_own)
             self.r = float(robot_radius)
             self.register_buffer("cmd_scale", torch.as_tensor([float(x) for x in command_scale]), persistent=False)
-            self.phi = mlp(6, hidden)
+            self.velocities = "velocities" in self.layout.slices
+            self.phi = mlp(9 if self.velocities else 6, hidden)
             self.psi = mlp(5, hidden)
             self.slices = self.layout.slices
 
@@ -83,8 +84,12 @@ def _formation_class():
             others = body(self.field(obs, "others").reshape(B, -1, 2))
             u, d = polar(others)
             delta = self.field(obs, "desired_distances").reshape(B, -1, 1)
-            per = torch.cat((u, torch.log1p(d), (d - delta).clamp(-2.0, 2.0),
-                             torch.exp(-(d - 2 * self.r).clamp_min(0.0) / 0.1), (delta > 0).float()), -1)
+            parts = [u, torch.log1p(d), (d - delta).clamp(-2.0, 2.0),
+                     torch.exp(-(d - 2 * self.r).clamp_min(0.0) / 0.1), (delta > 0).float()]
+            if self.velocities:  # relative velocity in the own frame, and the closing speed
+                vel = body(self.field(obs, "velocities").reshape(B, -1, 2))
+                parts += [vel, -(u * vel).sum(-1, keepdim=True)]
+            per = torch.cat(parts, -1)
             f = self.phi(per)
             if "valid" in self.slices:  # padding and dropped-out slots do not count
                 ok = self.field(obs, "valid").reshape(B, -1, 1)

@@ -420,6 +420,7 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     position (B, N, 2), others (B, N, 2M), leader (B, N, 2), goal (B, N, 2), obstacles
     (B, N, K, 2). ``drop`` (B, N, M) bool, or (0, 0, 0): the slots whose observation
     dropped out (``others`` (0, 0) after the noise, ``valid`` at ``at[10]`` set to 0).
+    ``at[11]``: the observed robots' velocities relative to the agent's (``velocities``).
     Each row is assembled in float64, rounded to float32 and clipped to the (float32)
     ``bounds`` (2, D): numpy's order.
     """
@@ -431,7 +432,7 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     row = np.empty(D)
     a_pos, a_head, a_cmd, a_oth, a_lead, a_des, a_ids, a_obs, a_goal, a_time = (
         at[0], at[1], at[2], at[3], at[4], at[5], at[6], at[7], at[8], at[9])
-    a_valid = at[10]
+    a_valid, a_vel = at[10], at[11]
     dropping = drop.shape[0] > 0
     write_neighbours = a_ids >= 0
     noisy = sigma > 0.0
@@ -469,10 +470,18 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
                 else:
                     row[a_oth + 2 * m] = others[b, i, m, 0]
                     row[a_oth + 2 * m + 1] = others[b, i, m, 1]
+                if a_vel >= 0:  # v_j − v_i, v = command v · (cos θ, sin θ)
+                    j = nbr[nb, i, m]
+                    vi, vj = command[b, i, 0], command[b, j, 0]
+                    row[a_vel + 2 * m] = vj * math.cos(pose[b, j, 2]) - vi * math.cos(th)
+                    row[a_vel + 2 * m + 1] = vj * math.sin(pose[b, j, 2]) - vi * math.sin(th)
                 if dropping and drop[b, i, m]:
                     row[a_oth + 2 * m] = 0.0
                     row[a_oth + 2 * m + 1] = 0.0
                     row[a_valid + m] = 0.0
+                    if a_vel >= 0:
+                        row[a_vel + 2 * m] = 0.0
+                        row[a_vel + 2 * m + 1] = 0.0
             lx = pose[b, 0, 0] - px
             ly = pose[b, 0, 1] - py
             if noisy:

@@ -100,6 +100,7 @@ class FormationConfig:
     | obstacle_slots | observed obstacles per agent (nearest first, padded) | 4 |
     | neighbours | None: every agent observes all N−1 others (the paper); k: only its k nearest others (large swarms). With a formation graph (``formation.edges``) the observed others are the graph neighbours and k only limits contact sensing to the k nearest | count, None |
     | dropout | probability p that an agent's observation of another robot (a neighbour slot) drops out, per agent, slot and observation; a dropped slot reads (0, 0) with ``valid`` 0 (the ``leader`` offset, the leader's broadcast, is not dropped; sensing, rewards and metrics are unaffected); drawn from the world's generator | 1, 0 |
+    | observe_velocities | add a ``velocities`` observation field: v_j − v_i, each observed robot's world-frame velocity (from its last applied command) less the agent's own, with the ``others`` slots (unicycles only) | False |
     | robot_radius | robots are discs of this radius for collisions | m, 0.1 |
     | arena_center, arena_half_size | leaving this square ends the episode | m |
     | spawn_center, spawn_half_extent | initial positions uniform in this square | m |
@@ -132,6 +133,7 @@ class FormationConfig:
     obstacle_slots: int = 4
     neighbours: int | None = None
     dropout: float = 0.0
+    observe_velocities: bool = False
     robot_radius: float = 0.1
     arena_center: tuple[float, float] = (0.0, 0.0)
     arena_half_size: float = 15.0
@@ -174,6 +176,11 @@ class FormationConfig:
         put("substeps", check_int(own, "substeps", self.substeps, low=1, high=10_000))
         put("max_cycles", check_int(own, "max_cycles", self.max_cycles, low=1, high=1 << 40))
         put("obstacle_slots", check_int(own, "obstacle_slots", self.obstacle_slots, low=1, high=1024))
+        if not isinstance(self.observe_velocities, bool):
+            raise ValueError(f"{own}.observe_velocities must be True or False, got {self.observe_velocities!r}.")
+        if self.observe_velocities and self.dynamics != "unicycle":
+            raise ValueError(f"{own}.observe_velocities is implemented for unicycles only, got dynamics "
+                             f"{self.dynamics!r}; set observe_velocities=False.")
         if self.dropout >= 1.0:
             raise ValueError(f"{own}.dropout must be a probability in [0, 1), got {self.dropout!r}; "
                              "with 1 no other robot is ever observed.")

@@ -170,6 +170,21 @@ def dropout_mask(rng, config, layout, B: int) -> np.ndarray | None:
     return rng.random((B, layout.n_agents, layout.observed_agents)) < config.dropout
 
 
+def _has_velocities(lay) -> bool:
+    return lay.velocities
+
+
+def _velocities(ctx: ObsContext):
+    """(B, N, 2M) v_j − v_i for the observed slots; v = command v · (cos θ, sin θ) [m/s]."""
+    B, N = ctx.pose.shape[:2]
+    th = ctx.pose[..., 2]
+    vel = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2)
+    nbr = ctx.sense["neighbours"]
+    nbr = np.broadcast_to(nbr, (B,) + nbr.shape[1:])
+    rel = np.take_along_axis(vel[:, None, :, :], nbr[..., None], 2) - vel[:, :, None, :]
+    return rel.reshape(B, N, -1)
+
+
 def _desired_fill(ctx):
     if ctx.config.neighbours is None or not ctx.config.formation.complete:
         return None  # all pairs or the graph: constant, in the template
@@ -204,6 +219,11 @@ OBSERVATION_FIELDS: list[ObsField] = [
              lambda lay: "1 where that slot holds an observed agent, 0 for padding or a dropout "
                          "(then its others entry is (0, 0))", "1",
              lambda cfg: (0.0, 1.0), const=_valid_const, kernel=10, present=_has_validity),
+    ObsField("velocities", (0, 2, 0),
+             lambda lay: f"v_j − v_i for {_who(lay)}: world-frame velocities from the last applied "
+                         "commands ((0, 0) for padding or a dropout)", "m/s",
+             lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_velocities, kernel=11,
+             present=_has_velocities),
     ObsField("bearing", (1, 0, 0), lambda lay: "α_i1, desired bearing to the leader (0 for the leader)",
              "rad", lambda cfg: (-np.pi, np.pi), const=lambda cfg: cfg.formation.bearings[:, None]),
     ObsField("theta_ref", (2, 0, 0), lambda lay: "cos θ_ref, sin θ_ref; (0, 0) when not controlled",
@@ -223,7 +243,7 @@ OBSERVATION_FIELDS: list[ObsField] = [
              fill=lambda ctx: ctx.tsec[:, None, None] * np.ones(ctx.pose.shape[:2] + (1,)),
              kernel=9),
 ]
-_N_KERNEL_FIELDS = 11
+_N_KERNEL_FIELDS = 12
 # How a field's noise is applied: value + σ·z unless a field says otherwise.
 _NOISE_RULES = {"obstacles": _obstacle_noise}
 
@@ -242,6 +262,8 @@ class ObservationLayout:
     them; padding: the agent itself, δ = 0), whatever ``neighbours`` is. ``validity``
     adds a ``valid`` flag per slot: 0 for padding and, with ``dropout`` > 0, for a slot
     whose observation dropped out this step (its ``others`` entry then reads (0, 0)).
+    ``velocities`` (the config's ``observe_velocities``) adds the observed robots'
+    velocities relative to the agent's, slot by slot.
     """
 
     n_agents: int
@@ -249,6 +271,7 @@ class ObservationLayout:
     neighbours: int | None = None
     graph_slots: int | None = None
     validity: bool = False
+    velocities: bool = False
 
     @classmethod
     def from_config(cls, config) -> ObservationLayout:
@@ -256,7 +279,7 @@ class ObservationLayout:
         f = config.formation
         slots = None if f.complete else int(f.neighbour_table()[0].shape[1])
         return cls(config.n_agents, config.obstacle_slots, config.neighbours, slots,
-                   slots is not None or config.dropout > 0)
+                   slots is not None or config.dropout > 0, config.observe_velocities)
 
     @property
     def observed_agents(self) -> int:
@@ -303,7 +326,7 @@ class ObservationLayout:
 
     @functools.cached_property
     def kernel_starts(self) -> np.ndarray:
-        """(11,) int64 start of each field the compiled kernel writes (−1: absent)."""
+        """(12,) int64 start of each field the compiled kernel writes (−1: absent)."""
         at = np.full(_N_KERNEL_FIELDS, -1, np.int64)
         for f in self.entries:
             if f.kernel >= 0:
@@ -324,7 +347,7 @@ class ObservationLayout:
         out = {}
         for name, s in self.slices.items():
             v = obs[..., s]
-            if name == "others":
+            if name in ("others", "velocities"):
                 v = v.reshape(obs.shape[:-1] + (self.observed_agents, 2))
             elif name == "obstacles":
                 v = v.reshape(obs.shape[:-1] + (self.obstacle_slots, 3))
@@ -337,7 +360,7 @@ class ObservationLayout:
     def __getstate__(self):  # the cached field entries hold functions: rebuilt on demand
         return {k: v for k, v in self.__dict__.items() if k in ("n_agents", "obstacle_slots",
                                                                 "neighbours", "graph_slots",
-                                                                "validity")}
+                                                                "validity", "velocities")}
 
     def __setstate__(self, d):
         self.__dict__.update(d)
@@ -415,6 +438,9 @@ def numpy_observe(ctx: ObsContext, template, bounds, rng) -> np.ndarray:
         values["others"] = np.where(drop[..., None], 0.0,
                                     values["others"].reshape(B, N, -1, 2)).reshape(B, N, -1)
         values["valid"] = np.where(drop, 0.0, obs[..., lay.slices["valid"]])
+        if "velocities" in values:
+            values["velocities"] = np.where(drop[..., None], 0.0,
+                                            values["velocities"].reshape(B, N, -1, 2)).reshape(B, N, -1)
     for name, v in values.items():
         if v is not None:
             obs[..., lay.slices[name]] = v

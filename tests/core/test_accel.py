@@ -296,3 +296,35 @@ def test_numba_path_is_bit_identical_on_the_large_graph_variants(variant, B, ste
     cfg = VARIANTS[variant](max_cycles=5, neighbours=None, dropout=0.1)
     for out in _step_both(cfg, B=1, steps=2):
         _assert_same(*out)
+
+
+@pytest.mark.parametrize("variant, kw", [("Tracking", {}), ("LossyComms", {}), ("NoisyTracking", {}),
+                                         ("LargeSwarm", {"n_agents": 24}), ("Swarm", {})])
+def test_observed_velocities_are_the_same_on_both_paths(variant, kw, restore_switch):
+    """``observe_velocities``: all others, dropouts, sensor noise, a graph, neighbour mode."""
+    from formation_env import make_config
+
+    cfg = make_config(variant, observe_velocities=True, max_cycles=30, **kw)
+    for out in _step_both(cfg, B=2, steps=12):
+        _assert_same(*out)
+
+
+def test_observed_velocities_are_v_j_minus_v_i():
+    from formation_env import make_config
+
+    cfg = make_config("Tracking", observe_velocities=True)
+    w = FormationWorld(cfg, 1, seed=2)
+    w.reset()
+    w.step(np.random.default_rng(0).uniform(-1, 1, (1, 6, 2)))
+    lay = w.layout
+    obs = lay.unpack(w.observe())
+    th, v = w.pose[0, :, 2], w.command[0, :, 0]
+    vel = v[:, None] * np.stack([np.cos(th), np.sin(th)], -1)
+    for i in range(6):
+        others = [j for j in range(6) if j != i]
+        np.testing.assert_allclose(obs["velocities"][0, i], vel[others] - vel[i], atol=1e-5)
+    assert lay.size == ObservationLayout.from_config(make_config("Tracking")).size + 2 * 5
+    with pytest.raises(ValueError, match="observe_velocities"):
+        make_config("Tracking", observe_velocities=1)
+    with pytest.raises(ValueError, match="unicycles only"):
+        make_config("Tracking", observe_velocities=True, dynamics="holonomic")

@@ -286,8 +286,10 @@ def test_set_parses_exponent_numbers_without_a_dot():
     assert parse_override("best_constraints={final_distance_error: 1.0}")[1] == {"final_distance_error": 1.0}
 
 
-def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path):
-    """A ``formation`` extractor model: the safe load acts exactly like the model, and at another N."""
+@pytest.mark.parametrize("extra", [{}, {"observe_velocities": True}], ids=["positions", "velocities"])
+def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path, extra):
+    """A ``formation`` extractor model: the safe load acts exactly like the model, and at another N
+    (with the ``velocities`` field, the per-robot network reads them too)."""
     import torch
 
     from formation_env import make_config
@@ -296,8 +298,10 @@ def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path):
     from training.train import save_model
 
     r = tiny("ObstacleTracking", extractor="formation", extractor_hidden=8, total_timesteps=1, eval_freq=0,
-             checkpoint_freq=0, env_overrides={"max_cycles": 20}, eval_overrides={"max_cycles": 20})
+             checkpoint_freq=0, env_overrides={"max_cycles": 20, **extra},
+             eval_overrides={"max_cycles": 20, **extra})
     model = make_model(r, make_env(r))
+    assert model.policy.features_extractor.phi[0].in_features == (9 if extra else 6)
     with torch.no_grad():
         for p in model.policy.parameters():
             p.add_(0.1 * torch.randn_like(p))
@@ -311,7 +315,7 @@ def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path):
     want, _ = model.predict(obs.reshape(-1, obs.shape[-1]), deterministic=True)
     got = load_policy(str(path), cfg).act_batch(obs)
     np.testing.assert_array_equal(got.reshape(want.shape), want)
-    big = make_config("Swarm", max_cycles=5)  # N = 24: the same weights act
+    big = make_config("Swarm", max_cycles=5, **extra)  # N = 24: the same weights act
     w24 = FormationWorld(big, 1, seed=0)
     w24.reset()
     act = load_policy(str(path), big).act_batch(w24.observe())
