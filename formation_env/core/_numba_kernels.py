@@ -297,7 +297,9 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
 (F_V_LIMIT, F_OMEGA_LIMIT, F_DT, F_OFFSET, F_RADIUS, F_SENSING, F_ACT_NOISE, F_SENSOR_NOISE,
  F_THETA_REF) = range(9)
 (I_SUBSTEPS, I_MODEL, I_SLOTS, I_NEIGHBOURS, I_OBSTACLES, I_HAS_GOAL, I_GOAL_GIVEN, I_ANCHORED,
- I_OBSERVE, I_TERMINATE, I_MAX_CYCLES, I_GRAPH) = range(12)
+ I_OBSERVE, I_TERMINATE, I_MAX_CYCLES, I_GRAPH, I_SENSE) = range(13)
+# ic[I_SENSE:I_SENSE + 8]: where dist, nearest, … begin in fused_step's flat sensing buffer
+# (plan.sense_buffer, the one table of that layout).
 
 
 @njit(cache=_CACHE)
@@ -640,21 +642,6 @@ def nearest_neighbours_into(pose, k, coords, nbr, desired):
 
 
 @njit(cache=_CACHE)
-def sense_sizes(B, N, M, O, computed):
-    """Lengths of the flat float64 and int64 buffers of :func:`fused_step`'s sensing.
-
-    ``fbuf`` holds, one after the other (C order): others (B, N, M, 2), dist (B, N, M),
-    nearest (B, N, O, 2), obstacle_dist (B, N, O), clearance (B, N), formation_error
-    (B, N), goal (B, 2), the clipped action (B, N, 2) and, when the step searched the
-    neighbours (``computed``), desired (B, N, M); ``ibuf`` holds the searched
-    neighbours (B, N, M) (empty otherwise). ``plan.sense_views`` reads them back.
-    """
-    BN = B * N
-    nf = BN * M * 3 + BN * O * 3 + 2 * BN + 2 * B + 2 * BN + (BN * M if computed else 0)
-    return nf, (BN * M if computed else 0)
-
-
-@njit(cache=_CACHE)
 def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_table, parts, part_mask,
                appear_step, obs_noise, obs_drop, codes, flags, rec, hits, fbuf, ibuf, obs, anchored,
                fc, ic, arena, nbr, desired, coords, weights, pre, alpha, obs_template, obs_bounds,
@@ -678,7 +665,7 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     | flags | (3, B) bool | left the arena, terminated, truncated |
     | rec | (1 + T, B, N) | reward sum, then the weighted terms (:func:`rewards_into`) |
     | hits | (2, B, N) int64 | agent_hits, obstacle_hits |
-    | fbuf, ibuf | flat float64, int64 | the rest of the sensing (:func:`sense_sizes`) |
+    | fbuf, ibuf | flat float64, int64 | the rest of the sensing (``plan.sense_buffer``; its starts in ``ic[I_SENSE:]``) |
     | obs | (B, N, D) float32 | the next observation (written only with ``codes``) |
 
     Outputs passed in, not returned: an array handed back to Python costs about as much
@@ -691,15 +678,9 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     computed = k > 0 and ic[I_GRAPH] == 0
     M = k if computed else nbr.shape[2]
     O = parts.shape[1] if ic[I_OBSTACLES] != 0 else 0
-    BN = B * N
-    o0 = BN * M * 2
-    o1 = o0 + BN * M
-    o2 = o1 + BN * O * 2
-    o3 = o2 + BN * O
-    o4 = o3 + BN
-    o5 = o4 + BN
-    o6 = o5 + 2 * B
-    o7 = o6 + 2 * BN
+    o0, o1, o2, o3, o4, o5, o6, o7 = (ic[I_SENSE], ic[I_SENSE + 1], ic[I_SENSE + 2],
+                                      ic[I_SENSE + 3], ic[I_SENSE + 4], ic[I_SENSE + 5],
+                                      ic[I_SENSE + 6], ic[I_SENSE + 7])
     others = fbuf[:o0].reshape((B, N, M, 2))
     dist = fbuf[o0:o1].reshape((B, N, M))
     nearest = fbuf[o1:o2].reshape((B, N, O, 2))

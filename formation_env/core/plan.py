@@ -24,7 +24,7 @@ class SenseRecord:
     """The sensing of one state (:mod:`~formation_env.core.sensing`'s dict), made on first use.
 
     A compiled step hands its sensing back as two flat buffers
-    (``_numba_kernels.sense_sizes``); the dict of views into them is built only when
+    (:func:`sense_buffer`); the dict of views into them is built only when
     someone asks (``world.sense()``, ``StepResult.sense``), so a step whose caller
     reads only rewards, contacts and observations never pays for it.
     """
@@ -40,26 +40,37 @@ class SenseRecord:
         return self._dict
 
 
-def sense_views(fbuf, ibuf, hits, shape):
-    """(sense dict, clipped action) read from a compiled step's buffers (the layout of
-    ``_numba_kernels.sense_sizes``); ``shape`` = (B, N, M, O, nbr, desired) with the
-    world's slots ``nbr``/``desired``, used unless the step searched the neighbours
-    (``ibuf`` not empty)."""
-    B, N, M, O, nbr, desired = shape
-    BN, at = B * N, 0
-    out = []
-    for shape in ((B, N, M, 2), (B, N, M), (B, N, O, 2), (B, N, O), (B, N), (B, N), (B, 2),
-                  (B, N, 2)):
-        n = int(np.prod(shape))
-        out.append(fbuf[at:at + n].reshape(shape))
-        at += n
-    others, dist, nearest, od, clearance, ferr, goal, a = out
+def sense_buffer(B: int, N: int, M: int, O: int, computed: bool) -> tuple[tuple, np.ndarray]:
+    """The layout of a compiled step's flat float64 sensing buffer, the one table that the
+    kernel (which writes it) and :func:`sense_views` (which reads it) both use.
+
+    Returns ``(names and shapes, starts)``: the quantities one after the other (C order),
+    and ``starts`` (len + 1,) int64, where each begins and the buffer's length. The last,
+    ``desired``, is there only when the step searched the neighbours (``computed``); the
+    searched neighbours themselves go into the int64 buffer, (B, N, M).
+    """
+    fields = [("others", (B, N, M, 2)), ("dist", (B, N, M)), ("nearest", (B, N, O, 2)),
+              ("obstacle_dist", (B, N, O)), ("clearance", (B, N)), ("formation_error", (B, N)),
+              ("goal", (B, 2)), ("action", (B, N, 2))]
+    if computed:
+        fields.append(("desired", (B, N, M)))
+    starts = np.cumsum([0] + [int(np.prod(shape)) for _, shape in fields], dtype=np.int64)
+    return tuple(fields), starts
+
+
+def sense_views(fbuf, ibuf, hits, layout):
+    """(sense dict, clipped action) read from a compiled step's buffers; ``layout`` =
+    (:func:`sense_buffer`'s fields and starts, the world's slots ``nbr``/``desired``), the
+    slots used unless the step searched the neighbours (``ibuf`` not empty)."""
+    fields, starts, nbr, desired = layout
+    d = {name: fbuf[starts[k]:starts[k + 1]].reshape(shape) for k, (name, shape) in enumerate(fields)}
     if ibuf.shape[0]:
-        nbr, desired = ibuf.reshape(B, N, M), fbuf[at:at + BN * M].reshape(B, N, M)
-    return {"others": others, "dist": dist, "neighbours": nbr, "desired": desired,
-            "formation_error": ferr, "nearest": nearest, "obstacle_dist": od,
-            "obstacle_hits": hits[1], "agent_hits": hits[0], "clearance": clearance,
-            "goal": goal}, a
+        nbr = ibuf.reshape(fields[-1][1])
+    else:
+        d["desired"] = desired
+    a = d.pop("action")
+    d.update(neighbours=nbr, obstacle_hits=hits[1], agent_hits=hits[0])
+    return d, a
 
 
 class StepPlan:
@@ -105,11 +116,16 @@ class StepPlan:
         cfg, goal = world.config, world._goal
         has_goal = goal is not None
         self.goal_given = has_goal and not goal.complete  # the kernel's I_GOAL_GIVEN
+        B, N = world.batch_size, world.n_agents
+        computed = cfg.neighbours is not None and not world.graph  # the step searches them
+        fields, starts = sense_buffer(B, N, self.slots, world.parts.shape[1] if world.n_obstacles
+                                      else 0, computed)
+        # Then the sensing buffer's starts from dist on (the kernel's I_SENSE, …).
         self.ic = np.array([
             cfg.substeps, world.model.kernel, cfg.obstacle_slots, cfg.neighbours or 0,
             int(bool(world.n_obstacles)), int(has_goal), int(self.goal_given),
             int(bool(cfg.anchored)), 1, int(cfg.terminate_on_collision),
-            cfg.max_cycles, int(world.graph)], np.int64)
+            cfg.max_cycles, int(world.graph), *starts[1:9]], np.int64)
         self.goal_rows = goal.table if has_goal else np.zeros((1, 2))
         self.late = None  # ic[6] as last written by a step (None: as set here)
         # What a compiled step reads of the world besides its state, in the kernel's order.
@@ -117,11 +133,11 @@ class StepPlan:
                        world._desired_all, world._coords, self.weights, self.pre, self.alpha,
                        world._template, world._bounds2, world.layout.kernel_starts,
                        world._near_all, world._degree)
-        # The shapes a compiled step's sensing is read back with (sense_views).
-        self.sense_shape = (world.batch_size, world.n_agents, self.slots,
-                            world.parts.shape[1] if world.n_obstacles else 0,
-                            world._nbr_all, world._desired_all)
-        self.out_shapes = None  # the compiled step's output shapes, on its first step
+        # How a compiled step's sensing is read back (sense_views), and its output shapes.
+        self.sense_layout = (fields, starts, world._nbr_all, world._desired_all)
+        self.out_shapes = ((3, B), (1 + len(self.names), B, N), (2, B, N), int(starts[-1]),
+                           B * N * self.slots if computed else 0,
+                           (B, N, world._template.shape[1]))
         self.entry = None  # the compiled step's entry point, and the state arrays it is bound to
         self.bound = ()
 
@@ -198,7 +214,7 @@ class StepPlan:
                      else self.no_obs_noise)
         obs_drop = world._dropout(B) if self.dropout else self.no_drop
         kern = accel.kernels()
-        shapes = self.out_shapes or self._out_shapes(world, kern)
+        shapes = self.out_shapes
         # Fresh outputs each step (a StepResult stays valid after the next step).
         flags = np.empty(shapes[0], np.bool_)
         table = np.empty(shapes[1])
@@ -221,7 +237,7 @@ class StepPlan:
             ok = self._bind(kern.fused_step, state, args)
         if not ok:
             raise self.non_finite()
-        record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, self.sense_shape))
+        record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, self.sense_layout))
         if not self.one_call:
             lay = world.layout
             sense, a = sense_views(*record._src)
@@ -239,15 +255,6 @@ class StepPlan:
         # observe() hands this out once, while the sensing it was computed from is the cache.
         world._ready_obs = (record, obs) if B else None
         return table, flags, contacts, record
-
-    def _out_shapes(self, world, kern) -> tuple:
-        """The shapes of a compiled step's outputs (``fused_step``'s table), made once."""
-        B, N, M, O = self.sense_shape[:4]
-        k = world.config.neighbours
-        nf, ni = kern.sense_sizes(B, N, M, O, k is not None and not world.graph)
-        self.out_shapes = ((3, B), (1 + len(self.names), B, N), (2, B, N), nf, ni,
-                           (B, N, world._template.shape[1]))
-        return self.out_shapes
 
     def _bind(self, kernel, state: tuple, args: tuple):
         """``kernel(*args)`` through numba's dispatcher, which checks every argument's type;
