@@ -538,6 +538,59 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
 
 
 @njit(cache=_CACHE)
+def overlap_counts(pose, two_r, cap, ahits):
+    """``ahits[b, i]`` = min(cap, the robots j ≠ i with ‖p_j − p_i‖ < ``two_r``): the robots
+    robot i overlaps among its ``cap`` nearest, without finding the nearest.
+
+    The same count as looking among the ``cap`` nearest (:func:`nearest_neighbours`): the
+    distance is a non-decreasing function of the squared distance the nearest are ranked
+    by, so every overlapping robot ranks before every other one, and the ``cap`` nearest hold
+    min(cap, all overlapping) of them. A uniform grid of cells at least ``two_r`` wide
+    (at most about 4 per robot) is searched over each robot's own and 8 adjacent cells.
+    """
+    B, N = pose.shape[0], pose.shape[1]
+    G0 = max(1, int(2.0 * math.sqrt(N)))
+    cell = np.empty(N, np.int64)
+    members = np.empty(N, np.int64)
+    for b in range(B):
+        x0, y0 = pose[b, 0, 0], pose[b, 0, 1]
+        x1, y1 = x0, y0
+        for i in range(N):
+            x, y = pose[b, i, 0], pose[b, i, 1]
+            x0, x1, y0, y1 = min(x0, x), max(x1, x), min(y0, y), max(y1, y)
+        span = max(x1 - x0, y1 - y0)
+        G = max(1, min(G0, int(span / two_r))) if two_r > 0 else 1
+        h = span / G if span > 0 else 1.0
+        start = np.zeros(G * G + 1, np.int64)
+        for i in range(N):
+            cx = min(int((pose[b, i, 0] - x0) / h), G - 1)
+            cy = min(int((pose[b, i, 1] - y0) / h), G - 1)
+            cell[i] = cy * G + cx
+            start[cell[i] + 1] += 1
+        for c in range(G * G):
+            start[c + 1] += start[c]
+        fill = start[:-1].copy()
+        for i in range(N):
+            members[fill[cell[i]]] = i
+            fill[cell[i]] += 1
+        for i in range(N):
+            xi, yi = pose[b, i, 0], pose[b, i, 1]
+            cx, cy = cell[i] % G, cell[i] // G
+            hits = 0
+            for gy in range(max(cy - 1, 0), min(cy + 2, G)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, G)):
+                    g = gy * G + gx
+                    for q in range(start[g], start[g + 1]):
+                        j = members[q]
+                        if j != i:
+                            dx = pose[b, j, 0] - xi
+                            dy = pose[b, j, 1] - yi
+                            if math.sqrt(dx * dx + dy * dy) < two_r:
+                                hits += 1
+            ahits[b, i] = min(hits, cap)
+
+
+@njit(cache=_CACHE)
 def nearest_neighbours(pose, k, coords):
     """Each agent's k nearest other agents, ordered by (squared distance, index), and their δ_ij.
 
@@ -650,8 +703,8 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I_OBSERVE]``, :func:`observe`
     (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
     — the same arithmetic as calling them one after the other. With a formation graph
-    (``ic[I_GRAPH]``) ``nbr``/``desired`` stay the graph's slots and the neighbour search
-    gives ``near``, the agents contacts are counted among.
+    (``ic[I_GRAPH]``) ``nbr``/``desired`` stay the graph's slots, and with k > 0 the contacts
+    among the k nearest come from :func:`overlap_counts` (the same counts, no search).
 
     With ``codes`` of length 0 the rewards and the observation are skipped (the caller
     computes numpy terms first and finishes with :func:`finish`).
@@ -701,11 +754,13 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
         nbr = ibuf.reshape((B, N, M))
         desired = fbuf[o7:].reshape((B, N, M))
         nearest_neighbours_into(pose, k, coords, nbr, desired)
-    elif k > 0:
-        near, _ = nearest_neighbours(pose, k, coords)
+    elif k > 0:  # a graph's slots are observed; contacts among the k nearest: counted below
+        near = near[:, :, :0]
     ahits, ohits = hits[0], hits[1]
     sense_into(pose, nbr, desired, parts, part_mask, active, fc[F_RADIUS], near, degree,
                others, dist, nearest, od, ohits, ahits, clearance, ferr)
+    if k > 0 and not computed:  # sense_into counted among the graph's slots: the k nearest's
+        overlap_counts(pose, 2.0 * fc[F_RADIUS], k, ahits)
     for b in range(B):
         hit = False
         if ic[I_TERMINATE] != 0:

@@ -328,3 +328,34 @@ def test_observed_velocities_are_v_j_minus_v_i():
         make_config("Tracking", observe_velocities=1)
     with pytest.raises(ValueError, match="unicycles only"):
         make_config("Tracking", observe_velocities=True, dynamics="holonomic")
+
+
+@pytest.mark.parametrize("n, k, spread", [(50, 3, 0.5), (300, 8, 2.0), (40, 8, 0.0), (200, 2, 12.0)])
+def test_overlap_counts_equal_the_count_among_the_k_nearest(n, k, spread):
+    """The graph variants count contacts with a radius search: min(k, robots within 2r) must be
+    the count among the k nearest, also in piles where more than k overlap."""
+    rng = np.random.default_rng(n + k)
+    pose = np.zeros((2, n, 3))
+    pose[..., :2] = rng.uniform(-spread, spread, (2, n, 2))
+    pose[1, : n // 4, :2] = pose[1, 0, :2]  # coincident robots
+    pose[1, n // 4: n // 4 + 3, 0] = pose[1, 0, 0] + 0.2  # exactly 2r away
+    two_r = 0.2
+    near, _ = accel.kernels().nearest_neighbours(pose, k, np.zeros((n, 2)))
+    off = np.take_along_axis(pose[:, None, :, :2], near[..., None], 2) - pose[:, :, None, :2]
+    want = (np.sqrt((off ** 2).sum(-1)) < two_r).sum(-1)
+    got = np.empty((2, n), np.int64)
+    accel.kernels().overlap_counts(pose, two_r, k, got)
+    np.testing.assert_array_equal(got, want)
+    assert spread > 1.0 or want.max() == k  # the piles exceed k
+
+
+def test_contacts_on_a_dense_graph_swarm_are_the_same_on_both_paths(restore_switch):
+    from formation_env import make_config
+
+    cfg = make_config("LargeSwarm", n_agents=60, spawn_half_extent=1.5, spawn_min_separation=0.0,
+                      max_cycles=10)
+    hits = 0
+    for out in _step_both(cfg, B=2, steps=6):
+        _assert_same(*out)
+        hits += int(out[2].sense["agent_hits"].sum())
+    assert hits > 0
