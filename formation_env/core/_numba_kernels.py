@@ -538,6 +538,129 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
 
 
 @njit(cache=_CACHE)
+def _grid(x, n, h, G, x0, y0, cell, start, members):
+    """Bucket the points ``x`` (n, 2) into a G × G grid of cells ``h`` wide from (x0, y0):
+    ``members[start[c]:start[c + 1]]`` are the points of cell c."""
+    start[:] = 0
+    for i in range(n):
+        cx = min(int((x[i, 0] - x0) / h), G - 1)
+        cy = min(int((x[i, 1] - y0) / h), G - 1)
+        cell[i] = cy * G + cx
+        start[cell[i] + 1] += 1
+    for c in range(G * G):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    for i in range(n):
+        members[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+
+
+@njit(cache=_CACHE)
+def _extent(x, n):
+    x0, y0 = x[0, 0], x[0, 1]
+    x1, y1 = x0, y0
+    for i in range(n):
+        x0, x1 = min(x0, x[i, 0]), max(x1, x[i, 0])
+        y0, y1 = min(y0, x[i, 1]), max(y1, x[i, 1])
+    return x0, y0, max(x1 - x0, y1 - y0)
+
+
+@njit(cache=_CACHE)
+def min_pair_distances(p):
+    """(T,) the smallest ‖p_i − p_j‖ of each state of ``p`` (T, N ≥ 2, 2), like
+    ``metrics.min_interagent_distance``: a grid of about one point per cell, searched over
+    each point's own and 8 adjacent cells, exact when the smallest found is under the cell
+    width (any closer pair is in adjacent cells); else (a sparse state) over all pairs."""
+    T, N = p.shape[0], p.shape[1]
+    G0 = max(1, int(math.sqrt(N)))
+    cell = np.empty(N, np.int64)
+    members = np.empty(N, np.int64)
+    start = np.empty(G0 * G0 + 1, np.int64)
+    out = np.empty(T)
+    for t in range(T):
+        x = p[t]
+        x0, y0, span = _extent(x, N)
+        G = G0 if span > 0 else 1
+        h = span / G if span > 0 else 1.0
+        _grid(x, N, h, G, x0, y0, cell, start, members)
+        best = np.inf
+        for i in range(N):
+            cx, cy = cell[i] % G, cell[i] // G
+            for gy in range(max(cy - 1, 0), min(cy + 2, G)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, G)):
+                    g = gy * G + gx
+                    for q in range(start[g], start[g + 1]):
+                        j = members[q]
+                        if j != i:
+                            dx = x[i, 0] - x[j, 0]
+                            dy = x[i, 1] - x[j, 1]
+                            d = math.sqrt(dx * dx + dy * dy)
+                            if d < best:
+                                best = d
+        if not best < h * (1.0 - 1e-9):  # a pair farther apart than a cell may be nearer
+            best = np.inf
+            for i in range(N):
+                for j in range(i + 1, N):
+                    dx = x[i, 0] - x[j, 0]
+                    dy = x[i, 1] - x[j, 1]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best = d
+        out[t] = best
+    return out
+
+
+@njit(cache=_CACHE)
+def contact_onset_count(p, two_r):
+    """Onsets of overlap over a trajectory ``p`` (T, N, 2), like ``metrics.contact_onsets``:
+    each state's touching pairs i < j (‖p_i − p_j‖ < ``two_r``, found over adjacent cells of a
+    grid of cells wider than ``two_r``) as sorted codes i·N + j, and the codes not among the
+    previous state's counted."""
+    T, N = p.shape[0], p.shape[1]
+    G0 = max(1, int(2.0 * math.sqrt(N)))
+    cell = np.empty(N, np.int64)
+    members = np.empty(N, np.int64)
+    start = np.empty(G0 * G0 + 1, np.int64)
+    prev = np.empty(0, np.int64)
+    codes = np.empty(4 * N + 16, np.int64)
+    onsets = 0
+    for t in range(T):
+        x = p[t]
+        x0, y0, span = _extent(x, N)
+        h = two_r * (1.0 + 1e-9)
+        G = max(1, min(G0, int(span / h))) if span > 0 else 1
+        h = max(h, span / G) if span > 0 else 1.0
+        _grid(x, N, h, G, x0, y0, cell, start, members)
+        n = 0
+        for i in range(N):
+            cx, cy = cell[i] % G, cell[i] // G
+            for gy in range(max(cy - 1, 0), min(cy + 2, G)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, G)):
+                    g = gy * G + gx
+                    for q in range(start[g], start[g + 1]):
+                        j = members[q]
+                        if j > i:
+                            dx = x[i, 0] - x[j, 0]
+                            dy = x[i, 1] - x[j, 1]
+                            if math.sqrt(dx * dx + dy * dy) < two_r:
+                                if n == codes.shape[0]:
+                                    bigger = np.empty(2 * n, np.int64)
+                                    bigger[:n] = codes
+                                    codes = bigger
+                                codes[n] = i * N + j
+                                n += 1
+        now = np.sort(codes[:n])
+        a = 0
+        for c in now:
+            while a < prev.shape[0] and prev[a] < c:
+                a += 1
+            if a == prev.shape[0] or prev[a] != c:
+                onsets += 1
+        prev = now
+    return onsets
+
+
+@njit(cache=_CACHE)
 def overlap_counts(pose, two_r, cap, ahits):
     """``ahits[b, i]`` = min(cap, the robots j ≠ i with ‖p_j − p_i‖ < ``two_r``): the robots
     robot i overlaps among its ``cap`` nearest, without finding the nearest.

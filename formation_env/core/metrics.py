@@ -98,9 +98,13 @@ def min_interagent_distance(p: np.ndarray) -> np.ndarray:
     """(B,) the smallest distance between two agents [m]."""
     n = p.shape[-2]
     if n >= SPARSE_PAIRS_MIN_AGENTS:
+        from . import accel
+
+        flat = np.ascontiguousarray(np.reshape(p, (-1, n, 2)), dtype=float)
+        if accel.numba_enabled():  # a grid search, the same numbers
+            return accel.kernels().min_pair_distances(flat).reshape(p.shape[:-2])
         from scipy.spatial import cKDTree
 
-        flat = p.reshape(-1, n, 2)
         out = np.array([cKDTree(x).query(x, k=2)[0][:, 1].min() for x in flat])
         return out.reshape(p.shape[:-2])
     d = pairwise_distances(p)
@@ -158,13 +162,17 @@ def contact_onsets(p: np.ndarray, radius: float) -> int:
     """Onsets of overlap over a trajectory ``p`` (T, N, 2): ``count_onsets(overlapping_pairs(p, radius))``.
 
     From ``SPARSE_PAIRS_MIN_AGENTS`` robots on, the touching pairs of each state come from a
-    k-d tree (``query_pairs``, then the exact test ‖p_i − p_j‖ < 2·radius) instead of the
-    (T, N, N) array; the count is the same.
+    grid search (numba) or a k-d tree (``query_pairs``, then the exact test
+    ‖p_i − p_j‖ < 2·radius) instead of the (T, N, N) array; the count is the same.
     """
     p = np.asarray(p, float)
     n = p.shape[-2]
     if n < SPARSE_PAIRS_MIN_AGENTS:
         return count_onsets(overlapping_pairs(p, radius))
+    from . import accel
+
+    if accel.numba_enabled():  # a grid search of each state's touching pairs, the same count
+        return int(accel.kernels().contact_onset_count(np.ascontiguousarray(p), 2.0 * radius))
     from scipy.spatial import cKDTree
 
     onsets, before = 0, set()

@@ -45,13 +45,29 @@ def test_the_distance_error_of_a_graph_is_over_its_edges():
     assert metrics.distance_error(p, f.distances)[0] != pytest.approx(np.sqrt(np.mean(d * d)))
 
 
-def test_the_k_d_tree_pair_metrics_agree_with_all_pairs():
-    # From SPARSE_PAIRS_MIN_AGENTS robots on the episode metrics use a k-d tree per state.
-    n = metrics.SPARSE_PAIRS_MIN_AGENTS
+@pytest.mark.parametrize("numba_on", [False, True], ids=["k-d tree", "grid kernel"])
+@pytest.mark.parametrize("case", ["walk", "piles", "sparse"])
+def test_the_large_n_pair_metrics_agree_with_all_pairs(numba_on, case, restore_switch):
+    """From SPARSE_PAIRS_MIN_AGENTS robots on the episode metrics search each state's pairs
+    (k-d trees on numpy, a grid kernel with numba): the same numbers as all pairs."""
+    from formation_env.core import accel
+
+    if numba_on and not accel.numba_available():
+        pytest.skip("numba is not installed")
+    accel.use_numba(numba_on)
+    n = metrics.SPARSE_PAIRS_MIN_AGENTS + 7
     rng = np.random.default_rng(0)
     p = np.cumsum(rng.normal(0, 0.05, (6, n, 2)), 0) + rng.uniform(0, 4, (1, n, 2))
+    if case == "piles":  # coincident robots, a pair at exactly 2r, touching pairs that persist
+        p[2:, :20] = p[2:, :1]
+        p[:, 30] = p[:, 31] + (0.2, 0.0)
+    elif case == "sparse":  # most robots far apart, one close pair: the kernel's fallback
+        p = rng.uniform(-500, 500, (4, n, 2))
+        p[:, 1] = p[:, 0] + 0.05
+        p[1, :, :] *= 3.0
     dense = metrics.count_onsets(metrics.overlapping_pairs(p, 0.1))
-    assert dense > 5 and metrics.contact_onsets(p, 0.1) == dense
+    assert metrics.contact_onsets(p, 0.1) == dense
+    assert case == "sparse" or dense > 5
     d = metrics.pairwise_distances(p)
     d[:, np.arange(n), np.arange(n)] = np.inf
     np.testing.assert_allclose(metrics.min_interagent_distance(p), d.min(axis=(-1, -2)), rtol=1e-12)
