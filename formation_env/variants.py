@@ -239,7 +239,7 @@ def large_swarm(n_agents: int = 200, **kw) -> FormationConfig:
 def huge_swarm(n_agents: int = 1000, **kw) -> FormationConfig:
     """1000 unicycles in a disc (1 m triangular lattice) on its Delaunay graph, tracking a slow line
     (``n_agents`` as in :func:`large_swarm`)."""
-    return _scale_scene("HugeSwarm", _swarm_size("HugeSwarm", n_agents), 1.0, 12000).replace(**kw)
+    return _scale_scene("HugeSwarm", _swarm_size("HugeSwarm", n_agents), 1.0, 18000).replace(**kw)
 
 
 def lossy_comms(**kw) -> FormationConfig:
