@@ -675,27 +675,13 @@ def overlap_counts(pose, two_r, cap, ahits):
     G0 = max(1, int(2.0 * math.sqrt(N)))
     cell = np.empty(N, np.int64)
     members = np.empty(N, np.int64)
+    start = np.empty(G0 * G0 + 1, np.int64)
     for b in range(B):
-        x0, y0 = pose[b, 0, 0], pose[b, 0, 1]
-        x1, y1 = x0, y0
-        for i in range(N):
-            x, y = pose[b, i, 0], pose[b, i, 1]
-            x0, x1, y0, y1 = min(x0, x), max(x1, x), min(y0, y), max(y1, y)
-        span = max(x1 - x0, y1 - y0)
-        G = max(1, min(G0, int(span / two_r))) if two_r > 0 else 1
+        x0, y0, span = _extent(pose[b], N)
+        # Cells a hair wider than 2r: a touching pair's cells are adjacent despite rounding.
+        G = max(1, min(G0, int(span / (two_r * (1.0 + 1e-9))))) if two_r > 0 else 1
         h = span / G if span > 0 else 1.0
-        start = np.zeros(G * G + 1, np.int64)
-        for i in range(N):
-            cx = min(int((pose[b, i, 0] - x0) / h), G - 1)
-            cy = min(int((pose[b, i, 1] - y0) / h), G - 1)
-            cell[i] = cy * G + cx
-            start[cell[i] + 1] += 1
-        for c in range(G * G):
-            start[c + 1] += start[c]
-        fill = start[:-1].copy()
-        for i in range(N):
-            members[fill[cell[i]]] = i
-            fill[cell[i]] += 1
+        _grid(pose[b], N, h, G, x0, y0, cell, start, members)
         for i in range(N):
             xi, yi = pose[b, i, 0], pose[b, i, 1]
             cx, cy = cell[i] % G, cell[i] // G
