@@ -566,6 +566,21 @@ def _extent(x, n):
 
 
 @njit(cache=_CACHE)
+def _block(c, G, start, members, out):
+    """The points of grid cell ``c`` and its (up to) 8 adjacent cells (:func:`_grid`) into
+    ``out``; returns how many."""
+    cx, cy = c % G, c // G
+    n = 0
+    for gy in range(max(cy - 1, 0), min(cy + 2, G)):
+        for gx in range(max(cx - 1, 0), min(cx + 2, G)):
+            g = gy * G + gx
+            for q in range(start[g], start[g + 1]):
+                out[n] = members[q]
+                n += 1
+    return n
+
+
+@njit(cache=_CACHE)
 def min_pair_distances(p):
     """(T,) the smallest ‖p_i − p_j‖ of each state of ``p`` (T, N ≥ 2, 2), like
     ``metrics.min_interagent_distance``: a grid of about one point per cell, searched over
@@ -575,6 +590,7 @@ def min_pair_distances(p):
     G0 = max(1, int(math.sqrt(N)))
     cell = np.empty(N, np.int64)
     members = np.empty(N, np.int64)
+    near = np.empty(N, np.int64)  # the points of a 3 × 3 block of cells
     start = np.empty(G0 * G0 + 1, np.int64)
     out = np.empty(T)
     for t in range(T):
@@ -585,18 +601,14 @@ def min_pair_distances(p):
         _grid(x, N, h, G, x0, y0, cell, start, members)
         best = np.inf
         for i in range(N):
-            cx, cy = cell[i] % G, cell[i] // G
-            for gy in range(max(cy - 1, 0), min(cy + 2, G)):
-                for gx in range(max(cx - 1, 0), min(cx + 2, G)):
-                    g = gy * G + gx
-                    for q in range(start[g], start[g + 1]):
-                        j = members[q]
-                        if j != i:
-                            dx = x[i, 0] - x[j, 0]
-                            dy = x[i, 1] - x[j, 1]
-                            d = math.sqrt(dx * dx + dy * dy)
-                            if d < best:
-                                best = d
+            for q in range(_block(cell[i], G, start, members, near)):
+                j = near[q]
+                if j != i:
+                    dx = x[i, 0] - x[j, 0]
+                    dy = x[i, 1] - x[j, 1]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best = d
         if not best < h * (1.0 - 1e-9):  # a pair farther apart than a cell may be nearer
             best = np.inf
             for i in range(N):
@@ -620,6 +632,7 @@ def contact_onset_count(p, two_r):
     G0 = max(1, int(2.0 * math.sqrt(N)))
     cell = np.empty(N, np.int64)
     members = np.empty(N, np.int64)
+    near = np.empty(N, np.int64)  # the points of a 3 × 3 block of cells
     start = np.empty(G0 * G0 + 1, np.int64)
     prev = np.empty(0, np.int64)
     codes = np.empty(4 * N + 16, np.int64)
@@ -633,22 +646,18 @@ def contact_onset_count(p, two_r):
         _grid(x, N, h, G, x0, y0, cell, start, members)
         n = 0
         for i in range(N):
-            cx, cy = cell[i] % G, cell[i] // G
-            for gy in range(max(cy - 1, 0), min(cy + 2, G)):
-                for gx in range(max(cx - 1, 0), min(cx + 2, G)):
-                    g = gy * G + gx
-                    for q in range(start[g], start[g + 1]):
-                        j = members[q]
-                        if j > i:
-                            dx = x[i, 0] - x[j, 0]
-                            dy = x[i, 1] - x[j, 1]
-                            if math.sqrt(dx * dx + dy * dy) < two_r:
-                                if n == codes.shape[0]:
-                                    bigger = np.empty(2 * n, np.int64)
-                                    bigger[:n] = codes
-                                    codes = bigger
-                                codes[n] = i * N + j
-                                n += 1
+            for q in range(_block(cell[i], G, start, members, near)):
+                j = near[q]
+                if j > i:
+                    dx = x[i, 0] - x[j, 0]
+                    dy = x[i, 1] - x[j, 1]
+                    if math.sqrt(dx * dx + dy * dy) < two_r:
+                        if n == codes.shape[0]:
+                            bigger = np.empty(2 * n, np.int64)
+                            bigger[:n] = codes
+                            codes = bigger
+                        codes[n] = i * N + j
+                        n += 1
         now = np.sort(codes[:n])
         a = 0
         for c in now:
@@ -682,7 +691,7 @@ def overlap_counts(pose, two_r, cap, ahits):
         G = max(1, min(G0, int(span / (two_r * (1.0 + 1e-9))))) if two_r > 0 else 1
         h = span / G if span > 0 else 1.0
         _grid(pose[b], N, h, G, x0, y0, cell, start, members)
-        for i in range(N):
+        for i in range(N):  # _block's loops inline: its copy costs this per-step kernel ~20 %
             xi, yi = pose[b, i, 0], pose[b, i, 1]
             cx, cy = cell[i] % G, cell[i] // G
             hits = 0
@@ -818,7 +827,7 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     With ``codes`` of length 0 the rewards and the observation are skipped (the caller
     computes numpy terms first and finishes with :func:`finish`).
     Writes the new poses into ``pose`` and the step's outputs into the arrays the caller
-    allocated (``StepPlan.outputs``: fresh ones each step, so a step's results stay valid
+    allocated (``StepPlan.out_shapes``: fresh ones each step, so a step's results stay valid
     after the next); returns ``ok``, False when an action was NaN or infinite (then nothing
     changed and the outputs are not written):
 
