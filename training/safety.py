@@ -12,8 +12,8 @@ margin left, zero when a robot keeps ``margin`` beyond contact:
 | ``agent_proximity`` | ``agent_clearance`` with the wider margin :data:`PROXIMITY_MARGIN` (an earlier, gentler warning) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + 0.4 m |
 
 r is ``config.robot_radius`` [m], m = ``margin`` [m] (default
-:data:`CLEARANCE_MARGIN`; ``agent_proximity`` always uses :data:`PROXIMITY_MARGIN`, below
-the paper's smallest desired distance of 1 m minus 2r). Both default to weight 0 and are computed only for
+:data:`CLEARANCE_MARGIN`; ``agent_proximity`` always uses :data:`PROXIMITY_MARGIN`, so it is
+zero well before the paper's smallest desired distance, 1 m). All default to weight 0 and are computed only for
 a config that weighs them (``active``), so registering them changes no
 existing reward.
 
