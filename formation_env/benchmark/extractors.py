@@ -14,6 +14,7 @@ and are pooled (mean and max over robots, max over valid obstacle slots):
 | part | per item | pooled |
 |---|---|---|
 | other robot j | unit bearing (2), log(1 + d_ij), d_ij − δ_ij (clipped to ±2 m), exp(−(d_ij − 2r) / 0.1 m), δ_ij > 0; with a ``velocities`` field (``observe_velocities``) also v_j − v_i in the own frame (2) and the closing speed −u_ij · (v_j − v_i) [m/s] | mean ‖ max of φ (``hidden``) |
+| nearby robot j (with a ``nearby`` field: ``observe_nearby``) | unit bearing (2), log(1 + d_ij), exp(−(d_ij − 2r) / 0.1 m); with ``nearby_velocities`` also v_j − v_i in the own frame (2) and the closing speed | mean ‖ max of χ (``hidden``) |
 | obstacle slot k | unit bearing (2), log(1 + d_k), exp(−(d_k − r) / 0.1 m), valid | max over valid slots of ψ (``hidden``) |
 | own | heading (cos, sin), last command over its bound (v / v_limit, ω / ω_limit), leader and goal in the own frame (unit bearing, log(1 + distance)), cos / sin of the desired bearing, θ_ref − θ as (cos, sin) and whether θ_ref is set, is_leader | as is |
 
@@ -60,12 +61,17 @@ def _formation_class():
                 layout = {"n_agents": n_agents, "obstacle_slots": obstacle_slots, "neighbours": neighbours}
             self.layout = ObservationLayout(**layout)
             n_own = 16
-            super().__init__(observation_space, features_dim=2 * hidden + hidden + n_own)
+            self.nearby = "nearby" in self.layout.slices
+            n_near = 2 * hidden if self.nearby else 0
+            super().__init__(observation_space, features_dim=2 * hidden + hidden + n_own + n_near)
             self.r = float(robot_radius)
             self.register_buffer("cmd_scale", torch.as_tensor([float(x) for x in command_scale]), persistent=False)
             self.velocities = "velocities" in self.layout.slices
             self.phi = mlp(9 if self.velocities else 6, hidden)
             self.psi = mlp(5, hidden)
+            if self.nearby:
+                self.near_velocities = "nearby_velocities" in self.layout.slices
+                self.chi = mlp(7 if self.near_velocities else 4, hidden)
             self.slices = self.layout.slices
 
         def field(self, obs, name):
@@ -98,6 +104,14 @@ def _formation_class():
                 pooled = torch.cat((mean, f.max(1).values), -1)
             else:
                 pooled = torch.cat((f.mean(1), f.max(1).values), -1)
+            if self.nearby:  # the nearest robots, whoever they are (collision sensing)
+                un, dn = polar(body(self.field(obs, "nearby").reshape(B, -1, 2)))
+                near = [un, torch.log1p(dn), torch.exp(-(dn - 2 * self.r).clamp_min(0.0) / 0.1)]
+                if self.near_velocities:
+                    vn = body(self.field(obs, "nearby_velocities").reshape(B, -1, 2))
+                    near += [vn, -(un * vn).sum(-1, keepdim=True)]
+                h = self.chi(torch.cat(near, -1))
+                pooled = torch.cat((pooled, h.mean(1), h.max(1).values), -1)
             obst = self.field(obs, "obstacles").reshape(B, -1, 3)
             valid = obst[..., 2:3]
             uo, do = polar(body(obst[..., :2]))

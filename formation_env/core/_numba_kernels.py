@@ -299,7 +299,8 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
 (I_SUBSTEPS, I_MODEL, I_SLOTS, I_NEIGHBOURS, I_OBSTACLES, I_HAS_GOAL, I_GOAL_GIVEN, I_ANCHORED,
  I_OBSERVE, I_TERMINATE, I_MAX_CYCLES, I_GRAPH, I_SENSE) = range(13)
 # ic[I_SENSE:I_SENSE + 8]: where dist, nearest, … begin in fused_step's flat sensing buffer
-# (plan.sense_buffer, the one table of that layout).
+# (plan.sense_buffer, the one table of that layout). Then L, the observed nearby robots:
+I_NEARBY = I_SENSE + 8
 
 
 @njit(cache=_CACHE)
@@ -412,7 +413,7 @@ def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, code
 
 @njit(cache=_CACHE)
 def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
-            slots, sensing_range, bounds, at, noise, sigma, drop):
+            slots, sensing_range, bounds, at, noise, sigma, drop, nearby):
     """Fill the float32 observations ``obs`` (B, N, D) like ``observation.numpy_observe``.
 
     ``at`` holds the start index of the fields: position, heading, command, others,
@@ -423,6 +424,8 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     (B, N, K, 2). ``drop`` (B, N, M) bool, or (0, 0, 0): the slots whose observation
     dropped out (``others`` (0, 0) after the noise, ``valid`` at ``at[10]`` set to 0).
     ``at[11]``: the observed robots' velocities relative to the agent's (``velocities``).
+    ``nearby`` (B, N, L) int64: the L nearest other robots, whose offsets go to ``at[12]``
+    and (with ``at[13]`` ≥ 0) relative velocities to ``at[13]``; (0, 0, 0) without them.
     Each row is assembled in float64, rounded to float32 and clipped to the (float32)
     ``bounds`` (2, D): numpy's order.
     """
@@ -434,7 +437,8 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     row = np.empty(D)
     a_pos, a_head, a_cmd, a_oth, a_lead, a_des, a_ids, a_obs, a_goal, a_time = (
         at[0], at[1], at[2], at[3], at[4], at[5], at[6], at[7], at[8], at[9])
-    a_valid, a_vel = at[10], at[11]
+    a_valid, a_vel, a_near, a_nvel = at[10], at[11], at[12], at[13]
+    L = nearby.shape[2] if a_near >= 0 else 0
     dropping = drop.shape[0] > 0
     write_neighbours = a_ids >= 0
     noisy = sigma > 0.0
@@ -484,6 +488,14 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
                     if a_vel >= 0:
                         row[a_vel + 2 * m] = 0.0
                         row[a_vel + 2 * m + 1] = 0.0
+            for m in range(L):
+                j = nearby[b, i, m]
+                row[a_near + 2 * m] = pose[b, j, 0] - px
+                row[a_near + 2 * m + 1] = pose[b, j, 1] - py
+                if a_nvel >= 0:
+                    vi, vj = command[b, i, 0], command[b, j, 0]
+                    row[a_nvel + 2 * m] = vj * math.cos(pose[b, j, 2]) - vi * math.cos(th)
+                    row[a_nvel + 2 * m + 1] = vj * math.sin(pose[b, j, 2]) - vi * math.sin(th)
             lx = pose[b, 0, 0] - px
             ly = pose[b, 0, 1] - py
             if noisy:
@@ -891,17 +903,25 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     if codes.shape[0] > 0:
         finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
                ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
-               obs_at, obs_noise, obs_drop, obs)
+               obs_at, obs_noise, obs_drop, obs, nearby_of(pose, ic[I_NEARBY], coords))
     return ok
+
+
+@njit(cache=_CACHE)
+def nearby_of(pose, L, coords):
+    """(B, N, L) the L nearest other robots (:func:`nearest_neighbours`), or (0, 0, 0) for L = 0."""
+    if L == 0:
+        return np.empty((0, 0, 0), np.int64)
+    return nearest_neighbours(pose, L, coords)[0]
 
 
 @njit(cache=_CACHE)
 def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits,
            ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
-           obs_drop, obs):
+           obs_drop, obs, nearby):
     """The end of a step: :func:`rewards_into` ``rec`` and, with ``ic[I_OBSERVE]``,
     :func:`observe` into ``obs`` (B, N, D) (sensor noise from ``obs_noise``, dropouts
-    ``obs_drop``)."""
+    ``obs_drop``, the nearby robots ``nearby``: :func:`nearby_of`)."""
     B = pose.shape[0]
     has_goal = ic[I_HAS_GOAL] != 0
     rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
@@ -912,4 +932,4 @@ def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od
             tsec[b] = steps[b] * fc[F_DT]
         observe(obs, obs_template, pose, command, others, nbr, desired, goal, has_goal, tsec,
                 nearest, od, ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
-                fc[F_SENSOR_NOISE], obs_drop)
+                fc[F_SENSOR_NOISE], obs_drop, nearby)

@@ -101,6 +101,7 @@ class FormationConfig:
     | neighbours | None: every agent observes all N−1 others (the paper); k: only its k nearest others (large swarms). With a formation graph (``formation.edges``) the observed others are the graph neighbours and k only limits contact sensing to the k nearest | count, None |
     | dropout | probability p that an agent's observation of another robot (a neighbour slot) drops out, per agent, slot and observation; a dropped slot reads (0, 0) with ``valid`` 0 (the ``leader`` offset, the leader's broadcast, is not dropped; sensing, rewards and metrics are unaffected); drawn from the world's generator | 1, 0 |
     | observe_velocities | add a ``velocities`` observation field: v_j − v_i, each observed robot's world-frame velocity (from its last applied command) less the agent's own, with the ``others`` slots (unicycles only) | False |
+    | observe_nearby | L > 0 adds a ``nearby`` observation field: p_j − p_i of the L nearest other robots, nearest first, whatever the ``others`` slots hold (on a formation graph those are the graph neighbours, rarely the robots about to touch); exact (no sensor noise, no dropout: proximity sensing, not communication); with ``observe_velocities`` also their v_j − v_i (``nearby_velocities``) | count, 0 |
     | robot_radius | robots are discs of this radius for collisions | m, 0.1 |
     | arena_center, arena_half_size | leaving this square ends the episode | m |
     | spawn_center, spawn_half_extent | initial positions uniform in this square | m |
@@ -134,6 +135,7 @@ class FormationConfig:
     neighbours: int | None = None
     dropout: float = 0.0
     observe_velocities: bool = False
+    observe_nearby: int = 0
     robot_radius: float = 0.1
     arena_center: tuple[float, float] = (0.0, 0.0)
     arena_half_size: float = 15.0
@@ -181,6 +183,8 @@ class FormationConfig:
         if self.observe_velocities and self.dynamics != "unicycle":
             raise ValueError(f"{own}.observe_velocities is implemented for unicycles only, got dynamics "
                              f"{self.dynamics!r}; set observe_velocities=False.")
+        put("observe_nearby", check_int(own, "observe_nearby", self.observe_nearby, low=0,
+                                        high=max(self.formation.n - 1, 0)))
         if self.dropout >= 1.0:
             raise ValueError(f"{own}.dropout must be a probability in [0, 1), got {self.dropout!r}; "
                              "with 1 no other robot is ever observed.")

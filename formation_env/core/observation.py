@@ -10,6 +10,7 @@ compiled ``observe`` kernel writes at (``kernel`` numbers the fields it knows).
 |---|---|
 | name | the field's key in :meth:`ObservationLayout.unpack` |
 | size | (c, m, k): size c + m·M + k·K, M observed agents, K obstacle slots |
+| per_nearby | l: a further l·L values, L nearby robots (``observe_nearby``) |
 | meaning, unit | the documentation |
 | bounds | ``bounds(cfg) -> (lo, hi)`` (scalars or arrays of the field's size) |
 | const | ``const(cfg) -> (N, size)`` the value for the whole episode (template), or None |
@@ -46,6 +47,7 @@ class ObsField:
     noise: int | None = None
     kernel: int = -1
     present: Callable[[ObservationLayout], bool] = _always
+    per_nearby: int = 0
 
 
 @dataclass(frozen=True)
@@ -185,6 +187,40 @@ def _velocities(ctx: ObsContext):
     return rel.reshape(B, N, -1)
 
 
+def _has_nearby(lay) -> bool:
+    return lay.nearby > 0
+
+
+def _has_nearby_velocities(lay) -> bool:
+    return lay.nearby > 0 and lay.velocities
+
+
+def _nearby_index(ctx: ObsContext) -> np.ndarray:
+    """(B, N, L) the L nearest other robots of each (:func:`~.sensing.neighbour_indices`)."""
+    from .sensing import neighbour_indices
+
+    return neighbour_indices(ctx.pose[..., :2], ctx.layout.nearby)
+
+
+def _nearby(ctx: ObsContext):
+    """(B, N, 2L) p_j − p_i of the L nearest other robots, nearest first [m]."""
+    B, N = ctx.pose.shape[:2]
+    pos = ctx.pose[..., :2]
+    j = _nearby_index(ctx)
+    rel = np.take_along_axis(pos[:, None, :, :], j[..., None], 2) - pos[:, :, None, :]
+    return rel.reshape(B, N, -1)
+
+
+def _nearby_velocities(ctx: ObsContext):
+    """(B, N, 2L) v_j − v_i of the L nearest other robots (as :func:`_velocities`) [m/s]."""
+    B, N = ctx.pose.shape[:2]
+    th = ctx.pose[..., 2]
+    vel = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)
+    j = _nearby_index(ctx)
+    rel = np.take_along_axis(vel[:, None, :, :], j[..., None], 2) - vel[:, :, None, :]
+    return rel.reshape(B, N, -1)
+
+
 def _desired_fill(ctx):
     if ctx.config.neighbours is None or not ctx.config.formation.complete:
         return None  # all pairs or the graph: constant, in the template
@@ -224,6 +260,15 @@ OBSERVATION_FIELDS: list[ObsField] = [
                          "commands ((0, 0) for padding or a dropout)", "m/s",
              lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_velocities, kernel=11,
              present=_has_velocities),
+    ObsField("nearby", (0, 0, 0),
+             lambda lay: f"p_j − p_i for each of the {lay.nearby} nearest other robots, nearest "
+                         "first (exact: no sensor noise or dropout)", "m",
+             lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)), fill=_nearby, kernel=12,
+             present=_has_nearby, per_nearby=2),
+    ObsField("nearby_velocities", (0, 0, 0),
+             lambda lay: "v_j − v_i for those nearby robots (as velocities)", "m/s",
+             lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_nearby_velocities, kernel=13,
+             present=_has_nearby_velocities, per_nearby=2),
     ObsField("bearing", (1, 0, 0), lambda lay: "α_i1, desired bearing to the leader (0 for the leader)",
              "rad", lambda cfg: (-np.pi, np.pi), const=lambda cfg: cfg.formation.bearings[:, None]),
     ObsField("theta_ref", (2, 0, 0), lambda lay: "cos θ_ref, sin θ_ref; (0, 0) when not controlled",
@@ -243,7 +288,7 @@ OBSERVATION_FIELDS: list[ObsField] = [
              fill=lambda ctx: ctx.tsec[:, None, None] * np.ones(ctx.pose.shape[:2] + (1,)),
              kernel=9),
 ]
-_N_KERNEL_FIELDS = 12
+_N_KERNEL_FIELDS = 14
 # How a field's noise is applied: value + σ·z unless a field says otherwise.
 _NOISE_RULES = {"obstacles": _obstacle_noise}
 
@@ -263,7 +308,9 @@ class ObservationLayout:
     adds a ``valid`` flag per slot: 0 for padding and, with ``dropout`` > 0, for a slot
     whose observation dropped out this step (its ``others`` entry then reads (0, 0)).
     ``velocities`` (the config's ``observe_velocities``) adds the observed robots'
-    velocities relative to the agent's, slot by slot.
+    velocities relative to the agent's, slot by slot. ``nearby`` = L > 0 (the config's
+    ``observe_nearby``) adds the L nearest other robots' offsets (and, with ``velocities``,
+    their relative velocities), whatever the slots hold.
     """
 
     n_agents: int
@@ -272,6 +319,7 @@ class ObservationLayout:
     graph_slots: int | None = None
     validity: bool = False
     velocities: bool = False
+    nearby: int = 0
 
     @classmethod
     def from_config(cls, config) -> ObservationLayout:
@@ -279,7 +327,8 @@ class ObservationLayout:
         f = config.formation
         slots = None if f.complete else int(f.neighbour_table()[0].shape[1])
         return cls(config.n_agents, config.obstacle_slots, config.neighbours, slots,
-                   slots is not None or config.dropout > 0, config.observe_velocities)
+                   slots is not None or config.dropout > 0, config.observe_velocities,
+                   config.observe_nearby)
 
     @property
     def observed_agents(self) -> int:
@@ -294,7 +343,7 @@ class ObservationLayout:
 
     def field_size(self, f: ObsField) -> int:
         c, m, k = f.size
-        return c + m * self.observed_agents + k * self.obstacle_slots
+        return c + m * self.observed_agents + k * self.obstacle_slots + f.per_nearby * self.nearby
 
     @property
     def fields(self) -> list[tuple[str, int, str, str]]:
@@ -319,14 +368,15 @@ class ObservationLayout:
         c = sum(f.size[0] for f in self.entries)
         m = sum(f.size[1] for f in self.entries)
         k = sum(f.size[2] for f in self.entries)
+        near = sum(f.per_nearby for f in self.entries)
         who = "(N−1)" if self.neighbours is None else "k"
         if self.graph_slots is not None:
             who = "M"
-        return f"{c} + {m}{who} + {k}K"
+        return f"{c} + {m}{who} + {k}K" + (f" + {near}L" if near else "")
 
     @functools.cached_property
     def kernel_starts(self) -> np.ndarray:
-        """(12,) int64 start of each field the compiled kernel writes (−1: absent)."""
+        """(14,) int64 start of each field the compiled kernel writes (−1: absent)."""
         at = np.full(_N_KERNEL_FIELDS, -1, np.int64)
         for f in self.entries:
             if f.kernel >= 0:
@@ -349,6 +399,8 @@ class ObservationLayout:
             v = obs[..., s]
             if name in ("others", "velocities"):
                 v = v.reshape(obs.shape[:-1] + (self.observed_agents, 2))
+            elif name in ("nearby", "nearby_velocities"):
+                v = v.reshape(obs.shape[:-1] + (self.nearby, 2))
             elif name == "obstacles":
                 v = v.reshape(obs.shape[:-1] + (self.obstacle_slots, 3))
             elif s.stop - s.start == 1 and name not in ("desired_distances", "neighbours",
@@ -360,7 +412,8 @@ class ObservationLayout:
     def __getstate__(self):  # the cached field entries hold functions: rebuilt on demand
         return {k: v for k, v in self.__dict__.items() if k in ("n_agents", "obstacle_slots",
                                                                 "neighbours", "graph_slots",
-                                                                "validity", "velocities")}
+                                                                "validity", "velocities",
+                                                                "nearby")}
 
     def __setstate__(self, d):
         self.__dict__.update(d)

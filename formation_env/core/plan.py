@@ -125,7 +125,7 @@ class StepPlan:
             cfg.substeps, world.model.kernel, cfg.obstacle_slots, cfg.neighbours or 0,
             int(bool(world.n_obstacles)), int(has_goal), int(self.goal_given),
             int(bool(cfg.anchored)), 1, int(cfg.terminate_on_collision),
-            cfg.max_cycles, int(world.graph), *starts[1:9]], np.int64)
+            cfg.max_cycles, int(world.graph), *starts[1:9], cfg.observe_nearby], np.int64)
         self.goal_rows = goal.table if has_goal else np.zeros((1, 2))
         self.late = None  # ic[6] as last written by a step (None: as set here)
         # What a compiled step reads of the world besides its state, in the kernel's order.
@@ -251,7 +251,8 @@ class StepPlan:
                 sense["neighbours"], sense["desired"], sense["others"], sense["nearest"],
                 sense["obstacle_dist"], contacts[1], contacts[0], sense["formation_error"],
                 self.fc, self.ic, self.weights, self.codes, pre, self.alpha, world._template,
-                world._bounds2, lay.kernel_starts, obs_noise, obs_drop, obs)
+                world._bounds2, lay.kernel_starts, obs_noise, obs_drop, obs,
+                kern.nearby_of(world.pose, world.config.observe_nearby, world._coords))
         # observe() hands this out once, while the sensing it was computed from is the cache.
         world._ready_obs = (record, obs) if B else None
         return table, flags, contacts, record

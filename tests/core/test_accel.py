@@ -330,6 +330,47 @@ def test_observed_velocities_are_v_j_minus_v_i():
         make_config("Tracking", observe_velocities=True, dynamics="holonomic")
 
 
+@pytest.mark.parametrize("variant, kw", [("Tracking", {"observe_velocities": True}), ("LossyComms", {}),
+                                         ("NoisyTracking", {}),
+                                         ("LargeSwarm", {"n_agents": 24, "observe_velocities": True}),
+                                         ("LargeSwarm", {"n_agents": 30})])
+def test_observed_nearby_robots_are_the_same_on_both_paths(variant, kw, restore_switch):
+    """``observe_nearby``: with and without velocities, dropouts and sensor noise (the field has
+    neither), a formation graph."""
+    from formation_env import make_config
+
+    cfg = make_config(variant, observe_nearby=3, max_cycles=30, **kw)
+    for out in _step_both(cfg, B=2, steps=12):
+        _assert_same(*out)
+
+
+def test_observed_nearby_robots_are_the_nearest_whatever_the_slots_hold():
+    from formation_env import make_config
+
+    cfg = make_config("LargeSwarm", n_agents=24, observe_nearby=4, observe_velocities=True)
+    w = FormationWorld(cfg, 1, seed=3)
+    w.reset()
+    w.step(np.random.default_rng(1).uniform(-1, 1, (1, 24, 2)))
+    lay = w.layout
+    obs = lay.unpack(w.observe())
+    pos, th, v = w.pose[0, :, :2], w.pose[0, :, 2], w.command[0, :, 0]
+    vel = v[:, None] * np.stack([np.cos(th), np.sin(th)], -1)
+    d = np.linalg.norm(pos[None] - pos[:, None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    for i in range(24):
+        near = np.argsort(d[i], kind="stable")[:4]
+        np.testing.assert_allclose(obs["nearby"][0, i], pos[near] - pos[i], atol=1e-5)
+        np.testing.assert_allclose(obs["nearby_velocities"][0, i], vel[near] - vel[i], atol=1e-5)
+    # The graph's slots are other robots: the nearest are observed besides them.
+    assert obs["others"].shape[2] == lay.observed_agents and lay.nearby == 4
+    plain = ObservationLayout.from_config(make_config("LargeSwarm", n_agents=24, observe_velocities=True))
+    assert lay.size == plain.size + 4 * 4 and lay.size_formula().endswith("+ 4L")
+    with pytest.raises(ValueError, match="observe_nearby must be an integer >= 0 and <= 5"):
+        make_config("Tracking", observe_nearby=6)
+    with pytest.raises(ValueError, match="observe_nearby"):
+        make_config("Tracking", observe_nearby=True)
+
+
 @pytest.mark.parametrize("n, k, spread", [(50, 3, 0.5), (300, 8, 2.0), (40, 8, 0.0), (200, 2, 12.0)])
 def test_overlap_counts_equal_the_count_among_the_k_nearest(n, k, spread):
     """The graph variants count contacts with a radius search: min(k, robots within 2r) must be

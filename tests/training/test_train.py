@@ -286,7 +286,8 @@ def test_set_parses_exponent_numbers_without_a_dot():
     assert parse_override("best_constraints={final_distance_error: 1.0}")[1] == {"final_distance_error": 1.0}
 
 
-@pytest.mark.parametrize("extra", [{}, {"observe_velocities": True}], ids=["positions", "velocities"])
+@pytest.mark.parametrize("extra", [{}, {"observe_velocities": True}, {"observe_nearby": 2, "observe_velocities": True}],
+                         ids=["positions", "velocities", "nearby"])
 def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path, extra):
     """A ``formation`` extractor model: the safe load acts exactly like the model, and at another N
     (with the ``velocities`` field, the per-robot network reads them too)."""
@@ -302,6 +303,8 @@ def test_extractor_model_trains_saves_and_loads_safely_for_any_n(tmp_path, extra
              eval_overrides={"max_cycles": 20, **extra})
     model = make_model(r, make_env(r))
     assert model.policy.features_extractor.phi[0].in_features == (9 if extra else 6)
+    if "observe_nearby" in extra:
+        assert model.policy.features_extractor.chi[0].in_features == 7
     with torch.no_grad():
         for p in model.policy.parameters():
             p.add_(0.1 * torch.randn_like(p))
