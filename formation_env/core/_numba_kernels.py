@@ -299,8 +299,10 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
 (I_SUBSTEPS, I_MODEL, I_SLOTS, I_NEIGHBOURS, I_OBSTACLES, I_HAS_GOAL, I_GOAL_GIVEN, I_ANCHORED,
  I_OBSERVE, I_TERMINATE, I_MAX_CYCLES, I_GRAPH, I_SENSE) = range(13)
 # ic[I_SENSE:I_SENSE + 8]: where dist, nearest, … begin in fused_step's flat sensing buffer
-# (plan.sense_buffer, the one table of that layout). Then L, the observed nearby robots:
+# (plan.sense_buffer, the one table of that layout). Then L, the observed nearby robots, and
+# (fused_step's ic only) the observation's field starts (ObservationLayout.kernel_starts):
 I_NEARBY = I_SENSE + 8
+I_OBS_AT = I_NEARBY + 1
 
 
 @njit(cache=_CACHE)
@@ -827,8 +829,7 @@ def nearest_neighbours_into(pose, k, coords, nbr, desired):
 @njit(cache=_CACHE)
 def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_table, parts, part_mask,
                appear_step, obs_noise, obs_drop, codes, flags, rec, hits, fbuf, ibuf, obs, anchored,
-               fc, ic, arena, nbr, desired, coords, weights, pre, alpha, obs_template, obs_bounds,
-               obs_at, near, degree):
+               fc, ic, arena, nbr, desired, coords, weights, pre, alpha, obs_tb, near, degree):
     """A whole step in one call: :func:`advance`, the neighbour search (``ic[I_NEIGHBOURS]``
     = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I_OBSERVE]``, :func:`observe`
     (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
@@ -854,9 +855,13 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     Outputs passed in, not returned: an array handed back to Python costs about as much
     as the arithmetic of a small step, one allocated by the caller a fifth of that. The
     arguments from ``anchored`` on are the world's constants (``StepPlan.consts``, one
-    tuple); those before change between steps.
+    tuple); those before change between steps. Each array argument costs about 60 ns to
+    pass, so two pairs travel as one: ``ic`` ends with the observation's field starts
+    (from ``ic[I_OBS_AT]``), and ``obs_tb`` (N + 2, D) float32 is the observation template
+    (N rows) followed by its bounds (2 rows).
     """
     B, N = pose.shape[0], pose.shape[1]
+    obs_template, obs_bounds, obs_at = obs_tb[:N], obs_tb[N:], ic[I_OBS_AT:]
     k = ic[I_NEIGHBOURS]
     computed = k > 0 and ic[I_GRAPH] == 0
     M = k if computed else nbr.shape[2]

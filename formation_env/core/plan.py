@@ -95,6 +95,7 @@ class StepPlan:
         self.no_noise = np.zeros((0, 0, 0, 0))
         self.no_obs_noise = np.zeros(0)
         self.no_drop = np.zeros((0, 0, 0), np.bool_)
+        self.no_ibuf = np.zeros(0, np.int64)  # no searched neighbours: nothing to write
         self.dropout = cfg.dropout > 0
         # Observed slots per robot: k in the neighbour mode, else the world's slot table.
         self.slots = (cfg.neighbours if cfg.neighbours is not None and not world.graph
@@ -125,13 +126,14 @@ class StepPlan:
             cfg.substeps, world.model.kernel, cfg.obstacle_slots, cfg.neighbours or 0,
             int(bool(world.n_obstacles)), int(has_goal), int(self.goal_given),
             int(bool(cfg.anchored)), 1, int(cfg.terminate_on_collision),
-            cfg.max_cycles, int(world.graph), *starts[1:9], cfg.observe_nearby], np.int64)
+            cfg.max_cycles, int(world.graph), *starts[1:9], cfg.observe_nearby,
+            *world.layout.kernel_starts], np.int64)  # then the kernel's I_OBS_AT
         self.goal_rows = goal.table if has_goal else np.zeros((1, 2))
         self.late = None  # ic[6] as last written by a step (None: as set here)
         # What a compiled step reads of the world besides its state, in the kernel's order.
         self.consts = (world._anchored, self.fc, self.ic, self.arena, world._nbr_all,
                        world._desired_all, world._coords, self.weights, self.pre, self.alpha,
-                       world._template, world._bounds2, world.layout.kernel_starts,
+                       np.concatenate([world._template, world._bounds2]),  # template, bounds
                        world._near_all, world._degree)
         # How a compiled step's sensing is read back (sense_views), and its output shapes.
         self.sense_layout = (fields, starts, world._nbr_all, world._desired_all)
@@ -220,7 +222,7 @@ class StepPlan:
         table = np.empty(shapes[1])
         contacts = np.empty(shapes[2], np.int64)
         fbuf = np.empty(shapes[3])
-        ibuf = np.empty(shapes[4], np.int64)
+        ibuf = np.empty(shapes[4], np.int64) if shapes[4] else self.no_ibuf
         obs = np.empty(shapes[5], np.float32)
         pose, command, steps, cycles, fail_step, parts, part_mask, appear_step = state = (
             world.pose, world.command, world.steps, world.cycles, world.fail_step, world.parts,

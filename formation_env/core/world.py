@@ -340,6 +340,13 @@ class FormationWorld:
         plan = self.plan
         return StepResult(*plan.step(self, self._check_action(action)), plan.names)
 
+    def step_arrays(self, a: np.ndarray):
+        """:meth:`step` for an adapter that builds the action array itself: ``a`` must be a
+        C-contiguous float64 (B, N, 2) array (its shape and type are not checked; NaN and
+        infinite values are still refused). Returns ``(table, flags, contacts, sense)``, the
+        arrays a :class:`StepResult` would hold, without building one."""
+        return self.plan.step(self, a)
+
     def _check_action(self, action) -> np.ndarray:
         a = action if type(action) is np.ndarray else np.asarray(action)
         if a.shape != self._action_shape:

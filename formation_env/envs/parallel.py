@@ -190,23 +190,24 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
             )
         if len(actions) != len(self.agents) or actions.keys() != self._live:
             self._check_action_keys(actions)
-        arr = self._action_array(actions)
-        try:
-            res = self.world.step(arr)  # refuses NaN/inf and leaves the world unchanged
+        arr = self._action_array(actions)  # (1, N, 2) float64, the shape checked
+        world = self.world
+        try:  # refuses NaN/inf and leaves the world unchanged
+            table, flags, contacts, _ = world.step_arrays(arr)
         except ValueError:
             self._check_each_action(actions)  # names the agent whose action is bad
             raise
-        obs = self.world.observe()[0]
+        obs = world.observe()[0]
         self._last_obs = obs
-        self._record_frame()
+        if self.render_mode is not None:
+            self._record_frame()
         agents = self.agents
         # Every per-agent value comes from a few arrays converted once (``tolist``, of the
         # whole B = 1 array: no views), not from N·(terms + 4) numpy scalar conversions;
         # agents are always all N (they end together).
-        (left,), (term,), (trunc,) = res.flags.tolist()
-        cols = res.table.tolist()  # [[sum over N]], then [[term over N]] per term
-        world = self.world
-        infos = self._infos(agents, cols, res.contacts.tolist(), world.fail_step.tolist(),
+        (left,), (term,), (trunc,) = flags.tolist()
+        cols = table.tolist()  # [[sum over N]], then [[term over N]] per term
+        infos = self._infos(agents, cols, contacts.tolist(), world.fail_step.tolist(),
                             world.steps.tolist()[0], left)
         observations = dict(zip(agents, obs))  # (D,) views of the one observation array
         rewards = dict(zip(agents, cols[0][0]))
