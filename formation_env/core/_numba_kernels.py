@@ -908,7 +908,8 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     if codes.shape[0] > 0:
         finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
                ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
-               obs_at, obs_noise, obs_drop, obs, nearby_of(pose, ic[I_NEARBY], coords))
+               obs_at, obs_noise, obs_drop, obs,
+               nearby_of(pose, ic[I_NEARBY], coords) if ic[I_NEARBY] > 0 else nbr)
     return ok
 
 
@@ -926,7 +927,8 @@ def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od
            obs_drop, obs, nearby):
     """The end of a step: :func:`rewards_into` ``rec`` and, with ``ic[I_OBSERVE]``,
     :func:`observe` into ``obs`` (B, N, D) (sensor noise from ``obs_noise``, dropouts
-    ``obs_drop``, the nearby robots ``nearby``: :func:`nearby_of`)."""
+    ``obs_drop``, the nearby robots ``nearby``: :func:`nearby_of`; read only when the
+    observation has a ``nearby`` field)."""
     B = pose.shape[0]
     has_goal = ic[I_HAS_GOAL] != 0
     rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
