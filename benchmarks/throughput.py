@@ -18,7 +18,9 @@ Rows (``group``):
 * ``single``: the PettingZoo ``ParallelEnv.step()`` of one env, N = 6, the
   paper's obstacle-tracking variant (Π obstacle, observations, rewards,
   infos), against MPE2's ``simple_formation_v1`` and ``simple_spread_v3``
-  parallel envs at N = 6 (continuous actions);
+  parallel envs at N = 6 (continuous actions), their repeats taken in turn
+  (:func:`measure_interleaved`: round after round, one repeat of each), so that a change
+  of the host's speed during the run affects all three alike;
 * ``batched``: the core ``FormationWorld`` (step + observe + auto-reset) and
   the training ``FormationVecEnv`` (if ``formation_env.vector`` exists and
   stable-baselines3 is installed) at B = 1, 32, 1024, 4096 × N = 6,
@@ -95,6 +97,26 @@ def measure(fn, repeats: int, budget: float) -> float:
     return float(np.median(times))
 
 
+def measure_interleaved(fns, repeats: int, budget: float) -> list[float]:
+    """:func:`measure` of several functions, their repeats taken in turn (one repeat of each,
+    then the next round), so that a change in the host's speed during the run (seen on this
+    shared 2-core host: the same step taking 21 or 35 µs minutes apart) affects them alike."""
+    calls = []
+    for fn in fns:
+        fn()
+        t0 = time.perf_counter()
+        fn()
+        calls.append(max(1, int(budget / max(time.perf_counter() - t0, 1e-7))))
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, n, out in zip(fns, calls, times):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            out.append((time.perf_counter() - t0) / n)
+    return [float(np.median(t)) for t in times]
+
+
 def row(group, name, B, N, sec, peer=None, note=""):
     return {"group": group, "name": name, "B": B, "N": N, "ms_per_step": sec * 1e3,
             "env_steps_per_s": B / sec, "agent_steps_per_s": B * N / sec,
@@ -142,14 +164,30 @@ def path_name() -> str:
     return "numba" if accel.numba_enabled() else "numpy"
 
 
-def ours_single(repeats, budget):
+def ours_single_step():
+    """(row name, step function) of our ParallelEnv in the ``single`` group."""
     env = FormationParallelEnv(paper_config(N_SINGLE))
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
             for _ in range(8)]
-    return row("single", f"formation-env ParallelEnv (ObstacleTracking, {path_name()})", 1,
-               N_SINGLE, measure(cycling_step(env, acts), repeats, budget))
+    return f"formation-env ParallelEnv (ObstacleTracking, {path_name()})", cycling_step(env, acts)
+
+
+def ours_single(repeats, budget):
+    name, step = ours_single_step()
+    return row("single", name, 1, N_SINGLE, measure(step, repeats, budget))
+
+
+def single_rows(repeats, budget):
+    """The ``single`` group: our ParallelEnv and MPE2's two, timed in turn (interleaved)."""
+    steppers = [ours_single_step()] + [mpe2_single_step(m) for m in ("simple_formation_v1",
+                                                                     "simple_spread_v3")]
+    live = [(name, fn) for name, fn in steppers if fn is not None]
+    secs = dict(zip((name for name, _ in live),
+                    measure_interleaved([fn for _, fn in live], repeats, budget)))
+    return [row("single", name, 1, N_SINGLE, secs[name]) if fn is not None
+            else missing("single", name, 1, N_SINGLE) for name, fn in steppers]
 
 
 def variant_rows(repeats, budget):
@@ -185,20 +223,28 @@ def cycling_step(env, acts):
     return step
 
 
-def mpe2_single(module_name: str, repeats, budget):
+def mpe2_single_step(module_name: str):
+    """(row name, step function) of an MPE2 parallel env at N = 6 (step None: not installed)."""
     name = f"MPE2 {module_name}"
     try:
         import importlib
 
         mod = importlib.import_module(f"mpe2.{module_name}")
     except ImportError:
-        return missing("single", name, 1, N_SINGLE)
+        return name, None
     env = mod.parallel_env(N=N_SINGLE, continuous_actions=True, max_cycles=10**9)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [{a: rng.uniform(0, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
             for _ in range(8)]
-    return row("single", name, 1, N_SINGLE, measure(cycling_step(env, acts), repeats, budget))
+    return name, cycling_step(env, acts)
+
+
+def mpe2_single(module_name: str, repeats, budget):
+    name, step = mpe2_single_step(module_name)
+    if step is None:
+        return missing("single", name, 1, N_SINGLE)
+    return row("single", name, 1, N_SINGLE, measure(step, repeats, budget))
 
 
 def vmas_batched(scenario: str, B: int, repeats, budget):
@@ -442,8 +488,7 @@ def main(argv=None):
     if args.swarm_only:
         print_table(swarm_rows(repeats, budget))
         return
-    rows = [ours_single(repeats, budget)]
-    rows += [mpe2_single(m, repeats, budget) for m in ("simple_formation_v1", "simple_spread_v3")]
+    rows = single_rows(repeats, budget)
     for B in batches:
         rows.append(row("batched", f"formation-env FormationWorld (core, {path_name()})", B,
                         N_SINGLE, measure(world_stepper(paper_config(N_SINGLE), B), repeats,
