@@ -2,7 +2,7 @@
 
 The reward table's ``collision`` term counts contacts now (robots overlapped,
 obstacles touched): it is zero until the moment of contact, so it teaches
-nothing about coming close. The two terms here are hinges on the distance
+nothing about coming close. The terms here are hinges on the distance
 margin left, zero when a robot keeps ``margin`` beyond contact:
 
 | term | value (per robot, per decision) | unit | zero when |
@@ -10,6 +10,7 @@ margin left, zero when a robot keeps ``margin`` beyond contact:
 | ``clearance`` | −max(0, r + m − c_i) / m, c_i the distance from robot i's centre to the nearest obstacle | 1 (−1 at contact) | c_i ≥ r + m (no obstacles: always) |
 | ``agent_clearance`` | −Σ_j max(0, 2r + m − d_ij) / m over the robots i observes (not a formation graph's padded slots) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + m |
 | ``agent_proximity`` | ``agent_clearance`` with the wider margin :data:`PROXIMITY_MARGIN` (an earlier, gentler warning) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + 0.4 m |
+| ``agent_approach`` | −Σ_j max(0, 2r + m − d*_ij) / m · (1 − t*_ij / τ) over the observed robots j that close in: d*_ij the distance of closest approach if both kept their velocities, reached at 0 < t*_ij < τ = :data:`APPROACH_HORIZON` (unicycles: v along the heading) | 1 | no observed robot comes within 2r + m in the next τ |
 
 r is ``config.robot_radius`` [m], m = ``margin`` [m] (default
 :data:`CLEARANCE_MARGIN`; ``agent_proximity`` always uses :data:`PROXIMITY_MARGIN`, so it is
@@ -36,9 +37,10 @@ import numpy as np
 
 from formation_env.core import REWARD_TERMS, RewardTerm, register_reward_term
 
-CLEARANCE_TERMS = ("clearance", "agent_clearance", "agent_proximity")
+CLEARANCE_TERMS = ("clearance", "agent_clearance", "agent_proximity", "agent_approach")
 CLEARANCE_MARGIN = 0.2  # [m] distance beyond contact from which the penalty starts (2 robot radii)
 PROXIMITY_MARGIN = 0.4  # [m] agent_proximity's margin: zero from 0.6 m between centres (r = 0.1 m)
+APPROACH_HORIZON = 1.0  # [s] agent_approach looks this far ahead
 
 
 def _check_margin(margin) -> float:
@@ -67,6 +69,39 @@ def agent_clearance(dist: np.ndarray, robot_radius: float, margin: float, observ
     return -gap.sum(-1) / margin
 
 
+def agent_approach(rel: np.ndarray, vel: np.ndarray, robot_radius: float, margin: float,
+                   horizon: float = APPROACH_HORIZON, observed=None) -> np.ndarray:
+    """(B, N) −Σ_j max(0, 2r + m − d*) / m · (1 − t* / τ) for the robots closing in.
+
+    ``rel`` (B, N, M, 2) p_j − p_i [m] and ``vel`` (B, N, M, 2) v_j − v_i [m/s] of the observed
+    robots; t* = −(p · v) / ‖v‖² is when they would be closest at constant velocities and
+    d* = ‖p + t* v‖ how close; only 0 < t* < τ counts. ``observed`` as in :func:`agent_clearance`.
+    """
+    rel, vel = np.asarray(rel, float), np.asarray(vel, float)
+    vv = np.einsum("...k,...k->...", vel, vel)
+    pv = np.einsum("...k,...k->...", rel, vel)
+    t = np.where(vv > 1e-12, -pv / np.where(vv > 1e-12, vv, 1.0), -1.0)
+    closest = np.linalg.norm(rel + t[..., None] * vel, axis=-1)
+    soon = (t > 0.0) & (t < horizon)
+    gap = np.where(soon, np.maximum((2.0 * robot_radius + margin) - closest, 0.0) * (1.0 - t / horizon), 0.0)
+    if observed is not None:
+        gap = np.where(observed, gap, 0.0)
+    return -gap.sum(-1) / margin
+
+
+def _approach(ctx, m: float) -> np.ndarray:
+    cfg, sense = ctx.config, ctx.sense
+    if cfg.dynamics != "unicycle":
+        raise ValueError(f"reward term agent_approach is implemented for unicycles only, got dynamics "
+                         f"{cfg.dynamics!r}; set rewards.agent_approach=0.")
+    th = ctx.pose[..., 2]
+    v = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2) world frame
+    B = v.shape[0]
+    nbr = np.broadcast_to(sense["neighbours"], (B,) + sense["neighbours"].shape[1:])
+    rel_v = np.take_along_axis(v[:, None, :, :], nbr[..., None], 2) - v[:, :, None, :]
+    return agent_approach(sense["others"], rel_v, cfg.robot_radius, m, observed=sense["desired"] > 0)
+
+
 def _agent_term(name: str, m: float) -> RewardTerm:
     return RewardTerm(name, f"−Σ_j max(0, 2r + {m:g} m − d_ij) / {m:g} m", "1", "all",
                       0.0, lambda ctx: agent_clearance(ctx.sense["dist"], ctx.config.robot_radius, m,
@@ -83,6 +118,9 @@ def clearance_terms(margin: float = CLEARANCE_MARGIN) -> tuple[RewardTerm, ...]:
                    active=lambda cfg: cfg.rewards.clearance > 0),
         _agent_term("agent_clearance", m),
         _agent_term("agent_proximity", PROXIMITY_MARGIN),
+        RewardTerm("agent_approach", f"−Σ_j max(0, 2r + {m:g} m − d*_ij) / {m:g} m · (1 − t*_ij / "
+                   f"{APPROACH_HORIZON:g} s), closing robots", "1", "all", 0.0,
+                   lambda ctx: _approach(ctx, m), active=lambda cfg: cfg.rewards.agent_approach > 0),
     )
 
 

@@ -72,6 +72,40 @@ def test_agent_proximity_is_the_wider_hinge(registered):
     assert np.all(res.terms["agent_clearance"] == 0)
 
 
+def test_agent_approach_by_hand():
+    r, m = 0.1, 0.2
+    rel = np.array([[[[0.5, 0.0], [0.5, 0.0], [0.5, 0.3], [2.0, 0.0], [0.5, 0.0]]]])
+    vel = np.array([[[[-1.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]]]])
+    # head-on (t* = 0.5 s, d* = 0): 2 · 0.5; moving apart, resting, or closest after τ = 1 s: 0;
+    # passing at d* = 0.3 m (inside 2r + m = 0.4 m) at t* = 0.5 s: (0.1 / 0.2) · 0.5
+    got = safety.agent_approach(rel, vel, r, m)
+    np.testing.assert_allclose(got, [[-(2.0 * 0.5 + 0.5 * 0.5)]], atol=1e-12)
+    observed = np.array([[[False, True, True, True, True]]])
+    np.testing.assert_allclose(safety.agent_approach(rel, vel, r, m, observed=observed), [[-0.25]], atol=1e-12)
+
+
+def test_agent_approach_is_computed_from_the_world(registered):
+    cfg = make_config("Tracking", rewards={"agent_approach": 2.0})
+    w = FormationWorld(cfg, 1, seed=0)
+    w.reset()
+    pose = w.pose.copy()
+    pose[0, :, 0] = 3.0 * np.arange(pose.shape[1])
+    pose[0, :, 1] = 0.0
+    pose[0, :, 2] = np.pi / 2  # the others head +y, side by side 3 m apart: none closes in
+    pose[0, 1, :2] = (0.6, 0.0)
+    pose[0, 0, 2], pose[0, 1, 2] = 0.0, np.pi  # robots 0 and 1 face each other 0.6 m apart
+    w.set_state(pose=pose)
+    a = np.zeros((1, pose.shape[1], 2))
+    a[0, :2, 0] = 0.25  # 0.5 m/s forward each: they close at 1 m/s
+    res = w.step(a)
+    assert res.terms["agent_approach"][0, 0] < 0 and res.terms["agent_approach"][0, 1] < 0
+    assert np.all(res.terms["agent_approach"][0, 2:] == 0)
+    with pytest.raises(ValueError, match="unicycles only"):
+        hw = FormationWorld(make_config("Tracking", dynamics="holonomic", rewards={"agent_approach": 1.0}), 1, seed=0)
+        hw.reset()
+        hw.step(np.zeros((1, 6, 2)))
+
+
 def test_registering_is_idempotent_and_refuses_another_margin(registered):
     assert safety.register_clearance_terms() == registered
     with pytest.raises(ValueError, match="registered already"):
