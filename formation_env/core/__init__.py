@@ -42,9 +42,10 @@ from .dynamics import RobotModel, register_robot_model, robot_model
 from .formations import Formation, make_formation, paper_triangle
 from .geometry import Obstacle
 from .observation import OBSERVATION_FIELDS, ObservationLayout
+from .plan import StepResult
 from .rewards import REWARD_TERMS, RewardTerm, RewardWeights, register_reward_term
 from .trajectories import Circle, Lemniscate, Line, Sine, StaticGoal, Trajectory, Waypoints
-from .world import FormationWorld, StepResult
+from .world import FormationWorld
 
 __all__ = [
     "accel", "control", "dynamics", "episodes", "formations", "geometry", "metrics",

@@ -9,7 +9,7 @@
 The compiled plans give the numpy plan's numbers bit for bit; random numbers are
 drawn on numpy in the reference's order and handed to the kernels. The numba
 switch (:mod:`~formation_env.core.accel`) picks between the compiled plan and numpy
-at one place, :meth:`StepPlan.fast`.
+at one place, :meth:`StepPlan.fast`. A step's arrays reach the caller as a :class:`StepResult`.
 """
 
 from __future__ import annotations
@@ -38,6 +38,56 @@ class SenseRecord:
         if self._dict is None:
             self._dict = sense_views(*self._src)[0]
         return self._dict
+
+
+class StepResult:
+    """What :meth:`FormationWorld.step` returns (arrays over the batch).
+
+    | field | shape | meaning |
+    |---|---|---|
+    | rewards | (B, N) | weighted sum of the terms (``table[0]``) |
+    | terms | dict of (B, N) | weighted reward terms (``rewards.REWARD_TERMS`` order; ``table[1:]``) |
+    | table | (1 + T, B, N) | the sum, then the terms, in one array |
+    | terminated | (B,) bool | collision (if configured) or an agent left the arena |
+    | truncated | (B,) bool | max_cycles reached |
+    | left_arena | (B,) bool | an agent left the arena |
+    | flags | (3, B) bool | left_arena, terminated, truncated in one array |
+    | contacts | (2, B, N) int | per robot this step: robots it overlaps, obstacles it touches (``sense``'s ``agent_hits``, ``obstacle_hits``) |
+    | sense | dict | distances, nearest points, contacts (see :mod:`~formation_env.core.sensing`), made on first use |
+    """
+
+    __slots__ = ("table", "flags", "contacts", "_names", "_sense", "_terms")
+
+    def __init__(self, table: np.ndarray, flags: np.ndarray, contacts: np.ndarray,
+                 sense: SenseRecord, names):
+        self.table, self.flags, self.contacts = table, flags, contacts
+        self._names, self._sense, self._terms = names, sense, None
+
+    @property
+    def rewards(self) -> np.ndarray:
+        return self.table[0]
+
+    @property
+    def terms(self) -> dict:
+        if self._terms is None:
+            self._terms = dict(zip(self._names, self.table[1:]))
+        return self._terms
+
+    @property
+    def left_arena(self) -> np.ndarray:
+        return self.flags[0]
+
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.flags[1]
+
+    @property
+    def truncated(self) -> np.ndarray:
+        return self.flags[2]
+
+    @property
+    def sense(self) -> dict:
+        return self._sense.dict()
 
 
 def sense_buffer(B: int, N: int, M: int, O: int, computed: bool) -> tuple[tuple, np.ndarray]:

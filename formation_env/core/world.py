@@ -55,59 +55,9 @@ from .observation import (
     observation_bounds,
     observation_template,
 )
-from .plan import SenseRecord, StepPlan
+from .plan import SenseRecord, StepPlan, StepResult
 from .sensing import neighbour_indices, numpy_sense
 from .validation import check_int
-
-
-class StepResult:
-    """What :meth:`FormationWorld.step` returns (arrays over the batch).
-
-    | field | shape | meaning |
-    |---|---|---|
-    | rewards | (B, N) | weighted sum of the terms (``table[0]``) |
-    | terms | dict of (B, N) | weighted reward terms (``rewards.REWARD_TERMS`` order; ``table[1:]``) |
-    | table | (1 + T, B, N) | the sum, then the terms, in one array |
-    | terminated | (B,) bool | collision (if configured) or an agent left the arena |
-    | truncated | (B,) bool | max_cycles reached |
-    | left_arena | (B,) bool | an agent left the arena |
-    | flags | (3, B) bool | left_arena, terminated, truncated in one array |
-    | contacts | (2, B, N) int | per robot this step: robots it overlaps, obstacles it touches (``sense``'s ``agent_hits``, ``obstacle_hits``) |
-    | sense | dict | distances, nearest points, contacts (see :mod:`~formation_env.core.sensing`), made on first use |
-    """
-
-    __slots__ = ("table", "flags", "contacts", "_names", "_sense", "_terms")
-
-    def __init__(self, table: np.ndarray, flags: np.ndarray, contacts: np.ndarray,
-                 sense: SenseRecord, names):
-        self.table, self.flags, self.contacts = table, flags, contacts
-        self._names, self._sense, self._terms = names, sense, None
-
-    @property
-    def rewards(self) -> np.ndarray:
-        return self.table[0]
-
-    @property
-    def terms(self) -> dict:
-        if self._terms is None:
-            self._terms = dict(zip(self._names, self.table[1:]))
-        return self._terms
-
-    @property
-    def left_arena(self) -> np.ndarray:
-        return self.flags[0]
-
-    @property
-    def terminated(self) -> np.ndarray:
-        return self.flags[1]
-
-    @property
-    def truncated(self) -> np.ndarray:
-        return self.flags[2]
-
-    @property
-    def sense(self) -> dict:
-        return self._sense.dict()
 
 
 class FormationWorld:
