@@ -10,7 +10,7 @@ margin left, zero when a robot keeps ``margin`` beyond contact:
 | ``clearance`` | −max(0, r + m − c_i) / m, c_i the distance from robot i's centre to the nearest obstacle | 1 (−1 at contact) | c_i ≥ r + m (no obstacles: always) |
 | ``agent_clearance`` | −Σ_j max(0, 2r + m − d_ij) / m over the robots i observes (not a formation graph's padded slots) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + m |
 | ``agent_proximity`` | ``agent_clearance`` with the wider margin :data:`PROXIMITY_MARGIN` (an earlier, gentler warning) | 1 (−1 per robot in contact) | every d_ij ≥ 2r + 0.4 m |
-| ``agent_approach`` | −Σ_j max(0, 2r + m − d*_ij) / m · (1 − t*_ij / τ) over the observed robots j that close in: d*_ij the distance of closest approach if both kept their velocities, reached at 0 < t*_ij < τ = :data:`APPROACH_HORIZON` (unicycles: v along the heading) | 1 | no observed robot comes within 2r + m in the next τ |
+| ``agent_approach`` | −Σ_j max(0, 2r + m − d⁻_ij) / m over the robots i observes: d⁻_ij the smallest distance between i and j in the next τ = :data:`APPROACH_HORIZON` if both kept their velocities (the current one for robots moving apart; unicycles: v along the heading) | 1 (−1 per robot in contact) | no observed robot is or comes within 2r + m in the next τ |
 
 r is ``config.robot_radius`` [m], m = ``margin`` [m] (default
 :data:`CLEARANCE_MARGIN`; ``agent_proximity`` always uses :data:`PROXIMITY_MARGIN`, so it is
@@ -71,29 +71,37 @@ def agent_clearance(dist: np.ndarray, robot_radius: float, margin: float, observ
 
 def agent_approach(rel: np.ndarray, vel: np.ndarray, robot_radius: float, margin: float,
                    horizon: float = APPROACH_HORIZON, observed=None) -> np.ndarray:
-    """(B, N) −Σ_j max(0, 2r + m − d*) / m · (1 − t* / τ) for the robots closing in.
+    """(B, N) −Σ_j max(0, 2r + m − d⁻) / m, d⁻ the smallest distance in the next ``horizon``.
 
     ``rel`` (B, N, M, 2) p_j − p_i [m] and ``vel`` (B, N, M, 2) v_j − v_i [m/s] of the observed
-    robots; t* = −(p · v) / ‖v‖² is when they would be closest at constant velocities and
-    d* = ‖p + t* v‖ how close; only 0 < t* < τ counts. ``observed`` as in :func:`agent_clearance`.
+    robots. At constant velocities the distance is smallest at t* = −(p · v) / ‖v‖²; clipped
+    to [0, τ] it gives d⁻ = ‖p + t v‖: the current distance for robots moving apart (or at
+    rest relative to each other), so the term is :func:`agent_clearance` plus the warning of
+    an approach, and continuous in p and v. ``observed`` as in :func:`agent_clearance`.
     """
     rel, vel = np.asarray(rel, float), np.asarray(vel, float)
     vv = np.einsum("...k,...k->...", vel, vel)
     pv = np.einsum("...k,...k->...", rel, vel)
-    t = np.where(vv > 1e-12, -pv / np.where(vv > 1e-12, vv, 1.0), -1.0)
+    t = np.clip(-pv / np.where(vv > 0.0, vv, 1.0), 0.0, horizon)
     closest = np.linalg.norm(rel + t[..., None] * vel, axis=-1)
-    soon = (t > 0.0) & (t < horizon)
-    gap = np.where(soon, np.maximum((2.0 * robot_radius + margin) - closest, 0.0) * (1.0 - t / horizon), 0.0)
+    gap = np.maximum((2.0 * robot_radius + margin) - closest, 0.0)
     if observed is not None:
         gap = np.where(observed, gap, 0.0)
     return -gap.sum(-1) / margin
 
 
-def _approach(ctx, m: float) -> np.ndarray:
-    cfg, sense = ctx.config, ctx.sense
+def _approach_active(cfg) -> bool:
+    """Whether ``agent_approach`` is weighed; refused (when the world is built) for other robots."""
+    if cfg.rewards.agent_approach <= 0:
+        return False
     if cfg.dynamics != "unicycle":
         raise ValueError(f"reward term agent_approach is implemented for unicycles only, got dynamics "
                          f"{cfg.dynamics!r}; set rewards.agent_approach=0.")
+    return True
+
+
+def _approach(ctx, m: float) -> np.ndarray:
+    cfg, sense = ctx.config, ctx.sense
     th = ctx.pose[..., 2]
     v = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2) world frame
     B = v.shape[0]
@@ -118,9 +126,9 @@ def clearance_terms(margin: float = CLEARANCE_MARGIN) -> tuple[RewardTerm, ...]:
                    active=lambda cfg: cfg.rewards.clearance > 0),
         _agent_term("agent_clearance", m),
         _agent_term("agent_proximity", PROXIMITY_MARGIN),
-        RewardTerm("agent_approach", f"−Σ_j max(0, 2r + {m:g} m − d*_ij) / {m:g} m · (1 − t*_ij / "
-                   f"{APPROACH_HORIZON:g} s), closing robots", "1", "all", 0.0,
-                   lambda ctx: _approach(ctx, m), active=lambda cfg: cfg.rewards.agent_approach > 0),
+        RewardTerm("agent_approach", f"−Σ_j max(0, 2r + {m:g} m − d⁻_ij) / {m:g} m, d⁻_ij the smallest "
+                   f"distance in the next {APPROACH_HORIZON:g} s at constant velocities", "1", "all", 0.0,
+                   lambda ctx: _approach(ctx, m), active=_approach_active),
     )
 
 

@@ -293,7 +293,7 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
                 outside[b] = True
 
 
-# Indices of the float and int constants of ``advance`` / ``fused_step`` (world.py packs them).
+# Indices of the float and int constants of ``advance`` / ``fused_step`` (plan.py packs them).
 (F_V_LIMIT, F_OMEGA_LIMIT, F_DT, F_OFFSET, F_RADIUS, F_SENSING, F_ACT_NOISE, F_SENSOR_NOISE,
  F_THETA_REF) = range(9)
 (I_SUBSTEPS, I_MODEL, I_SLOTS, I_NEIGHBOURS, I_OBSTACLES, I_HAS_GOAL, I_GOAL_GIVEN, I_ANCHORED,

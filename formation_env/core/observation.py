@@ -391,7 +391,8 @@ class ObservationLayout:
     def unpack(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Split observations (..., D) into named views; multi-value fields get a trailing shape.
 
-        ``others`` → (..., M, 2) (M = N−1, k or the graph's slots), ``obstacles`` → (..., K, 3),
+        ``others`` and ``velocities`` → (..., M, 2) (M = N−1, k or the graph's slots),
+        ``nearby`` and ``nearby_velocities`` → (..., L, 2), ``obstacles`` → (..., K, 3),
         ``desired_distances``, ``neighbours`` and ``valid`` → (..., M), scalars → (...).
         """
         out = {}

@@ -59,6 +59,8 @@ from .plan import SenseRecord, StepPlan, StepResult
 from .sensing import neighbour_indices, numpy_sense
 from .validation import check_int
 
+_F64 = np.dtype(np.float64)
+
 
 class FormationWorld:
     """B envs of one config, stepped together.
@@ -292,9 +294,15 @@ class FormationWorld:
 
     def step_arrays(self, a: np.ndarray):
         """:meth:`step` for an adapter that builds the action array itself: ``a`` must be a
-        C-contiguous float64 (B, N, 2) array (its shape and type are not checked; NaN and
-        infinite values are still refused). Returns ``(table, flags, contacts, sense)``, the
-        arrays a :class:`StepResult` would hold, without building one."""
+        C-contiguous float64 (B, N, 2) array (anything else raises ``ValueError``; NaN and
+        infinite values are refused as by :meth:`step`). Returns ``(table, flags, contacts,
+        record)``: the arrays a :class:`StepResult` would hold and the step's
+        :class:`~formation_env.core.plan.SenseRecord` (``record.dict()``: the sensing dict),
+        without building a :class:`StepResult`."""
+        if not (type(a) is np.ndarray and a.shape == self._action_shape and a.dtype is _F64
+                and a.flags.c_contiguous):
+            raise ValueError(f"step_arrays takes a C-contiguous float64 array of shape "
+                             f"{self._action_shape}; use step() for other actions (it converts them).")
         return self.plan.step(self, a)
 
     def _check_action(self, action) -> np.ndarray:

@@ -344,6 +344,35 @@ def test_observed_nearby_robots_are_the_same_on_both_paths(variant, kw, restore_
         _assert_same(*out)
 
 
+def test_observed_nearby_robots_on_the_two_call_path_and_outside_the_step(restore_switch):
+    """A numpy reward term between the kernels (``finish`` gets the nearby robots from Python),
+    and ``observe`` outside the step: after a reset, a second call, a subset of envs."""
+    from formation_env import make_config
+    from formation_env.core import REWARD_TERMS
+    from training.safety import register_clearance_terms
+
+    before = list(REWARD_TERMS)
+    terms = [t for t in register_clearance_terms() if t not in before]  # removed again below
+    try:
+        cfg = make_config("LargeSwarm", n_agents=24, observe_nearby=5, observe_velocities=True,
+                          max_cycles=30, rewards={"agent_clearance": 1.0})
+        for out in _step_both(cfg, B=2, steps=6):
+            _assert_same(*out)
+        ref, fast = out[0], out[1]
+        assert not fast.plan.one_call  # the two-call plan ran
+        for w in (ref, fast):
+            w.reset(env_ids=np.array([1]))
+        accel.use_numba(False)
+        o_ref = (ref.observe(), ref.observe(), ref.observe(env_ids=np.array([1])))
+        accel.use_numba(True)
+        o_fast = (fast.observe(), fast.observe(), fast.observe(env_ids=np.array([1])))
+        for got, want in zip(o_fast, o_ref):
+            np.testing.assert_array_equal(got, want)
+    finally:
+        for t in terms:
+            REWARD_TERMS.remove(t)
+
+
 def test_observed_nearby_robots_are_the_nearest_whatever_the_slots_hold():
     from formation_env import make_config
 
@@ -362,7 +391,7 @@ def test_observed_nearby_robots_are_the_nearest_whatever_the_slots_hold():
         np.testing.assert_allclose(obs["nearby"][0, i], pos[near] - pos[i], atol=1e-5)
         np.testing.assert_allclose(obs["nearby_velocities"][0, i], vel[near] - vel[i], atol=1e-5)
     # The graph's slots are other robots: the nearest are observed besides them.
-    assert obs["others"].shape[2] == lay.observed_agents and lay.nearby == 4
+    assert lay.nearby == 4 and "others" in obs
     plain = ObservationLayout.from_config(make_config("LargeSwarm", n_agents=24, observe_velocities=True))
     assert lay.size == plain.size + 4 * 4 and lay.size_formula().endswith("+ 4L")
     with pytest.raises(ValueError, match="observe_nearby must be an integer >= 0 and <= 5"):

@@ -229,3 +229,21 @@ def test_a_replaced_state_array_is_stepped_through_the_dispatcher():
         np.testing.assert_array_equal(a.observe(), b.observe())
     np.testing.assert_array_equal(a.pose, b.pose)
     assert b.plan.bound[0] is b.pose
+
+
+def test_step_arrays_takes_only_the_array_it_would_not_convert():
+    from formation_env import make_config
+
+    worlds = [FormationWorld(make_config("Tracking"), 2, seed=4) for _ in range(2)]
+    for w in worlds:
+        w.reset()
+    a = np.random.default_rng(0).uniform(-1, 1, (2, 6, 2))
+    table, flags, contacts, record = worlds[0].step_arrays(a.copy())
+    res = worlds[1].step(a)
+    np.testing.assert_array_equal(table, res.table)
+    np.testing.assert_array_equal(flags, res.flags)
+    np.testing.assert_array_equal(contacts, res.contacts)
+    np.testing.assert_array_equal(record.dict()["dist"], res.sense["dist"])
+    for bad in (a.astype(np.float32), a[:1], np.asfortranarray(a), a.astype(">f8"), a.tolist()):
+        with pytest.raises(ValueError, match="step_arrays takes a C-contiguous float64"):
+            worlds[0].step_arrays(bad)

@@ -73,15 +73,29 @@ def test_agent_proximity_is_the_wider_hinge(registered):
 
 
 def test_agent_approach_by_hand():
-    r, m = 0.1, 0.2
-    rel = np.array([[[[0.5, 0.0], [0.5, 0.0], [0.5, 0.3], [2.0, 0.0], [0.5, 0.0]]]])
-    vel = np.array([[[[-1.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]]]])
-    # head-on (t* = 0.5 s, d* = 0): 2 · 0.5; moving apart, resting, or closest after τ = 1 s: 0;
-    # passing at d* = 0.3 m (inside 2r + m = 0.4 m) at t* = 0.5 s: (0.1 / 0.2) · 0.5
+    r, m = 0.1, 0.2  # the hinge starts at 2r + m = 0.4 m
+    rel = np.array([[[[0.5, 0.0], [0.5, 0.0], [0.5, 0.3], [2.0, 0.0], [0.35, 0.0], [0.5, 0.0],
+                      [0.35, 0.0], [0.5, 0.0]]]])
+    vel = np.array([[[[-1.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0], [0.0, 0.0], [-0.3, 0.0],
+                      [0.0, 0.1], [-0.05, 0.0]]]])
     got = safety.agent_approach(rel, vel, r, m)
-    np.testing.assert_allclose(got, [[-(2.0 * 0.5 + 0.5 * 0.5)]], atol=1e-12)
-    observed = np.array([[[False, True, True, True, True]]])
-    np.testing.assert_allclose(safety.agent_approach(rel, vel, r, m, observed=observed), [[-0.25]], atol=1e-12)
+    want = [2.0,  # head-on, meeting at 0.5 s: d⁻ = 0
+            0.0,  # moving apart from 0.5 m: d⁻ = 0.5
+            0.5,  # passing 0.3 m apart at 0.5 s
+            0.0,  # 2 m away at 1 m/s: still 1 m off after τ = 1 s
+            0.25,  # at rest 0.35 m apart: the static hinge
+            1.0,  # closing at 0.3 m/s from 0.5 m: 0.2 m apart at τ
+            0.25,  # 0.35 m apart, moving sideways: the distance grows, d⁻ = 0.35
+            0.0]  # closing at 0.05 m/s from 0.5 m: 0.45 m apart at τ
+    np.testing.assert_allclose(got, [[-sum(want)]], atol=1e-12)
+    np.testing.assert_allclose(safety.agent_approach(rel[..., :1, :], vel[..., :1, :], r, m), [[-2.0]], atol=1e-12)
+    observed = np.zeros((1, 1, 8), bool)
+    observed[..., 2] = True
+    np.testing.assert_allclose(safety.agent_approach(rel, vel, r, m, observed=observed), [[-0.5]], atol=1e-12)
+    # Continuous where a pair stops closing: the static hinge on both sides.
+    p = np.array([[[[0.3, 0.0]]]])
+    for vx in (-1e-9, 0.0, 1e-9):
+        np.testing.assert_allclose(safety.agent_approach(p, np.array([[[[vx, 0.5]]]]), r, m), [[-0.5]], atol=1e-6)
 
 
 def test_agent_approach_is_computed_from_the_world(registered):
@@ -100,10 +114,8 @@ def test_agent_approach_is_computed_from_the_world(registered):
     res = w.step(a)
     assert res.terms["agent_approach"][0, 0] < 0 and res.terms["agent_approach"][0, 1] < 0
     assert np.all(res.terms["agent_approach"][0, 2:] == 0)
-    with pytest.raises(ValueError, match="unicycles only"):
-        hw = FormationWorld(make_config("Tracking", dynamics="holonomic", rewards={"agent_approach": 1.0}), 1, seed=0)
-        hw.reset()
-        hw.step(np.zeros((1, 6, 2)))
+    with pytest.raises(ValueError, match="unicycles only"):  # refused before any step
+        FormationWorld(make_config("Tracking", dynamics="holonomic", rewards={"agent_approach": 1.0}), 1, seed=0)
 
 
 def test_registering_is_idempotent_and_refuses_another_margin(registered):
