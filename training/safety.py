@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from formation_env.core import REWARD_TERMS, RewardTerm, register_reward_term
+from formation_env.core.observation import relative_velocities
 
 CLEARANCE_TERMS = ("clearance", "agent_clearance", "agent_proximity", "agent_approach")
 CLEARANCE_MARGIN = 0.2  # [m] distance beyond contact from which the penalty starts (2 robot radii)
@@ -102,11 +103,7 @@ def _approach_active(cfg) -> bool:
 
 def _approach(ctx, m: float) -> np.ndarray:
     cfg, sense = ctx.config, ctx.sense
-    th = ctx.pose[..., 2]
-    v = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2) world frame
-    B = v.shape[0]
-    nbr = np.broadcast_to(sense["neighbours"], (B,) + sense["neighbours"].shape[1:])
-    rel_v = np.take_along_axis(v[:, None, :, :], nbr[..., None], 2) - v[:, :, None, :]
+    rel_v = relative_velocities(ctx.pose, ctx.command, sense["neighbours"])
     return agent_approach(sense["others"], rel_v, cfg.robot_radius, m, observed=sense["desired"] > 0)
 
 

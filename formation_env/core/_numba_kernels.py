@@ -909,15 +909,16 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
         finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
                ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
                obs_at, obs_noise, obs_drop, obs,
-               nearby_of(pose, ic[I_NEARBY], coords) if ic[I_NEARBY] > 0 else nbr)
+               nearby_of(pose, ic[I_NEARBY], coords, nbr))
     return ok
 
 
 @njit(cache=_CACHE)
-def nearby_of(pose, L, coords):
-    """(B, N, L) the L nearest other robots (:func:`nearest_neighbours`), or (0, 0, 0) for L = 0."""
+def nearby_of(pose, L, coords, none):
+    """(B, N, L) the L nearest other robots (:func:`nearest_neighbours`); for L = 0 the int64
+    array ``none`` (any 3-d one: it is not read), so that nothing is allocated then."""
     if L == 0:
-        return np.empty((0, 0, 0), np.int64)
+        return none
     return nearest_neighbours(pose, L, coords)[0]
 
 

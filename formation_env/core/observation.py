@@ -63,6 +63,24 @@ class ObsContext:
     has_goal: bool
     n_obstacles: int
 
+    @functools.cached_property
+    def nearby_index(self) -> np.ndarray:
+        """(B, N, L) each robot's L nearest others (:func:`~.sensing.neighbour_indices`),
+        searched once for the fields that read them."""
+        from .sensing import neighbour_indices
+
+        return neighbour_indices(self.pose[..., :2], self.layout.nearby)
+
+
+def relative_velocities(pose: np.ndarray, command: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """(B, N, M, 2) v_j − v_i of the robots ``index`` (broadcast to (B, N, M)) for unicycles,
+    v = command v · (cos θ, sin θ) in the world frame [m/s]."""
+    B = pose.shape[0]
+    th = pose[..., 2]
+    vel = command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2)
+    index = np.broadcast_to(index, (B,) + index.shape[1:])
+    return np.take_along_axis(vel[:, None, :, :], index[..., None], 2) - vel[:, :, None, :]
+
 
 def _who(lay: ObservationLayout) -> str:
     if lay.graph_slots is not None:
@@ -177,14 +195,9 @@ def _has_velocities(lay) -> bool:
 
 
 def _velocities(ctx: ObsContext):
-    """(B, N, 2M) v_j − v_i for the observed slots; v = command v · (cos θ, sin θ) [m/s]."""
-    B, N = ctx.pose.shape[:2]
-    th = ctx.pose[..., 2]
-    vel = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2)
-    nbr = ctx.sense["neighbours"]
-    nbr = np.broadcast_to(nbr, (B,) + nbr.shape[1:])
-    rel = np.take_along_axis(vel[:, None, :, :], nbr[..., None], 2) - vel[:, :, None, :]
-    return rel.reshape(B, N, -1)
+    """(B, N, 2M) v_j − v_i for the observed slots (:func:`relative_velocities`) [m/s]."""
+    rel = relative_velocities(ctx.pose, ctx.command, ctx.sense["neighbours"])
+    return rel.reshape(ctx.pose.shape[:2] + (-1,))
 
 
 def _has_nearby(lay) -> bool:
@@ -195,30 +208,18 @@ def _has_nearby_velocities(lay) -> bool:
     return lay.nearby > 0 and lay.velocities
 
 
-def _nearby_index(ctx: ObsContext) -> np.ndarray:
-    """(B, N, L) the L nearest other robots of each (:func:`~.sensing.neighbour_indices`)."""
-    from .sensing import neighbour_indices
-
-    return neighbour_indices(ctx.pose[..., :2], ctx.layout.nearby)
-
-
 def _nearby(ctx: ObsContext):
     """(B, N, 2L) p_j − p_i of the L nearest other robots, nearest first [m]."""
-    B, N = ctx.pose.shape[:2]
     pos = ctx.pose[..., :2]
-    j = _nearby_index(ctx)
+    j = ctx.nearby_index
     rel = np.take_along_axis(pos[:, None, :, :], j[..., None], 2) - pos[:, :, None, :]
-    return rel.reshape(B, N, -1)
+    return rel.reshape(ctx.pose.shape[:2] + (-1,))
 
 
 def _nearby_velocities(ctx: ObsContext):
-    """(B, N, 2L) v_j − v_i of the L nearest other robots (as :func:`_velocities`) [m/s]."""
-    B, N = ctx.pose.shape[:2]
-    th = ctx.pose[..., 2]
-    vel = ctx.command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)
-    j = _nearby_index(ctx)
-    rel = np.take_along_axis(vel[:, None, :, :], j[..., None], 2) - vel[:, :, None, :]
-    return rel.reshape(B, N, -1)
+    """(B, N, 2L) v_j − v_i of the L nearest other robots (:func:`relative_velocities`) [m/s]."""
+    rel = relative_velocities(ctx.pose, ctx.command, ctx.nearby_index)
+    return rel.reshape(ctx.pose.shape[:2] + (-1,))
 
 
 def _desired_fill(ctx):

@@ -146,6 +146,8 @@ class StepPlan:
         self.no_obs_noise = np.zeros(0)
         self.no_drop = np.zeros((0, 0, 0), np.bool_)
         self.no_ibuf = np.zeros(0, np.int64)  # no searched neighbours: nothing to write
+        self.no_nearby = np.zeros((0, 0, 0), np.int64)  # no nearby field: nothing to read
+        self.obs_tb = np.concatenate([world._template, world._bounds2])  # the kernel's obs_tb
         self.dropout = cfg.dropout > 0
         # Observed slots per robot: k in the neighbour mode, else the world's slot table.
         self.slots = (cfg.neighbours if cfg.neighbours is not None and not world.graph
@@ -183,7 +185,7 @@ class StepPlan:
         # What a compiled step reads of the world besides its state, in the kernel's order.
         self.consts = (world._anchored, self.fc, self.ic, self.arena, world._nbr_all,
                        world._desired_all, world._coords, self.weights, self.pre, self.alpha,
-                       np.concatenate([world._template, world._bounds2]),  # template, bounds
+                       self.obs_tb,
                        world._near_all, world._degree)
         # How a compiled step's sensing is read back (sense_views), and its output shapes.
         self.sense_layout = (fields, starts, world._nbr_all, world._desired_all)
@@ -304,7 +306,8 @@ class StepPlan:
                 sense["obstacle_dist"], contacts[1], contacts[0], sense["formation_error"],
                 self.fc, self.ic, self.weights, self.codes, pre, self.alpha, world._template,
                 world._bounds2, lay.kernel_starts, obs_noise, obs_drop, obs,
-                kern.nearby_of(world.pose, world.config.observe_nearby, world._coords))
+                kern.nearby_of(world.pose, world.config.observe_nearby, world._coords,
+                               self.no_nearby))
         # observe() hands this out once, while the sensing it was computed from is the cache.
         world._ready_obs = (record, obs) if B else None
         return table, flags, contacts, record

@@ -397,7 +397,8 @@ class FormationWorld:
             sense["others"], sense["neighbours"], sense["desired"], sense["goal"], self.has_goal,
             tsec, sense["nearest"], sense["obstacle_dist"], cfg.obstacle_slots,
             float(cfg.sensing_range), self._bounds2, self.layout.kernel_starts, noise, sigma,
-            self._dropout(B), accel.kernels().nearby_of(pose, cfg.observe_nearby, self._coords))
+            self._dropout(B), accel.kernels().nearby_of(pose, cfg.observe_nearby, self._coords,
+                                                        self.plan.no_nearby))
 
     def _dropout(self, B: int) -> np.ndarray:
         """(B, N, M) bool dropout draws of an observation (:func:`~.observation.dropout_mask`);

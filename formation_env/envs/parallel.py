@@ -190,9 +190,9 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
             )
         if len(actions) != len(self.agents) or actions.keys() != self._live:
             self._check_action_keys(actions)
-        arr = self._action_array(actions)  # (1, N, 2) float64, the shape checked
+        arr = self._action_array(actions)
         world = self.world
-        try:  # refuses NaN/inf and leaves the world unchanged
+        try:  # refuses a wrong shape or NaN/inf and leaves the world unchanged
             table, flags, contacts, _ = world.step_arrays(arr)
         except ValueError:
             self._check_each_action(actions)  # names the agent whose action is bad
@@ -229,18 +229,18 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
             raise ValueError(f"Missing actions for agent(s) {missing}; give one (2,) action per live agent.")
 
     def _action_array(self, actions: dict) -> np.ndarray:
-        """(1, N, 2) float64 actions in agent order; one conversion, per-agent checks only on error.
+        """The actions in agent order as one float64 array (one conversion; per-agent checks
+        only on error).
 
-        Finiteness is checked by the world's step (which then changes nothing); on any
-        error :meth:`_check_each_action` names the agent and what is wrong.
+        Its shape and finiteness are checked by the world's ``step_arrays`` (which then
+        changes nothing); on any error :meth:`_check_each_action` names the agent and what
+        is wrong.
         """
         try:
-            arr = np.array((self._in_order(actions),), dtype=np.float64)
+            return np.array((self._in_order(actions),), dtype=np.float64)
         except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.shape != self._action_shape:
             self._check_each_action(actions)
-        return arr
+            raise
 
     def _check_each_action(self, actions: dict) -> None:
         for a in self.possible_agents:
