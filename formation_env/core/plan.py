@@ -194,6 +194,7 @@ class StepPlan:
                            (B, N, world._template.shape[1]))
         self.entry = None  # the compiled step's entry point, and the state arrays it is bound to
         self.bound = ()
+        self.quick = None  # the one-call step with all of that bound (see _quick)
 
     def fast(self) -> bool:
         """Whether a call runs compiled: numba is on (``accel``) and this plan allows it."""
@@ -213,6 +214,11 @@ class StepPlan:
         ``a``: ``table`` (1 + T, B, N) the reward sum then the weighted terms; ``flags``
         (3, B) bool: left the arena, terminated, truncated; ``contacts`` (2, B, N) int:
         agent_hits, obstacle_hits; ``sense`` a :class:`SenseRecord` (also the world's cache)."""
+        quick = self.quick
+        if quick is not None and accel._enabled:
+            out = quick(a)
+            if out is not None:
+                return out
         return self.step_compiled(world, a) if self.fast() else self.step_numpy(world, a)
 
     def step_numpy(self, world, a: np.ndarray):
@@ -288,7 +294,7 @@ class StepPlan:
                 and parts is bound[5] and part_mask is bound[6] and appear_step is bound[7]:
             ok = self.entry(*args)
         else:
-            ok = self._bind(kern.fused_step, state, args)
+            ok = self._bind(kern.fused_step, state, args, world)
         if not ok:
             raise self.non_finite()
         record = world._cache = SenseRecord(src=(fbuf, ibuf, contacts, self.sense_layout))
@@ -312,7 +318,7 @@ class StepPlan:
         world._ready_obs = (record, obs) if B else None
         return table, flags, contacts, record
 
-    def _bind(self, kernel, state: tuple, args: tuple):
+    def _bind(self, kernel, state: tuple, args: tuple, world):
         """``kernel(*args)`` through numba's dispatcher, which checks every argument's type;
         then binds ``self.entry``, the compiled entry point of the types seen, to the
         world's ``state`` arrays.
@@ -329,13 +335,58 @@ class StepPlan:
         if not self.late:
             cres = kernel.overloads.get(tuple(kernel.typeof_pyval(x) for x in args))
             self.entry, self.bound = (cres.entry_point, state) if cres is not None else (None, ())
+            self.quick = self._quick(world) if cres is not None else None
         return ok
+
+    def _quick(self, world):
+        """:meth:`step_compiled` of the common case as one closure over everything it passes
+        (``self.entry``, ``self.bound``, the constants, the output shapes), or None when a
+        step draws random numbers, runs numpy reward terms or may outrun the goal table.
+
+        It saves the attribute reads and tuple building of :meth:`step_compiled`, about
+        1 µs of a 20 µs 6-robot ParallelEnv step. It returns None (the caller then takes
+        :meth:`step_compiled`, which binds again) when one of the world's state arrays is
+        no longer the one bound: a reset, the numpy plan or a user replaced it.
+        :meth:`update` drops it.
+        """
+        if (self.noise_shape is not None or self.sensor_noise or self.dropout
+                or not self.one_call or self.goal_given or not world.batch_size):
+            return None
+        entry, consts, layout, non_finite = self.entry, self.consts, self.sense_layout, self.non_finite
+        pose, command, steps, cycles, fail_step, parts, part_mask, appear_step = self.bound
+        noise, goal_rows, obs_noise, drop, codes = (self.no_noise, self.goal_rows,
+                                                    self.no_obs_noise, self.no_drop, self.call_codes)
+        s_flags, s_table, s_contacts, s_fbuf, s_ibuf, s_obs = self.out_shapes
+        no_ibuf = self.no_ibuf
+        empty, bool_, int64, float32 = np.empty, np.bool_, np.int64, np.float32
+
+        def quick(a):
+            w = world
+            if not (w.pose is pose and w.command is command and w.steps is steps
+                    and w.cycles is cycles and w.fail_step is fail_step and w.parts is parts
+                    and w.part_mask is part_mask and w.appear_step is appear_step):
+                return None
+            flags = empty(s_flags, bool_)
+            table = empty(s_table)
+            contacts = empty(s_contacts, int64)
+            fbuf = empty(s_fbuf)
+            ibuf = empty(s_ibuf, int64) if s_ibuf else no_ibuf
+            obs = empty(s_obs, float32)
+            if not entry(pose, a, command, steps, cycles, fail_step, noise, goal_rows, parts,
+                         part_mask, appear_step, obs_noise, drop, codes, flags, table, contacts,
+                         fbuf, ibuf, obs, *consts):
+                raise non_finite()
+            record = w._cache = SenseRecord(src=(fbuf, ibuf, contacts, layout))
+            w._ready_obs = (record, obs)
+            return table, flags, contacts, record
+
+        return quick
 
     # ------------------------------------------------------------ pickling
     def __getstate__(self):
         # The term table holds functions: it is looked up again by name on unpickling.
         d = self.__dict__.copy()
-        d["entry"], d["bound"] = None, ()  # bound again by the first step after unpickling
+        d["entry"], d["bound"], d["quick"] = None, (), None  # bound again by the first step
         d["terms"] = tuple(t.name for t in self.terms)
         d["numpy_terms"] = [(k, t.name) for k, t in self.numpy_terms]
         return d

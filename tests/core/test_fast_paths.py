@@ -209,9 +209,12 @@ def test_a_steps_outputs_stay_valid_after_the_next_step():
         np.testing.assert_array_equal(v, kept[3][k])
 
 
-def test_a_replaced_state_array_is_stepped_through_the_dispatcher():
-    """The entry point is bound to the world's arrays; a world whose ``pose`` was replaced
-    (here by a Fortran-ordered copy, another numba type) steps exactly as its twin."""
+@pytest.mark.parametrize("field", ["pose", "command", "steps", "fail_step", "part_mask"])
+@pytest.mark.parametrize("replace", [np.asfortranarray, np.copy], ids=["fortran", "copy"])
+def test_a_replaced_state_array_is_stepped_through_the_dispatcher(field, replace):
+    """The entry point (and the plan's ``quick`` step, a closure over it) is bound to the
+    world's arrays; a world whose state array was replaced, by a copy of another numba
+    type (Fortran order) or of the same type, steps exactly as its twin."""
     from formation_env.core import accel
 
     if not accel.numba_enabled():
@@ -222,13 +225,15 @@ def test_a_replaced_state_array_is_stepped_through_the_dispatcher():
     for act in acts[:2]:
         a.step(act), b.step(act)
     assert a.plan.entry is not None and a.plan.bound[0] is a.pose
-    b.pose = np.asfortranarray(b.pose)
+    assert a.plan.quick is not None  # ObstacleTracking's step takes the closure
+    setattr(b, field, replace(getattr(b, field)))
     for act in acts[2:]:
         ra, rb = a.step(act), b.step(act)
         np.testing.assert_array_equal(ra.table, rb.table)
         np.testing.assert_array_equal(a.observe(), b.observe())
     np.testing.assert_array_equal(a.pose, b.pose)
-    assert b.plan.bound[0] is b.pose
+    np.testing.assert_array_equal(a.steps, b.steps)
+    assert getattr(b.plan.bound[0], "base", None) is None and b.plan.bound[0] is b.pose
 
 
 def test_step_arrays_takes_only_the_array_it_would_not_convert():
