@@ -46,8 +46,20 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | leader_uses_shape | None (= from the observed goal) | True: the leader follows J_δ (ignores any goal); False: it follows J_o and J_g only |
 | shape_term | ``"distance"`` | J_δ of eq. 5; or ``"displacement"``: J_d = ½ Σ_j ‖(p_j − p_i) − R(θ)(c_j − c_i)‖² over the observed neighbours j (c: the desired coordinates, θ: θ_ref, 0 when not controlled), see below |
 | speed_mode ``"local"`` | | eq. 21 per neighbourhood: v_r,i = ‖g_i‖ / max over i and its observed neighbours of ‖g_j‖ · v_max |
+| k_sep | 0 (off) | weight of J_s, the other robots as obstacles (see below), in [0, 1e6] |
+| delta_sep | 0.4 m | J_s's range δ_s [m], in (0, 1e6] |
 
 Every option is off by default, so the default is the paper.
+
+**Robots as each other's obstacles** (``k_sep`` > 0, off by default): J_s = k_sep · ¼ Σ_j
+(‖p_i − p_j‖² − δ_s²)² over the observed robots j closer than δ_s, eq. 10's J_o with the
+other robots in place of the obstacle points. It reads the robots' own observed offsets
+p_j − p_i (the ``nearby`` field when the config observes it, else the ``others`` slots
+that are ``valid``), so it pushes the carts of robots that come close apart whatever the
+carts' positions. The paper's potentials have no such term: on Tracking the baseline's
+robots touch in the transient (success 0.26-0.28). With ``k_sep`` = 3e4 and δ_s = 0.4 m
+(two contact distances), :func:`separated_policy`, the first evaluations gave no contact
+in 10 of 10 episodes at the same final errors (README, "The baseline policy").
 
 **Valid values.** Numbers may be Python or numpy scalars; booleans must be
 ``True``/``False`` (``"False"`` is refused). Anything else, NaN, ±inf or a
@@ -179,6 +191,8 @@ class PotentialFieldPolicy(BatchPolicy):
         turn_feedforward: bool = False,
         leader_uses_shape: bool | None = None,
         shape_term: str = "distance",
+        k_sep: float = 0.0,
+        delta_sep: float = 0.4,
         **gains,
     ):
         super().__init__(config)
@@ -202,6 +216,8 @@ class PotentialFieldPolicy(BatchPolicy):
             raise ValueError(f"shape_term must be 'distance' (eq. 5) or 'displacement', got "
                              f"{shape_term!r}.")
         self.shape_term = shape_term
+        self.k_sep = _number("k_sep", k_sep)
+        self.delta_sep = _number("delta_sep", delta_sep, positive=True)
         self.saturation_gain = _number("saturation_gain", saturation_gain, positive=True)
         self.theta_ref = _theta_ref(theta_ref)
         self.gradient_at = gradient_at
@@ -316,7 +332,20 @@ class PotentialFieldPolicy(BatchPolicy):
             grad_g = potentials.goal_gradient_from_offset(goal - points[at])
             lead_grad = g.k_o_leader * grad_o[at] + g.k_g * grad_g
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
+        if self.k_sep > 0:
+            grad = grad + self._separation(obs.get("nearby"), obs["others"], obs.get("valid"))
         return grad
+
+    def _separation(self, nearby, others, valid) -> np.ndarray:
+        """(B, N, 2) k_sep ∇J_s (module docs) from the observed offsets: ``nearby``
+        (B, N, L, 2) when observed (None otherwise), else the ``others`` slots (B, N, M, 2)
+        whose ``valid`` flag (None: all) is set."""
+        if nearby is not None:
+            off, ok = nearby, np.ones(nearby.shape[:-1], bool)
+        else:
+            off = others
+            ok = np.ones(off.shape[:-1], bool) if valid is None else valid > 0.5
+        return self.k_sep * potentials.obstacle_gradient_from_offsets(off, ok, self.delta_sep)
 
     def _slot_offsets(self, points: np.ndarray, obs: dict) -> np.ndarray:
         """(B, N, M, 2) p_j − p_i at ``points`` for the observed slots; 0 where not valid."""
@@ -439,6 +468,13 @@ class PotentialFieldPolicy(BatchPolicy):
                                       float(g.k_delta))
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
                              theta_i1, task, lay.obstacle_slots, par, at, shape)
+        if self.k_sep > 0:  # numpy's J_s on the same float64 offsets as the reference's
+            def field(name, *shape):
+                return (obs_arr[..., sl[name]].astype(np.float64).reshape((B, N) + shape)
+                        if name in sl else None)
+            M = lay.observed_agents
+            grad = grad + self._separation(field("nearby", lay.nearby, 2), field("others", M, 2),
+                                           field("valid", M))
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":
@@ -486,6 +522,14 @@ class PotentialFieldPolicy(BatchPolicy):
             action = np.stack([v / cfg.v_limit, w / cfg.omega_limit], -1)
         action = np.where(self._include[None, :, None], action, 0.0)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def separated_policy(config) -> PotentialFieldPolicy:
+    """The paper's controller with the robots as each other's obstacles (module docs):
+    ``k_sep=3e4``, ``delta_sep`` = 4 robot radii (0.4 m on the registered variants); for
+    ``--policy baselines.potential_field:separated_policy``."""
+    cfg = getattr(config, "config", config)
+    return PotentialFieldPolicy(config, k_sep=3e4, delta_sep=4.0 * cfg.robot_radius)
 
 
 def swarm_policy(config) -> PotentialFieldPolicy:

@@ -36,6 +36,7 @@ OPTION_SETS = [
      "turn_feedforward": True},
     {"leader_uses_shape": True, "k_alpha": 2.0, "theta_ref": 0.7},
     {"leader_uses_shape": False, "theta_ref": None, "k_o_leader": 0.0},
+    {"k_sep": 3e4, "delta_sep": 0.6},
 ]
 
 
@@ -64,7 +65,8 @@ def _rollout_both(cfg, options, B=3, steps=120, seed=2, dtype=np.float32):
 
 
 @pytest.mark.parametrize("options", OPTION_SETS, ids=["paper", "robots-saturate-ff",
-                                                      "leader-shape-oriented", "no-orientation"])
+                                                      "leader-shape-oriented", "no-orientation",
+                                                      "separation"])
 @pytest.mark.parametrize("variant", every_variant())
 def test_numba_policy_is_bit_identical_on_every_variant(variant, options, restore_switch):
     cfg = VARIANTS[variant](max_cycles=40)  # three episode ends per env in 120 steps
@@ -230,12 +232,13 @@ def test_a_bad_leader_mark_raises_before_the_carts_change(restore_switch):
 
 SWARM_OPTIONS = [{"shape_term": "displacement", "speed_mode": "local"},
                  {"shape_term": "displacement", "theta_ref": 0.7, "k_alpha": 2.0,
-                  "gradient_at": "robots"}]
+                  "gradient_at": "robots"},
+                 {"shape_term": "displacement", "speed_mode": "local", "k_sep": 1e4}]
 
 
 @pytest.mark.parametrize("options", OPTION_SETS[:3] + SWARM_OPTIONS,
                          ids=["paper", "robots-saturate-ff", "leader-shape-oriented",
-                              "displacement-local", "displacement-oriented"])
+                              "displacement-local", "displacement-oriented", "swarm-separation"])
 def test_numba_policy_matches_on_a_graph_with_padding_and_dropouts(options, restore_switch):
     cfg = VARIANTS["LargeSwarm"](formation=make_formation("disc", 30, graph="delaunay"),
                                  neighbours=4, dropout=0.2, max_cycles=40)
@@ -245,3 +248,17 @@ def test_numba_policy_matches_on_a_graph_with_padding_and_dropouts(options, rest
     if "shape_term" in options:
         ends, _ = _rollout_both(VARIANTS["LossyComms"](max_cycles=40), options, B=2)
         assert ends >= 2
+
+
+@pytest.mark.parametrize("variant, extra", [("Tracking", {"observe_nearby": 2}),
+                                            ("LossyComms", {}),
+                                            ("LargeSwarm", {"observe_nearby": 4, "neighbours": 4,
+                                                            "dropout": 0.2})])
+def test_numba_policy_matches_with_the_separation_term_on_each_source_of_offsets(variant, extra,
+                                                                              restore_switch):
+    """J_s reads the nearby field when observed, else the valid others slots: both paths alike."""
+    if variant == "LargeSwarm":
+        extra = dict(extra, formation=make_formation("disc", 30, graph="delaunay"))
+    cfg = VARIANTS[variant](max_cycles=40, **extra)
+    ends, biggest = _rollout_both(cfg, {"k_sep": 3e4, "delta_sep": 0.6}, B=2)
+    assert ends >= 2 and biggest > 0.0

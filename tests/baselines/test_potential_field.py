@@ -388,3 +388,91 @@ def test_the_displacement_term_is_the_gradient_of_the_consensus_potential():
             q0[i, k] -= h
             num[i - 1, k] = (potential(q1) - potential(q0)) / (2 * h)
     np.testing.assert_allclose(grad, num, rtol=1e-6, atol=1e-6)
+
+
+# ------------------------------------------------ the robots as each other's obstacles (k_sep)
+def _separation_only(cfg, **kw):
+    """The policy's gradient with every potential but J_s switched off (k_delta etc. 0)."""
+    return PotentialFieldPolicy(cfg, k_delta=0.0, k_alpha=0.0, k_g=0.0, k_o_leader=0.0,
+                                k_o_follower=0.0, **kw)
+
+
+@pytest.mark.parametrize("nearby", [0, 2])
+def test_the_separation_term_is_the_gradient_of_j_s_and_pushes_close_robots_apart(nearby):
+    cfg = make_config("Aggregation", observe_nearby=nearby)
+    world = FormationWorld(cfg, 1, seed=0)
+    world.reset()
+    pose = world.pose.copy()
+    pose[0, 1, :2] = pose[0, 0, :2] + [0.25, 0.1]  # robot 1 0.27 m from robot 0; the rest far
+    for i in range(2, 6):
+        pose[0, i, :2] = [10.0 * i, -10.0 * i]
+    world.set_state(pose=pose)
+    pol = _separation_only(cfg, k_sep=2.0, delta_sep=0.4)
+    obs = pol.layout.unpack(world.observe().astype(float))
+    grad = pol.gradients(world.pose[..., :2], obs)
+    p = world.pose[0, :, :2]
+
+    def potential(q):  # k_sep · ¼ Σ_i Σ_j≠i (‖q_i − q_j‖² − δ²)² over pairs closer than δ
+        total = 0.0
+        for i in range(6):
+            for j in range(6):
+                sq = ((q[i] - q[j]) ** 2).sum()
+                if i != j and sq < 0.16:
+                    total += 0.25 * (sq - 0.16) ** 2
+        return 0.5 * 2.0 * total  # k_sep · ½ (robot i's gradient is half the double sum's)
+
+    eps = 1e-6
+    for i in (0, 1):
+        for k in (0, 1):
+            q1, q2 = p.copy(), p.copy()
+            q1[i, k] += eps
+            q2[i, k] -= eps
+            assert grad[0, i, k] == pytest.approx((potential(q1) - potential(q2)) / (2 * eps), rel=1e-5)
+    away = p[0] - p[1]
+    assert np.dot(-grad[0, 0], away) > 0 and np.dot(-grad[0, 1], -away) > 0  # carts move apart
+    np.testing.assert_array_equal(grad[0, 2:], 0.0)  # no robot within δ_s: no push
+    assert np.abs(_separation_only(cfg).gradients(world.pose[..., :2], obs)).max() == 0.0
+
+
+def test_the_separation_term_ignores_dropped_out_slots_but_not_the_nearby_field():
+    cfg = make_config("LossyComms")
+    pol = PotentialFieldPolicy(cfg, k_sep=1.0)
+    others = np.zeros((1, 6, 5, 2))
+    others[0, 0, 0] = [0.2, 0.0]
+    valid = np.ones((1, 6, 5))
+    # ∇J_s points at the robot at +x; the cart moves along −∇J, away from it
+    assert pol._separation(None, others, valid)[0, 0, 0] > 0
+    valid[0, 0, 0] = 0.0
+    assert pol._separation(None, others, valid)[0, 0, 0] == 0.0  # a dropout does not push
+    assert pol._separation(others, others, valid)[0, 0, 0] > 0  # nearby is exact: it does
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"k_sep": -1.0}, r"k_sep must be finite and in \[0, 1e\+06\]"),
+    ({"k_sep": np.nan}, "k_sep"), ({"k_sep": "1"}, "k_sep must be a number"),
+    ({"delta_sep": 0.0}, r"delta_sep must be finite and in \(0, 1e\+06\]"),
+    ({"delta_sep": np.inf}, "delta_sep"), ({"k_sep": 1e7}, "k_sep"),
+])
+def test_invalid_separation_options_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PotentialFieldPolicy(make_config("Tracking"), **kwargs)
+
+
+def test_separated_policy_keeps_the_robots_apart_where_the_paper_controller_touches():
+    # Tracking at 0.05 s decisions, world seeds 0 and 2: the paper's controller brings two
+    # robots within 0.2 m (contact) in the transient (0.087 m, 0.079 m); with J_s
+    # (separated_policy) none come within 0.3 m (0.391 m, 0.387 m).
+    for seed in (0, 2):
+        closest = {}
+        for name, make in (("paper", PotentialFieldPolicy), ("separated", pf_module.separated_policy)):
+            cfg = make_config("Tracking", substeps=5, max_cycles=300)
+            world = FormationWorld(cfg, 1, seed=seed)
+            world.reset()
+            pol = make(cfg)
+            low = np.inf
+            for _ in range(300):
+                world.step(pol.act_batch(world.observe()))
+                d = np.linalg.norm(world.pose[0, :, None, :2] - world.pose[0, None, :, :2], axis=-1)
+                low = min(low, d[np.triu_indices(6, 1)].min())
+            closest[name] = low
+        assert closest["paper"] < 0.2 and closest["separated"] > 0.3
