@@ -10,6 +10,7 @@ was selected on (from the largest ``selected_on`` end of the entry's seeds,
 | baseline, entry | IQM over runs x episodes (``success``: the mean, the fraction of successful episodes; an IQM of 0/1 values is 0 or 1), with a 95 % stratified-bootstrap CI (rliable, :mod:`formation_env.benchmark.seeds_report`) |
 | ratio | entry / baseline of those estimates |
 | P(better) | probability that a seed of the entry beats the baseline on an episode, with its CI |
+| base alone | for a residual entry whose base is not the paper's controller (its sidecars' ``baseline`` arguments, e.g. ``k_sep``): that base without the learned residual, scored on the same episodes at the same settings, and entry / base; "—" for entries over the paper's controller |
 
 Nothing is retrained; the numbers depend only on the shipped files and the
 split. ``formation-env zoo leaderboard --readme README.md`` writes the table
@@ -40,6 +41,38 @@ def held_out_start(entry: Entry) -> int:
     return max(ends, default=0)
 
 
+class EntryBase:
+    """The base controller of a residual entry (its sidecars' ``baseline`` keyword arguments
+    of :class:`~baselines.PotentialFieldPolicy`) as a benchmark policy factory; picklable,
+    so the benchmark's worker processes can build it."""
+
+    name = "base_alone"
+
+    def __init__(self, kwargs: dict):
+        self.kwargs = dict(kwargs)
+
+    def __call__(self, config):
+        from baselines import PotentialFieldPolicy
+
+        return PotentialFieldPolicy(config, **self.kwargs)
+
+
+def entry_base(entry: Entry) -> dict | None:
+    """The ``baseline`` arguments the entry's residual models share, None when they have
+    none (the paper's controller) or are not residual; ``ValueError`` if the seeds differ."""
+    from ..benchmark.policies import model_file
+    from ..benchmark.sb3 import read_sidecar
+
+    sides = [read_sidecar(model_file(s)) for s in entry.seed_specs()]
+    bases = {json.dumps(side.get("baseline") or {}, sort_keys=True) for side in sides
+             if side.get("residual")}
+    if len(bases) > 1:
+        raise ValueError(f"The seeds of zoo entry {entry.spec} have different residual bases: "
+                         f"{sorted(bases)}; retrain them with one recipe.")
+    base = json.loads(bases.pop()) if bases else {}
+    return base or None
+
+
 def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, progress: bool = False,
                 reps: int = 2000) -> dict:
     """The leaderboard rows of one entry (see the module docs) as a dict."""
@@ -48,17 +81,21 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
 
     start = held_out_start(entry)
     specs = entry.seed_specs()
-    res = benchmark(["baseline", *specs], variants=entry.variant, episodes=episodes, start=start,
-                    workers=workers, progress=progress)
+    base_kwargs = entry_base(entry)
+    extra = [EntryBase(base_kwargs)] if base_kwargs else []
+    res = benchmark(["baseline", *extra, *specs], variants=entry.variant, episodes=episodes,
+                    start=start, workers=workers, progress=progress)
     v = entry.variant
-    seed_labels = [lab for lab in res.policies if lab != res.reference_of(lab, v)]
+    base_labels = [lab for lab in res.policies if lab.startswith(EntryBase.name)]
+    seed_labels = [lab for lab in res.policies
+                   if lab != res.reference_of(lab, v) and lab not in base_labels]
     ref = res.reference_of(seed_labels[0], v)
     eps = {lab: [e for e in res.episodes if e.policy == lab] for lab in res.policies}
     row = res.row(seed_labels[0], v)
     out = {"variant": v, "entry": entry.name, "seeds": list(entry.seeds), "episodes": [start, start + episodes - 1],
            "split": row["split"], "settings": row["settings"], "decision_dt": row["decision_dt"],
            "max_cycles": row["max_cycles"], "warnings": [w for _, _, w in res.warnings], "metrics": {},
-           "training": entry.training()}
+           "training": entry.training(), "base_alone": base_kwargs}
     for m in METRICS:
         base = np.array([[e.metrics[m] for e in eps[ref]]], float)
         runs = np.array([[e.metrics[m] for e in eps[lab]] for lab in seed_labels], float)
@@ -75,6 +112,14 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
             "p_better": rep.improvement.get("entry"), "p_better_ci": list(rep.improvement_ci.get("entry", ())),
             "per_seed": [float(r.mean()) for r in runs],
             "aggregate": rep.aggregate_name}
+        if base_labels:  # the entry's base without the residual, on the same episodes
+            alone = np.array([[e.metrics[m] for e in eps[base_labels[0]]]], float)
+            rep_b = seeds_report({"baseline": alone, "entry": runs}, m, reps=reps,
+                                 aggregate="mean" if m == "success" else "iqm")
+            a = rep_b.iqm["baseline"]
+            out["metrics"][m].update(
+                base_alone=a, base_alone_ci=list(rep_b.iqm_ci["baseline"]),
+                ratio_to_base=x / a if a != 0 and math.isfinite(a) else None)
     return out
 
 
@@ -94,8 +139,9 @@ def _num(x, digits=3) -> str:
 
 def markdown(rows: list[dict]) -> str:
     """The leaderboard as Markdown: one table per variant and entry, then the settings and training cost."""
-    lines = ["| variant | entry | metric | baseline | entry (seeds) | ratio | P(entry better) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| variant | entry | metric | baseline | entry (seeds) | ratio | P(entry better) "
+             "| base alone (ratio) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         for m in METRICS:
             c = r["metrics"].get(m)
@@ -107,7 +153,10 @@ def markdown(rows: list[dict]) -> str:
                 f"[{_num(c['baseline_ci'][0])}, {_num(c['baseline_ci'][1])}] | {_num(c['entry'])} "
                 f"[{_num(c['entry_ci'][0])}, {_num(c['entry_ci'][1])}] ({len(r['seeds'])}) | {_num(c['ratio'])} | "
                 + (f"{_num(c['p_better'], 2)} [{_num(c['p_better_ci'][0], 2)}, {_num(c['p_better_ci'][1], 2)}]"
-                   if c.get("p_better") is not None and c.get("p_better_ci") else "—") + " |")
+                   if c.get("p_better") is not None and c.get("p_better_ci") else "—")
+                + (f" | {_num(c['base_alone'])} [{_num(c['base_alone_ci'][0])}, "
+                   f"{_num(c['base_alone_ci'][1])}] ({_num(c['ratio_to_base'])}) |"
+                   if "base_alone" in c else " | — |"))
     lines += ["", "| variant | entry | seeds | held-out split episodes | decision interval [s] | horizon [decisions] "
               "| settings | env-steps per run (of the selected model) | training wall time per run [min] |",
               "|---|---|---|---|---|---|---|---|---|"]

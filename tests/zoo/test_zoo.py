@@ -96,6 +96,66 @@ def test_leaderboard_from_the_zoo_alone(tiny_zoo, monkeypatch, tmp_path, capsys)
     assert "not a finished formation-train run" in capsys.readouterr().err
 
 
+@pytest.fixture(scope="module")
+def tiny_sep_zoo(tmp_path_factory, tiny_zoo):
+    """A zoo of one residual entry over the separated controller (2 seeds), and a runs folder."""
+    runs, root = tmp_path_factory.mktemp("sep_runs"), tmp_path_factory.mktemp("sep_zoo")
+    sweep(Recipe(variant=VARIANT, baseline={"k_sep": 30000.0, "delta_sep": 0.4}, **TINY), [0, 1], runs)
+    for s in (0, 1):
+        zoo.add(seed_dir(runs, s), "tiny_sep", dest=root)
+    return root, runs
+
+
+def test_a_residual_entry_over_another_base_is_also_scored_against_that_base_alone(
+        tiny_sep_zoo, tiny_zoo, monkeypatch, tmp_path):
+    from baselines import PotentialFieldPolicy
+    from formation_env.zoo.leaderboard import EntryBase, entry_base, score_entry
+
+    root, runs = tiny_sep_zoo
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(root))
+    [entry] = zoo.entries()
+    assert entry_base(entry) == {"k_sep": 30000.0, "delta_sep": 0.4}
+    row = score_entry(entry, episodes=3, workers=1, reps=50)
+    assert row["base_alone"] == {"k_sep": 30000.0, "delta_sep": 0.4}
+
+    class Separated:  # the same base, built by hand, scored on the same episodes
+        settings = None
+
+        def __init__(self):
+            self.name = "by_hand"
+
+        def __call__(self, config):
+            return PotentialFieldPolicy(config, k_sep=30000.0, delta_sep=0.4)
+
+    res = benchmark(["zoo:Tracking/tiny_sep/seed0", Separated()], variants=VARIANT, episodes=3,
+                    start=2, workers=1, progress=False)
+    by_hand = [e.metrics["final_distance_error"] for e in res.episodes
+               if e.policy.startswith("by_hand")]
+    fde = row["metrics"]["final_distance_error"]
+    assert fde["base_alone_ci"][0] <= fde["base_alone"] <= fde["base_alone_ci"][1]
+    from scipy.stats import trim_mean  # rliable's IQM
+
+    assert len(by_hand) == 3 and fde["base_alone"] == pytest.approx(trim_mean(by_hand, 0.25))
+    assert fde["ratio_to_base"] == pytest.approx(fde["entry"] / fde["base_alone"])
+    table = markdown([row])
+    assert f"({fde['ratio_to_base']:.3g}) |" in table and EntryBase.name not in table
+    # an entry over the paper's controller has no base-alone column value
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
+    [plain] = zoo.entries()
+    assert entry_base(plain) is None
+    # seeds with different bases are refused by name
+    mixed = tmp_path / "mixed"
+    zoo.add(seed_dir(runs, 0), "mixed", dest=mixed)
+    zoo.add(seed_dir(runs, 1), "mixed", dest=mixed)
+    (mixed / VARIANT / "mixed" / "seed1" / "model.json").write_text(json.dumps(
+        dict(json.loads((mixed / VARIANT / "mixed" / "seed1" / "model.json").read_text()),
+             baseline={"k_sep": 1.0})))
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(mixed))
+    [bad] = zoo.entries()
+    with pytest.raises(ValueError, match="different residual bases"):
+        entry_base(bad)
+
+
 def test_side_by_side_gif_has_a_panel_per_policy(tiny_zoo, monkeypatch, tmp_path):
     import imageio.v2 as imageio
 
