@@ -48,6 +48,7 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | speed_mode ``"local"`` | | eq. 21 per neighbourhood: v_r,i = ‖g_i‖ / max over i and its observed neighbours of ‖g_j‖ · v_max |
 | k_sep | 0 (off) | weight of J_s, the other robots as obstacles (see below), in [0, 1e6] |
 | delta_sep | 0.4 m | J_s's range δ_s [m], in (0, 1e6] |
+| k_sep_obstacles | 0 (off) | weight of the same short-range term on the observed obstacle points, for every robot, in [0, 1e6] |
 
 Every option is off by default, so the default is the paper.
 
@@ -60,6 +61,9 @@ carts' positions. The paper's potentials have no such term: on Tracking the base
 robots touch in the transient (success 0.26-0.28). With ``k_sep`` = 3e4 and δ_s = 0.4 m
 (two contact distances), :func:`separated_policy`, the first evaluations gave no contact
 in 10 of 10 episodes at the same final errors (README, "The baseline policy").
+``k_sep_obstacles`` > 0 adds the same short-range term (range δ_s) on the observed
+obstacle points, for the leader and the followers alike: eq. 10's J_o (range δ_io, weights
+k_o^L, k_o^F) vanishes as a robot reaches an obstacle, this one pushes hardest near it.
 
 **Valid values.** Numbers may be Python or numpy scalars; booleans must be
 ``True``/``False`` (``"False"`` is refused). Anything else, NaN, ±inf or a
@@ -193,6 +197,7 @@ class PotentialFieldPolicy(BatchPolicy):
         shape_term: str = "distance",
         k_sep: float = 0.0,
         delta_sep: float = 0.4,
+        k_sep_obstacles: float = 0.0,
         **gains,
     ):
         super().__init__(config)
@@ -218,6 +223,7 @@ class PotentialFieldPolicy(BatchPolicy):
         self.shape_term = shape_term
         self.k_sep = _number("k_sep", k_sep)
         self.delta_sep = _number("delta_sep", delta_sep, positive=True)
+        self.k_sep_obstacles = _number("k_sep_obstacles", k_sep_obstacles)
         self.saturation_gain = _number("saturation_gain", saturation_gain, positive=True)
         self.theta_ref = _theta_ref(theta_ref)
         self.gradient_at = gradient_at
@@ -334,7 +340,15 @@ class PotentialFieldPolicy(BatchPolicy):
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
         if self.k_sep > 0:
             grad = grad + self._separation(obs.get("nearby"), obs["others"], obs.get("valid"))
+        if self.k_sep_obstacles > 0:
+            grad = grad + self._obstacle_separation(obs["obstacles"])
         return grad
+
+    def _obstacle_separation(self, slots) -> np.ndarray:
+        """(B, N, 2) the short-range term on the observed obstacle points: ``slots``
+        (B, N, K, 3) dx, dy (p_o − p_i), valid."""
+        return self.k_sep_obstacles * potentials.obstacle_gradient_from_offsets(
+            slots[..., :2], slots[..., 2] > 0.5, self.delta_sep)
 
     def _separation(self, nearby, others, valid) -> np.ndarray:
         """(B, N, 2) k_sep ∇J_s (module docs) from the observed offsets: ``nearby``
@@ -475,6 +489,10 @@ class PotentialFieldPolicy(BatchPolicy):
             M = lay.observed_agents
             grad = grad + self._separation(field("nearby", lay.nearby, 2), field("others", M, 2),
                                            field("valid", M))
+        if self.k_sep_obstacles > 0:
+            grad = grad + self._obstacle_separation(
+                obs_arr[..., sl["obstacles"]].astype(np.float64).reshape(
+                    (B, N, lay.obstacle_slots, 3)))
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":

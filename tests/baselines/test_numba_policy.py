@@ -36,7 +36,7 @@ OPTION_SETS = [
      "turn_feedforward": True},
     {"leader_uses_shape": True, "k_alpha": 2.0, "theta_ref": 0.7},
     {"leader_uses_shape": False, "theta_ref": None, "k_o_leader": 0.0},
-    {"k_sep": 3e4, "delta_sep": 0.6},
+    {"k_sep": 3e4, "delta_sep": 0.6, "k_sep_obstacles": 3e4},
 ]
 
 

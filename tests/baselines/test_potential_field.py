@@ -452,6 +452,7 @@ def test_the_separation_term_ignores_dropped_out_slots_but_not_the_nearby_field(
     ({"k_sep": np.nan}, "k_sep"), ({"k_sep": "1"}, "k_sep must be a number"),
     ({"delta_sep": 0.0}, r"delta_sep must be finite and in \(0, 1e\+06\]"),
     ({"delta_sep": np.inf}, "delta_sep"), ({"k_sep": 1e7}, "k_sep"),
+    ({"k_sep_obstacles": -3.0}, "k_sep_obstacles must be finite and in"),
 ])
 def test_invalid_separation_options_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -476,3 +477,27 @@ def test_separated_policy_keeps_the_robots_apart_where_the_paper_controller_touc
                 low = min(low, d[np.triu_indices(6, 1)].min())
             closest[name] = low
         assert closest["paper"] < 0.2 and closest["separated"] > 0.3
+
+
+def test_the_obstacle_separation_pushes_every_robot_off_a_close_obstacle_point_only():
+    cfg = make_config("ObstacleTracking")
+    world = FormationWorld(cfg, 1, seed=1)
+    world.reset()
+    pol = _separation_only(cfg, k_sep_obstacles=5.0, delta_sep=0.4)
+    arr = world.observe().astype(float)
+    u = pol.layout.unpack(arr)
+    slots = u["obstacles"].copy()
+    slots[...] = 0.0
+    slots[0, 0, 0] = [0.0, 0.3, 1.0]  # the leader: an obstacle point 0.3 m above it
+    slots[0, 3, 1] = [-0.1, 0.0, 1.0]  # a follower: one 0.1 m to its left
+    slots[0, 4, 0] = [0.0, 0.5, 1.0]  # out of range (δ_s = 0.4 m): no push
+    slots[0, 5, 0] = [0.0, 0.1, 0.0]  # not valid: no push
+    obs = dict(u, obstacles=slots)
+    grad = pol._obstacle_separation(slots)
+    assert -grad[0, 0, 1] < 0 and grad[0, 0, 0] == 0.0  # the leader's cart moves down, away
+    assert -grad[0, 3, 0] > 0  # the follower's moves right, away
+    np.testing.assert_array_equal(grad[0, [1, 2, 4, 5]], 0.0)
+    # −k_sep_obstacles · (0.09 − 0.16) · 0.3 along y: eq. 10's gradient with δ_s
+    assert grad[0, 0, 1] == pytest.approx(-5.0 * (0.09 - 0.16) * 0.3)
+    np.testing.assert_array_equal(pol.gradients(world.pose[..., :2], obs)[0, 0],
+                                  grad[0, 0])  # the other potentials are off
