@@ -1,0 +1,25 @@
+# residual_ds_random_obstacles.yaml over the separated controller with the short-range obstacle term too
+# (baseline: k_sep 3e4 on the other robots and k_sep_obstacles 3e4 on the obstacle points, delta_sep 0.4 m),
+# 1 M env-steps. The base alone already avoids most contacts; the residual is trained with the same rewards on top.
+variant: RandomObstacles
+algo: ppo
+residual: true
+residual_scale: 0.5
+effort_cost: [0.0, 0.02]
+extractor: formation
+total_timesteps: 1000000
+n_envs: 16
+net_arch: [64, 64]
+learning_rate: 0.0003
+seed: 0
+torch_threads: 1
+gamma: 0.99
+log_std_init: -2.0
+algo_kwargs: {n_steps: 128, batch_size: 2048, n_epochs: 10, gae_lambda: 0.95, clip_range: 0.2}
+eval_freq: 250000
+eval_episodes: 10
+checkpoint_freq: 250000
+env_overrides: {substeps: 5, max_cycles: 1200, rewards: {formation: 5.0, collision: 50.0, clearance: 10.0, agent_clearance: 5.0}}
+eval_overrides: {substeps: 5, max_cycles: 1200}
+best_metric: obstacle_collisions
+baseline: {k_sep: 30000.0, delta_sep: 0.4, k_sep_obstacles: 30000.0}
