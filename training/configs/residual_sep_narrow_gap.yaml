@@ -1,6 +1,9 @@
 # residual_ds_narrow_gap.yaml with the separated controller as the residual's base (baseline: k_sep 3e4, delta_sep 0.4 m:
 # baselines.potential_field.separated_policy, the robots as each other's obstacles), 1 M env-steps.
 # The base alone already avoids most contacts; the residual is trained with the same rewards on top.
+# Trial only, not in the zoo: on seed 0 (2026-12-15) the base passed the gap without contact on split
+# episodes 0-9 (success 1.0 at these settings) but every evaluation of the residual, from 250 k env-steps
+# on, touched the walls 2.0-2.4 times per episode (success 0).
 variant: NarrowGap
 algo: ppo
 residual: true
