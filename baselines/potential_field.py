@@ -62,8 +62,10 @@ robots touch in the transient (success 0.26-0.28). With ``k_sep`` = 3e4 and δ_s
 (two contact distances), :func:`separated_policy`, the first evaluations gave no contact
 in 10 of 10 episodes at the same final errors (README, "The baseline policy").
 ``k_sep_obstacles`` > 0 adds the same short-range term (range δ_s) on the observed
-obstacle points, for the leader and the followers alike: eq. 10's J_o (range δ_io, weights
-k_o^L, k_o^F) vanishes as a robot reaches an obstacle, this one pushes hardest near it.
+obstacle points, for the leader and the followers alike. Eq. 10's push
+k·d(δ² − d²) peaks at d = δ/√3 and fades to 0 at contact: with δ_io = 2.2 m the paper's
+J_o peaks 1.27 m out, this term (δ_s = 0.4 m) at 0.23 m, just outside a contact of two
+0.1 m discs (0.2 m between centres), and with a far larger weight.
 
 **Valid values.** Numbers may be Python or numpy scalars; booleans must be
 ``True``/``False`` (``"False"`` is refused). Anything else, NaN, ±inf or a
@@ -114,7 +116,7 @@ from formation_env.core import (
     wrap_angle,
 )
 
-from ._base import BatchPolicy
+from ._base import BatchPolicy, _as_config
 
 _kernels = None
 _NO_SHAPE = np.zeros((0, 0, 0))  # the kernels' "not given" arrays
@@ -546,8 +548,10 @@ def separated_policy(config) -> PotentialFieldPolicy:
     """The paper's controller with the robots as each other's obstacles (module docs):
     ``k_sep=3e4``, ``delta_sep`` = 4 robot radii (0.4 m on the registered variants); for
     ``--policy baselines.potential_field:separated_policy``."""
-    cfg = getattr(config, "config", config)
-    return PotentialFieldPolicy(config, k_sep=3e4, delta_sep=4.0 * cfg.robot_radius)
+    cfg = _as_config(config)
+    if cfg is None:
+        raise ValueError("separated_policy needs the variant's config or env.")
+    return PotentialFieldPolicy(cfg, k_sep=3e4, delta_sep=4.0 * cfg.robot_radius)
 
 
 def swarm_policy(config) -> PotentialFieldPolicy:

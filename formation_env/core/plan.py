@@ -216,7 +216,7 @@ class StepPlan:
         agent_hits, obstacle_hits; ``sense`` a :class:`SenseRecord` (also the world's cache)."""
         quick = self.quick
         if quick is not None and accel._enabled:
-            out = quick(a)
+            out = quick(world, a)
             if out is not None:
                 return out
         return self.step_compiled(world, a) if self.fast() else self.step_numpy(world, a)
@@ -344,10 +344,10 @@ class StepPlan:
         step draws random numbers, runs numpy reward terms or may outrun the goal table.
 
         It saves the attribute reads and tuple building of :meth:`step_compiled`, about
-        1 µs of a 20 µs 6-robot ParallelEnv step. It returns None (the caller then takes
-        :meth:`step_compiled`, which binds again) when one of the world's state arrays is
-        no longer the one bound: a reset, the numpy plan or a user replaced it.
-        :meth:`update` drops it.
+        1 µs of a 20 µs 6-robot ParallelEnv step. ``quick(world, a)`` returns None (the
+        caller then takes :meth:`step_compiled`, which binds again) when one of the
+        world's state arrays is not the one bound: a reset, the numpy plan or a user
+        replaced it, or it is another world. :meth:`update` drops it.
         """
         if (self.noise_shape is not None or self.sensor_noise or self.dropout
                 or not self.one_call or self.goal_given or not world.batch_size):
@@ -360,8 +360,7 @@ class StepPlan:
         no_ibuf = self.no_ibuf
         empty, bool_, int64, float32 = np.empty, np.bool_, np.int64, np.float32
 
-        def quick(a):
-            w = world
+        def quick(w, a):  # the world comes as an argument: no world → plan → closure cycle
             if not (w.pose is pose and w.command is command and w.steps is steps
                     and w.cycles is cycles and w.fail_step is fail_step and w.parts is parts
                     and w.part_mask is part_mask and w.appear_step is appear_step):

@@ -63,9 +63,12 @@ def entry_base(entry: Entry) -> dict | None:
     from ..benchmark.policies import model_file
     from ..benchmark.sb3 import read_sidecar
 
+    def canonical(kwargs: dict) -> str:  # 30000 and 30000.0 are one base
+        return json.dumps({k: float(v) if isinstance(v, (int, float)) and not isinstance(v, bool)
+                           else v for k, v in kwargs.items()}, sort_keys=True)
+
     sides = [read_sidecar(model_file(s)) for s in entry.seed_specs()]
-    bases = {json.dumps(side.get("baseline") or {}, sort_keys=True) for side in sides
-             if side.get("residual")}
+    bases = {canonical(side.get("baseline") or {}) for side in sides if side.get("residual")}
     if len(bases) > 1:
         raise ValueError(f"The seeds of zoo entry {entry.spec} have different residual bases: "
                          f"{sorted(bases)}; retrain them with one recipe.")
@@ -86,7 +89,8 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
     res = benchmark(["baseline", *extra, *specs], variants=entry.variant, episodes=episodes,
                     start=start, workers=workers, progress=progress)
     v = entry.variant
-    base_labels = [lab for lab in res.policies if lab.startswith(EntryBase.name)]
+    base_labels = [lab for lab in res.policies  # "base_alone", or "base_alone@<settings>"
+                   if lab == EntryBase.name or lab.startswith(EntryBase.name + "@")]
     seed_labels = [lab for lab in res.policies
                    if lab != res.reference_of(lab, v) and lab not in base_labels]
     ref = res.reference_of(seed_labels[0], v)

@@ -501,3 +501,14 @@ def test_the_obstacle_separation_pushes_every_robot_off_a_close_obstacle_point_o
     assert grad[0, 0, 1] == pytest.approx(-5.0 * (0.09 - 0.16) * 0.3)
     np.testing.assert_array_equal(pol.gradients(world.pose[..., :2], obs)[0, 0],
                                   grad[0, 0])  # the other potentials are off
+
+
+def test_separated_policy_takes_an_env_or_a_config_and_refuses_none():
+    env = formation_env.make_parallel("Tracking")
+    import gymnasium as gym
+
+    for source in (env, env.config, gym.make("formation/Tracking-v0")):
+        pol = pf_module.separated_policy(source)
+        assert pol.k_sep == 3e4 and pol.delta_sep == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="needs the variant's config or env"):
+        pf_module.separated_policy(None)

@@ -252,3 +252,34 @@ def test_step_arrays_takes_only_the_array_it_would_not_convert():
     for bad in (a.astype(np.float32), a[:1], np.asfortranarray(a), a.astype(">f8"), a.tolist()):
         with pytest.raises(ValueError, match="step_arrays takes a C-contiguous float64"):
             worlds[0].step_arrays(bad)
+
+
+def test_a_stepped_world_is_freed_without_the_cycle_collector():
+    """The plan's quick step takes the world as an argument (no world → plan → closure → world
+    cycle), so a world made per episode goes when its last reference does."""
+    import gc
+    import weakref
+
+    w, _ = _twins()
+    for _ in range(2):
+        w.step(np.zeros((2, 6, 2)))
+    ref = weakref.ref(w)
+    gc.disable()
+    try:
+        del w
+        assert ref() is None
+    finally:
+        gc.enable()
+
+
+def test_the_quick_step_of_one_world_does_not_step_another_sharing_its_plan():
+    import copy
+
+    a, b = _twins()
+    a.step(np.zeros((2, 6, 2)))
+    c = copy.copy(a)  # shares a's plan (and arrays, replaced below)
+    c.pose, c.steps = a.pose.copy(), a.steps.copy()
+    before = a.steps.copy()
+    c.step(np.zeros((2, 6, 2)))
+    np.testing.assert_array_equal(a.steps, before)
+    np.testing.assert_array_equal(c.steps, before + a.config.substeps)

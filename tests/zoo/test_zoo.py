@@ -154,6 +154,10 @@ def test_a_residual_entry_over_another_base_is_also_scored_against_that_base_alo
     [bad] = zoo.entries()
     with pytest.raises(ValueError, match="different residual bases"):
         entry_base(bad)
+    # the same base written with an int is the same base
+    side0 = mixed / VARIANT / "mixed" / "seed0" / "model.json"
+    side0.write_text(json.dumps(dict(json.loads(side0.read_text()), baseline={"k_sep": 1})))
+    assert entry_base(bad) == {"k_sep": 1.0}
 
 
 def test_side_by_side_gif_has_a_panel_per_policy(tiny_zoo, monkeypatch, tmp_path):
