@@ -1,9 +1,9 @@
-# residual_ds_narrow_gap.yaml with the separated controller as the residual's base (baseline: k_sep 3e4, delta_sep 0.4 m:
-# baselines.potential_field.separated_policy, the robots as each other's obstacles), 1 M env-steps.
-# The base alone already avoids most contacts; the residual is trained with the same rewards on top.
-# Trial only, not in the zoo: on seed 0 (2026-12-15) the base passed the gap without contact on split
-# episodes 0-9 (success 1.0 at these settings) but every evaluation of the residual, from 250 k env-steps
-# on, touched the walls 2.0-2.4 times per episode (success 0).
+# residual_ds_narrow_gap.yaml over the separated controller with the short-range obstacle term too
+# (baseline: k_sep 3e4 on the other robots, k_sep_obstacles 3e4 on the obstacle points, delta_sep 0.4 m),
+# 1 M env-steps, selected on the fewest wall contacts. A first trial over the robots-only base (no
+# k_sep_obstacles, seed 0, 2026-12-15): the base passed the gap without contact on split episodes 0-9
+# (success 1.0 at these settings) but every evaluation of the residual, from 250 k env-steps on, touched
+# the walls 2.0-2.4 times per episode (success 0).
 variant: NarrowGap
 algo: ppo
 residual: true
@@ -24,5 +24,5 @@ eval_episodes: 10
 checkpoint_freq: 250000
 env_overrides: {substeps: 5, max_cycles: 1200, rewards: {formation: 5.0, collision: 50.0, clearance: 10.0, agent_clearance: 5.0}}
 eval_overrides: {substeps: 5, max_cycles: 1200}
-best_metric: agent_collisions
-baseline: {k_sep: 30000.0, delta_sep: 0.4}
+best_metric: obstacle_collisions
+baseline: {k_sep: 30000.0, delta_sep: 0.4, k_sep_obstacles: 30000.0}
