@@ -340,6 +340,12 @@ class PotentialFieldPolicy(BatchPolicy):
             grad_g = potentials.goal_gradient_from_offset(goal - points[at])
             lead_grad = g.k_o_leader * grad_o[at] + g.k_g * grad_g
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
+        return self._add_separation(grad, obs)
+
+    def _add_separation(self, grad: np.ndarray, obs: dict) -> np.ndarray:
+        """``grad`` plus the short-range terms that are on (``k_sep``, then
+        ``k_sep_obstacles``), from the unpacked float64 observation ``obs``; both paths of
+        :meth:`act_batch` add them here, in this order."""
         if self.k_sep > 0:
             grad = grad + self._separation(obs.get("nearby"), obs["others"], obs.get("valid"))
         if self.k_sep_obstacles > 0:
@@ -484,17 +490,8 @@ class PotentialFieldPolicy(BatchPolicy):
                                       float(g.k_delta))
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
                              theta_i1, task, lay.obstacle_slots, par, at, shape)
-        if self.k_sep > 0:  # numpy's J_s on the same float64 offsets as the reference's
-            def field(name, *shape):
-                return (obs_arr[..., sl[name]].astype(np.float64).reshape((B, N) + shape)
-                        if name in sl else None)
-            M = lay.observed_agents
-            grad = grad + self._separation(field("nearby", lay.nearby, 2), field("others", M, 2),
-                                           field("valid", M))
-        if self.k_sep_obstacles > 0:
-            grad = grad + self._obstacle_separation(
-                obs_arr[..., sl["obstacles"]].astype(np.float64).reshape(
-                    (B, N, lay.obstacle_slots, 3)))
+        if self.k_sep > 0 or self.k_sep_obstacles > 0:  # numpy's, on the reference's float64 obs
+            grad = self._add_separation(grad, lay.unpack(np.asarray(obs_arr, dtype=np.float64)))
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":
