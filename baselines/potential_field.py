@@ -49,6 +49,8 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | k_sep | 0 (off) | weight of J_s, the other robots as obstacles (see below), in [0, 1e6] |
 | delta_sep | 0.4 m | J_s's range δ_s [m], in (0, 1e6] |
 | k_sep_obstacles | 0 (off) | weight of the same short-range term on the observed obstacle points, for every robot, in [0, 1e6] |
+| goal_cap | None (off) | [m] J_g's pull grows as e³ only up to a goal error e = goal_cap, then keeps k_g·goal_cap³ (see below), in (0, 1e6] |
+| k_circulation | 0 (off) | weight of the obstacle term turned by +90° where the robot's other terms press it toward the obstacle (see below), in [0, 1e6] |
 
 Every option is off by default, so the default is the paper.
 
@@ -66,6 +68,20 @@ obstacle points, for the leader and the followers alike. Eq. 10's push
 k·d(δ² − d²) peaks at d = δ/√3 and fades to 0 at contact: with δ_io = 2.2 m the paper's
 J_o peaks 1.27 m out, this term (δ_s = 0.4 m) at 0.23 m, just outside a contact of two
 0.1 m discs (0.2 m between centres), and with a far larger weight.
+
+**Going round an obstacle** (``goal_cap``, ``k_circulation``, off by default). The paper's
+leader cannot be stopped by an obstacle across its path (``BlockedPath``): eq. 10's push
+k_o^L·d(δ_io² − d²) is bounded (about 410 at its peak) and fades to 0 at contact, while the
+goal's cubic pull k_g·e³ grows without bound as the goal runs on, so the leader is pulled
+through the wall. ``goal_cap`` bounds that pull: beyond e = goal_cap it points at the goal
+with the magnitude k_g·goal_cap³, which the obstacle terms can balance. ``k_circulation``
+then turns the robot off the obstacle instead of leaving it stuck there: where a robot's
+obstacle gradient g_o = k_o ∇J_o and the rest of its gradient r (everything else, before the
+short-range terms) oppose each other, it adds k_circulation · max(0, −ĝ_o·r̂) · R(+90°) g_o,
+a push along the obstacle with a fixed handedness (counter-clockwise round it, x right and y up), which
+carries the robot along a wall, round its end and back to its goal. Both read only observed
+offsets (the goal, the obstacle points). :func:`detour_policy` is the separated controller
+with the short-range obstacle term, ``goal_cap`` 1 m and ``k_circulation`` 1.
 
 **Valid values.** Numbers may be Python or numpy scalars; booleans must be
 ``True``/``False`` (``"False"`` is refused). Anything else, NaN, ±inf or a
@@ -200,6 +216,8 @@ class PotentialFieldPolicy(BatchPolicy):
         k_sep: float = 0.0,
         delta_sep: float = 0.4,
         k_sep_obstacles: float = 0.0,
+        goal_cap: float | None = None,
+        k_circulation: float = 0.0,
         **gains,
     ):
         super().__init__(config)
@@ -226,6 +244,8 @@ class PotentialFieldPolicy(BatchPolicy):
         self.k_sep = _number("k_sep", k_sep)
         self.delta_sep = _number("delta_sep", delta_sep, positive=True)
         self.k_sep_obstacles = _number("k_sep_obstacles", k_sep_obstacles)
+        self.goal_cap = None if goal_cap is None else _number("goal_cap", goal_cap, positive=True)
+        self.k_circulation = _number("k_circulation", k_circulation)
         self.saturation_gain = _number("saturation_gain", saturation_gain, positive=True)
         self.theta_ref = _theta_ref(theta_ref)
         self.gradient_at = gradient_at
@@ -340,7 +360,41 @@ class PotentialFieldPolicy(BatchPolicy):
             grad_g = potentials.goal_gradient_from_offset(goal - points[at])
             lead_grad = g.k_o_leader * grad_o[at] + g.k_g * grad_g
             grad[at] = lead_grad if not shape.any() else np.where(shape[:, None], grad[at], lead_grad)
-        return self._add_separation(grad, obs)
+        return self._add_separation(self._add_detour(grad, points, obs, task), obs)
+
+    def _add_detour(self, grad: np.ndarray, points: np.ndarray, obs: dict, task: dict) -> np.ndarray:
+        """``grad`` (B, N, 2) with the detour options that are on (``goal_cap``, then
+        ``k_circulation``, module docs) applied, from the carts or robots ``points``
+        (B, N, 2) [m], the unpacked float64 ``obs`` and the ``task``; both paths of
+        :meth:`act_batch` call it on their full gradient, before :meth:`_add_separation`."""
+        if self.goal_cap is None and self.k_circulation == 0:
+            return grad
+        g = self.gains
+        B, N = points.shape[0], points.shape[1]
+        rows, leader = np.arange(B), task["leader"]
+        pos = obs["position"]
+        grad = grad.copy()
+        if self.goal_cap is not None:  # J_g's pull stops growing at e = goal_cap
+            to_goal = pos[rows, leader] + obs["goal"][rows, leader] - points[rows, leader]
+            full = potentials.goal_gradient_from_offset(to_goal)
+            e = np.sqrt(np.einsum("bk,bk->b", to_goal, to_goal))
+            over = ~task["leader_shape"] & (e > self.goal_cap)
+            if over.any():
+                scale = np.where(over, (self.goal_cap / np.where(over, e, 1.0)) ** 3 - 1.0, 0.0)
+                grad[rows, leader] += (g.k_g * scale)[:, None] * full
+        if self.k_circulation > 0:  # the obstacle term turned by +90° where the rest presses on
+            slots = obs["obstacles"]
+            to_obst = pos[:, :, None, :] + slots[..., :2] - points[:, :, None, :]
+            k_o = np.full((B, N), g.k_o_follower)
+            k_o[rows, leader] = g.k_o_leader
+            g_o = k_o[..., None] * potentials.obstacle_gradient_from_offsets(
+                to_obst, slots[..., 2] > 0.5, g.delta_io)
+            rest = grad - g_o
+            norms = np.sqrt(np.einsum("bnk,bnk->bn", g_o, g_o) * np.einsum("bnk,bnk->bn", rest, rest))
+            press = np.clip(-np.einsum("bnk,bnk->bn", g_o, rest) / np.maximum(norms, 1e-300), 0.0, None)
+            turned = np.stack([-g_o[..., 1], g_o[..., 0]], -1)
+            grad += (self.k_circulation * press)[..., None] * turned
+        return grad
 
     def _add_separation(self, grad: np.ndarray, obs: dict) -> np.ndarray:
         """``grad`` plus the short-range terms that are on (``k_sep``, then
@@ -490,8 +544,13 @@ class PotentialFieldPolicy(BatchPolicy):
                                       float(g.k_delta))
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
                              theta_i1, task, lay.obstacle_slots, par, at, shape)
-        if self.k_sep > 0 or self.k_sep_obstacles > 0:  # numpy's, on the reference's float64 obs
-            grad = self._add_separation(grad, lay.unpack(np.asarray(obs_arr, dtype=np.float64)))
+        detour = self.goal_cap is not None or self.k_circulation > 0
+        if detour or self.k_sep > 0 or self.k_sep_obstacles > 0:  # numpy's, on the float64 obs
+            obs = lay.unpack(np.asarray(obs_arr, dtype=np.float64))
+            if detour:
+                points = (pose if use_robots else self.carts)[..., :2]
+                grad = self._add_detour(grad, points, obs, self.task(obs))
+            grad = self._add_separation(grad, obs)
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":
@@ -549,6 +608,17 @@ def separated_policy(config) -> PotentialFieldPolicy:
     if cfg is None:
         raise ValueError("separated_policy needs the variant's config or env.")
     return PotentialFieldPolicy(cfg, k_sep=3e4, delta_sep=4.0 * cfg.robot_radius)
+
+
+def detour_policy(config) -> PotentialFieldPolicy:
+    """:func:`separated_policy` that also goes round obstacles (module docs): ``k_sep_obstacles``
+    3e4, ``goal_cap`` 1 m, ``k_circulation`` 1; for ``--policy
+    baselines.potential_field:detour_policy``."""
+    cfg = _as_config(config)
+    if cfg is None:
+        raise ValueError("detour_policy needs the variant's config or env.")
+    return PotentialFieldPolicy(cfg, k_sep=3e4, delta_sep=4.0 * cfg.robot_radius,
+                                k_sep_obstacles=3e4, goal_cap=1.0, k_circulation=1.0)
 
 
 def swarm_policy(config) -> PotentialFieldPolicy:

@@ -37,6 +37,7 @@ OPTION_SETS = [
     {"leader_uses_shape": True, "k_alpha": 2.0, "theta_ref": 0.7},
     {"leader_uses_shape": False, "theta_ref": None, "k_o_leader": 0.0},
     {"k_sep": 3e4, "delta_sep": 0.6, "k_sep_obstacles": 3e4},
+    {"k_sep": 3e4, "k_sep_obstacles": 3e4, "goal_cap": 0.3, "k_circulation": 2.0},
 ]
 
 
@@ -66,7 +67,7 @@ def _rollout_both(cfg, options, B=3, steps=120, seed=2, dtype=np.float32):
 
 @pytest.mark.parametrize("options", OPTION_SETS, ids=["paper", "robots-saturate-ff",
                                                       "leader-shape-oriented", "no-orientation",
-                                                      "separation"])
+                                                      "separation", "detour"])
 @pytest.mark.parametrize("variant", every_variant())
 def test_numba_policy_is_bit_identical_on_every_variant(variant, options, restore_switch):
     cfg = VARIANTS[variant](max_cycles=40)  # three episode ends per env in 120 steps
@@ -175,7 +176,9 @@ def test_kernel_wrap_is_numpys_wrap_angle_bit_for_bit():
         np.testing.assert_array_equal(got, wrap_angle(values))
 
 
-def test_a_batch_of_different_observed_tasks_gives_the_same_actions_on_both_paths(restore_switch):
+@pytest.mark.parametrize("options", [{}, OPTION_SETS[-1]], ids=["paper", "detour"])
+def test_a_batch_of_different_observed_tasks_gives_the_same_actions_on_both_paths(options,
+                                                                                 restore_switch):
     # Per env: the variant's task; another θ_ref (no rounding of the config's); no θ_ref and no
     # goal with robot 3 leading; a NaN θ_ref. Both paths read each env's task alike.
     cfg = VARIANTS["OrientedObstacleTracking"](max_cycles=30)
@@ -194,7 +197,7 @@ def test_a_batch_of_different_observed_tasks_gives_the_same_actions_on_both_path
         obs[3, :, th.start] = np.nan
         return obs
 
-    ref, fast = PotentialFieldPolicy(cfg), PotentialFieldPolicy(cfg)
+    ref, fast = PotentialFieldPolicy(cfg, **options), PotentialFieldPolicy(cfg, **options)
     for _ in range(40):
         obs = doctor(world.observe())
         accel.use_numba(False)
@@ -262,3 +265,26 @@ def test_numba_policy_matches_with_the_separation_term_on_each_source_of_offsets
     cfg = VARIANTS[variant](max_cycles=40, **extra)
     ends, biggest = _rollout_both(cfg, {"k_sep": 3e4, "delta_sep": 0.6}, B=2)
     assert ends >= 2 and biggest > 0.0
+
+
+@pytest.mark.parametrize("gradient_at", ["carts", "robots"])
+def test_numba_policy_matches_while_going_round_a_wall(gradient_at, restore_switch):
+    # BlockedPath's wall moved next to the spawn, so the goal cap and the circulation act
+    # from the first seconds (checked: the actions differ from the policy without them).
+    cfg = VARIANTS["BlockedPath"](obstacles=(Obstacle.segment((-3.5, -1.5), (-3.5, 1.5)),),
+                                  substeps=5, max_cycles=200)
+    options = {"k_sep": 3e4, "k_sep_obstacles": 3e4, "goal_cap": 1.0, "k_circulation": 1.0,
+               "gradient_at": gradient_at}
+    _rollout_both(cfg, options, B=2, steps=200)
+    world = FormationWorld(cfg, 2, seed=2)
+    world.reset()
+    plain = PotentialFieldPolicy(cfg, **{k: v for k, v in options.items()
+                                        if k not in ("goal_cap", "k_circulation")})
+    turning = PotentialFieldPolicy(cfg, **options)
+    differ = 0
+    for _ in range(200):
+        obs = world.observe()
+        a = turning.act_batch(obs)
+        differ += int(not np.array_equal(a, plain.act_batch(obs)))
+        world.step(a)
+    assert differ > 50

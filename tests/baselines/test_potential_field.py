@@ -512,3 +512,82 @@ def test_separated_policy_takes_an_env_or_a_config_and_refuses_none():
         assert pol.k_sep == 3e4 and pol.delta_sep == pytest.approx(0.4)
     with pytest.raises(ValueError, match="needs the variant's config or env"):
         pf_module.separated_policy(None)
+
+
+# ------------------------------------------------ going round an obstacle (goal_cap, k_circulation)
+def test_the_goal_cap_bounds_the_leaders_pull_and_keeps_it_below_the_cap():
+    cfg = make_config("Tracking")
+    world = FormationWorld(cfg, 1, seed=0)
+    world.reset()
+    obs = PotentialFieldPolicy(cfg).layout.unpack(world.observe().astype(float))
+    points = world.pose[..., :2].copy()
+    e = float(np.linalg.norm(obs["goal"][0, 0]))
+    assert e > 0.5  # the goal starts away from the leader
+    for cap in (0.5 * e, 2.0 * e):
+        only_goal = PotentialFieldPolicy(cfg, k_delta=0.0, k_o_leader=0.0, goal_cap=cap)
+        paper = PotentialFieldPolicy(cfg, k_delta=0.0, k_o_leader=0.0)
+        got, full = only_goal.gradients(points, obs)[0, 0], paper.gradients(points, obs)[0, 0]
+        if cap > e:  # below the cap: the paper's k_g·e²·(p_l − p_g), bit for bit
+            np.testing.assert_array_equal(got, full)
+        else:  # beyond it: the same direction, magnitude k_g·cap³
+            assert np.linalg.norm(got) == pytest.approx(cfg.gains.k_g * cap ** 3, rel=1e-12)
+            assert np.dot(got, full) / (np.linalg.norm(got) * np.linalg.norm(full)) == pytest.approx(1.0)
+
+
+def test_the_circulation_turns_the_obstacle_term_only_where_the_rest_presses_on_it():
+    cfg = make_config("ObstacleTracking")
+    world = FormationWorld(cfg, 1, seed=1)
+    world.reset()
+    pol = PotentialFieldPolicy(cfg, k_circulation=2.0)
+    u = pol.layout.unpack(world.observe().astype(float))
+    slots = np.zeros_like(u["obstacles"])
+    slots[0, 1, 0] = [1.0, 0.0, 1.0]  # follower 1: an obstacle point 1 m ahead (+x)
+    slots[0, 2, 0] = [1.0, 0.0, 1.0]  # follower 2: the same
+    obs = dict(u, obstacles=slots)
+    grad = np.zeros((1, 6, 2))
+    grad[0, 1] = [-3.0, 0.0]  # the rest drives follower 1 into the obstacle (descent +x)
+    grad[0, 2] = [3.0, 0.0]  # and follower 2 away from it
+    g_o = cfg.gains.k_o_follower * potentials.obstacle_gradient_from_offsets(
+        slots[0, 1, None, :, :2], slots[0, 1, None, :, 2] > 0.5, cfg.gains.delta_io)[0]
+    assert g_o[0] > 0 and g_o[1] == 0.0  # ∇J_o points at the obstacle
+    grad[0, 1:3] += g_o  # the full gradients
+    task, points = pol.task(obs), obs["position"]  # the robots' own observed positions
+    got = pol._add_detour(grad, points, obs, task)
+    # follower 1: rest and obstacle term head-on (cosine 1): + 2 · R(+90°) g_o, descent −y
+    np.testing.assert_allclose(got[0, 1], grad[0, 1] + 2.0 * np.array([0.0, g_o[0]]), rtol=1e-15)
+    assert -got[0, 1, 1] < 0
+    np.testing.assert_array_equal(got[0, [0, 2, 3, 4, 5]], grad[0, [0, 2, 3, 4, 5]])
+    off = PotentialFieldPolicy(cfg)._add_detour(grad, points, obs, task)
+    assert off is grad  # both options off: nothing is touched
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"goal_cap": 0.0}, r"goal_cap must be finite and in \(0, 1e\+06\]"),
+    ({"goal_cap": np.nan}, "goal_cap"), ({"goal_cap": "1"}, "goal_cap must be a number"),
+    ({"k_circulation": -1.0}, r"k_circulation must be finite and in \[0, 1e\+06\]"),
+    ({"k_circulation": np.inf}, "k_circulation"),
+])
+def test_invalid_detour_options_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PotentialFieldPolicy(make_config("BlockedPath"), **kwargs)
+
+
+def test_detour_policy_goes_round_the_wall_that_the_paper_controller_drives_through():
+    # BlockedPath at 0.05 s decisions, world seed 0: the paper's controller (and the separated
+    # one) pulls the leader through the wall across its path; detour_policy stops short, slides
+    # along the wall, goes round its end and ends behind it near the goal, without a contact.
+    cfg = make_config("BlockedPath", substeps=5, max_cycles=1200)
+    ends = {}
+    for name, make in (("paper", PotentialFieldPolicy), ("detour", pf_module.detour_policy)):
+        world = FormationWorld(cfg, 1, seed=0)
+        world.reset()
+        pol = make(cfg)
+        contacts = 0
+        for _ in range(1200):
+            res = world.step(pol.act_batch(world.observe()))
+            contacts += int(np.asarray(res.contacts)[1].sum())
+        ends[name] = (contacts, world.pose[0, 0, 0], float(np.linalg.norm(
+            pol.layout.unpack(world.observe().astype(float))["goal"][0, 0])))
+    assert ends["paper"][0] > 0
+    contacts, x_leader, to_goal = ends["detour"]
+    assert contacts == 0 and x_leader > 4.0 and to_goal < 0.5
