@@ -181,8 +181,9 @@ def _zoo(args) -> int:
     table = markdown(rows)
     print(table)
     if args.readme:
-        write_readme(args.readme, table)
-        print(f"wrote the leaderboard into {args.readme}")
+        write_readme(args.readme, table, variants=args.variants)
+        print(f"wrote the leaderboard into {args.readme}"
+              + (f" (the rows of {', '.join(args.variants)}; the others kept)" if args.variants else ""))
     print(f"wrote {paths['markdown']}, {paths['json']}")
     return 0
 

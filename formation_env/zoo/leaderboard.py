@@ -184,15 +184,74 @@ def _last(training: dict, key: str):
     return evals[-1].get(key) if evals else None
 
 
-def write_readme(readme, table: str) -> None:
-    """Replace the text between the README's leaderboard markers with ``table``."""
+def write_readme(readme, table: str, variants=None) -> None:
+    """Replace the text between the README's leaderboard markers with ``table``.
+
+    With ``variants`` (a collection of names: ``table`` scores only those), only their rows
+    are replaced (:func:`merge_tables`) and the other variants' rows stay as they are.
+    """
     path = Path(readme)
     text = path.read_text()
     if START_MARK not in text or END_MARK not in text:
         raise ValueError(f"{path} has no {START_MARK} … {END_MARK} markers to write the leaderboard between.")
     head, rest = text.split(START_MARK, 1)
-    _, tail = rest.split(END_MARK, 1)
+    old, tail = rest.split(END_MARK, 1)
+    if variants is not None:
+        table = merge_tables(old, table, variants)
     path.write_text(f"{head}{START_MARK}\n{table}{END_MARK}{tail}")
+
+
+def _sections(table: str) -> tuple[list[list[str]], list[str]]:
+    """The rows of :func:`markdown`'s two tables (without their headers) and its warnings."""
+    tables: list[list[str]] = []
+    warnings = []
+    for line in table.splitlines():
+        if line.startswith("| variant |"):
+            tables.append([])
+        elif line.startswith("|---"):
+            continue
+        elif line.startswith("| ") and tables:
+            tables[-1].append(line)
+        elif line.startswith("- ⚠ "):
+            warnings.append(line)
+    return tables, warnings
+
+
+def _row_variant(line: str) -> str:
+    return line[2:].split(" | ", 1)[0] if line.startswith("| ") else line[4:].split(" / ", 1)[0]
+
+
+def merge_tables(old: str, new: str, variants) -> str:
+    """:func:`markdown`'s table ``old`` with the rows of ``variants`` replaced by those of ``new``.
+
+    Each variant's new rows take the place of its old ones (appended when it had none); the
+    rows of every other variant, and their warnings, are kept. ``old`` must be a table
+    :func:`markdown` wrote (else ``ValueError``: regenerate the whole table instead).
+    """
+    wanted = set(variants)
+    (old_tables, old_warn), (new_tables, new_warn) = _sections(old), _sections(new)
+    if len(old_tables) != 2 or len(new_tables) != 2:
+        raise ValueError("The README's leaderboard is not a table this command wrote; regenerate it "
+                         "without --variants.")
+    stray = {_row_variant(r) for t in new_tables for r in t} - wanted
+    if stray:
+        raise ValueError(f"The new table has rows of {sorted(stray)}, not among the variants {sorted(wanted)}.")
+
+    def merged(old_rows, new_rows):
+        out, placed = [], False
+        for r in old_rows:
+            if _row_variant(r) not in wanted:
+                out.append(r)
+            elif not placed:
+                out += new_rows
+                placed = True
+        return out if placed else out + new_rows
+
+    head = markdown([]).splitlines()
+    t1, t2 = (merged(o, n) for o, n in zip(old_tables, new_tables))
+    warn = [w for w in old_warn if _row_variant(w) not in wanted] + new_warn
+    lines = head[:2] + t1 + [""] + head[3:5] + t2 + ([""] + warn if warn else [])
+    return "\n".join(lines) + "\n"
 
 
 def save(rows: list[dict], out) -> dict:

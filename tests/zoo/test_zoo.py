@@ -11,7 +11,13 @@ pytest.importorskip("rliable")
 from formation_env import zoo  # noqa: E402
 from formation_env.benchmark import benchmark, load_policy  # noqa: E402
 from formation_env.cli import main as cli_main  # noqa: E402
-from formation_env.zoo.leaderboard import METRICS, held_out_start, markdown, write_readme  # noqa: E402
+from formation_env.zoo.leaderboard import (  # noqa: E402
+    METRICS,
+    held_out_start,
+    markdown,
+    merge_tables,
+    write_readme,
+)
 from training.recipe import Recipe  # noqa: E402
 from training.sweep import seed_dir, sweep  # noqa: E402
 
@@ -171,3 +177,33 @@ def test_side_by_side_gif_has_a_panel_per_policy(tiny_zoo, monkeypatch, tmp_path
     two = imageio.mimread(side_by_side(VARIANT, ["baseline", "zoo:Tracking/tiny/seed0"], 2, tmp_path / "two.gif",
                                        n_frames=4))
     assert len(two) == len(one) >= 2 and two[0].shape[1] == 2 * one[0].shape[1]
+
+
+def _fake_table(rows: dict[str, list[str]], warn=()) -> str:
+    """A table in :func:`markdown`'s layout: per variant a metric row and a settings row."""
+    head = markdown([]).splitlines()
+    t1 = [f"| {v} | {e} | success (mean) | 0 |" for v, es in rows.items() for e in es]
+    t2 = [f"| {v} | {e} | seed0 | 10-59 |" for v, es in rows.items() for e in es]
+    return "\n".join(head[:2] + t1 + [""] + head[3:5] + t2 + ([""] + list(warn) if warn else [])) + "\n"
+
+
+def test_a_leaderboard_of_some_variants_replaces_only_their_rows_in_the_readme(tmp_path):
+    old = _fake_table({"Tracking": ["a"], "BlockedPath": ["a"], "NarrowGap": ["a"]},
+                      warn=["- ⚠ NarrowGap / a: unequal settings", "- ⚠ BlockedPath / a: old"])
+    new = _fake_table({"BlockedPath": ["a", "b"]})
+    got = merge_tables(old, new, ["BlockedPath"])
+    assert got == _fake_table({"Tracking": ["a"], "BlockedPath": ["a", "b"], "NarrowGap": ["a"]},
+                              warn=["- ⚠ NarrowGap / a: unequal settings"])
+    assert merge_tables(old, _fake_table({"Swarm": ["c"]}), ["Swarm"]) == _fake_table(
+        {"Tracking": ["a"], "BlockedPath": ["a"], "NarrowGap": ["a"], "Swarm": ["c"]},
+        warn=["- ⚠ NarrowGap / a: unequal settings", "- ⚠ BlockedPath / a: old"])  # a new variant: appended
+    assert merge_tables(old, old, ["Tracking", "BlockedPath", "NarrowGap"]) == old
+    with pytest.raises(ValueError, match="not among the variants"):
+        merge_tables(old, new, ["Tracking"])
+    with pytest.raises(ValueError, match="regenerate it without --variants"):
+        merge_tables("old", new, ["BlockedPath"])
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n<!-- zoo-leaderboard:start -->\n{old}<!-- zoo-leaderboard:end -->\noutro\n")
+    write_readme(readme, new, variants=["BlockedPath"])
+    assert readme.read_text() == (f"intro\n<!-- zoo-leaderboard:start -->\n{got}"
+                                  "<!-- zoo-leaderboard:end -->\noutro\n")
