@@ -32,7 +32,8 @@ class FormationEvalCallback(BaseCallback):
     The baseline (the recipe's ``baseline`` controller) is scored once, on the
     same episodes and settings (``recipe.eval_config()``). The model with the lowest
     ``recipe.best_metric`` among the evaluations meeting ``recipe.best_constraints``
-    (see :func:`admissible`) is saved as ``best_model.zip`` (with its sidecar)
+    (see :func:`admissible`), ties broken by the lowest ``recipe.best_tiebreak`` if set
+    (else the first stays), is saved as ``best_model.zip`` (with its sidecar)
     and its metric as ``best.json``; each evaluation is appended to
     ``evaluations.jsonl``.
 
@@ -49,7 +50,7 @@ class FormationEvalCallback(BaseCallback):
         self.eval_freq = int(eval_freq)
         self.config = recipe.eval_config()
         self.baseline: dict | None = None
-        self.best = math.inf
+        self.best = (math.inf, math.inf)  # (best_metric, best_tiebreak or 0)
         self.resume = bool(resume)
         self._last = 0
         self.history: list[dict] = []
@@ -62,22 +63,36 @@ class FormationEvalCallback(BaseCallback):
         if self.resume:
             self.best = self.restore_best()
 
-    def restore_best(self) -> float:
-        """The metric of the run's ``best_model.zip`` (inf if there is none or it was never admissible)."""
+    def selection_key(self, scores: dict) -> tuple[float, float]:
+        """``(best_metric, best_tiebreak)`` of an evaluation's ``scores`` (0 for the tie-break when
+        none is set), compared in that order; NaN where a metric is missing."""
+        tie = self.recipe.best_tiebreak
+        return (scores.get(self.recipe.best_metric, math.nan),
+                scores.get(tie, math.nan) if tie is not None else 0.0)
+
+    def _save_best_record(self, key: tuple[float, float], timesteps: int) -> None:
+        tie = self.recipe.best_tiebreak
+        save_best(self.out, self.recipe.best_metric, key[0], timesteps,
+                  None if tie is None else (tie, key[1]))
+
+    def restore_best(self) -> tuple[float, float]:
+        """:meth:`selection_key` of the run's ``best_model.zip`` (inf if there is none or it was
+        never admissible)."""
         path = self.out / "best_model.zip"
         if not path.is_file():
-            return math.inf
-        value = read_best(self.out, self.recipe.best_metric)
+            return (math.inf, math.inf)
+        tie = self.recipe.best_tiebreak
+        value = read_best(self.out, self.recipe.best_metric, tie)
         if value is not None:
-            return value
+            return (value, 0.0) if tie is None else value
         scores = evaluate(load_sb3_policy(path, self.config), self.config, self.recipe.eval_episodes)
-        key = scores.get(self.recipe.best_metric, math.nan)
-        ok = admissible(scores, self.baseline, self.recipe.best_constraints) and not math.isnan(key)
+        key = self.selection_key(scores)
+        ok = admissible(scores, self.baseline, self.recipe.best_constraints) and not any(map(math.isnan, key))
         print(f"formation-train: best.json missing or stale; best_model.zip scored again: "
-              f"{self.recipe.best_metric} = {key:.6g}", file=sys.stderr)
+              f"{self.recipe.best_metric} = {key[0]:.6g}", file=sys.stderr)
         if not ok:
-            return math.inf
-        save_best(self.out, self.recipe.best_metric, key, -1)
+            return (math.inf, math.inf)
+        self._save_best_record(key, -1)
         return key
 
     def _on_step(self) -> bool:
@@ -98,12 +113,12 @@ class FormationEvalCallback(BaseCallback):
             self.logger.record(f"eval/{k}", v)
             self.logger.record(f"baseline/{k}", self.baseline[k])
         self.logger.dump(self.num_timesteps)
-        key = scores.get(self.recipe.best_metric, math.nan)
+        key = self.selection_key(scores)
         allowed = admissible(scores, self.baseline, self.recipe.best_constraints)
-        if allowed and not math.isnan(key) and key < self.best:
+        if allowed and not any(map(math.isnan, key)) and key < self.best:
             self.best = key
             save_model(self.model, self.out / "best_model.zip", self.recipe, time.time() - self._t0)
-            save_best(self.out, self.recipe.best_metric, key, self.num_timesteps)
+            self._save_best_record(key, self.num_timesteps)
         row = {"timesteps": int(self.num_timesteps), "wall_time_s": round(time.time() - self._t0, 1), "eval": scores, "baseline": self.baseline,
                "admissible": allowed}
         self.history.append(row)

@@ -227,20 +227,30 @@ def file_sha256(path: str | Path) -> str:
         return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
-def save_best(out: str | Path, metric: str, value: float, timesteps: int) -> Path:
-    """``best.json`` beside ``best_model.zip``: its metric, and the zip's hash (so a stale record is noticed)."""
+def save_best(out: str | Path, metric: str, value: float, timesteps: int,
+              tiebreak: tuple[str, float] | None = None) -> Path:
+    """``best.json`` beside ``best_model.zip``: its metric (and the tie-break metric's name and
+    value, if any), and the zip's hash (so a stale record is noticed)."""
     out = Path(out)
-    return atomic_write_text(out / "best.json", json.dumps(
-        {"metric": metric, "value": float(value), "timesteps": int(timesteps),
-         "sha256": file_sha256(out / "best_model.zip")}))
+    rec = {"metric": metric, "value": float(value), "timesteps": int(timesteps)}
+    if tiebreak is not None:
+        rec["tiebreak"], rec["tiebreak_value"] = tiebreak[0], float(tiebreak[1])
+    rec["sha256"] = file_sha256(out / "best_model.zip")
+    return atomic_write_text(out / "best.json", json.dumps(rec))
 
 
-def read_best(out: str | Path, metric: str) -> float | None:
-    """The persisted metric of ``best_model.zip``, or None if missing, stale (another zip) or another metric."""
+def read_best(out: str | Path, metric: str, tiebreak: str | None = None):
+    """The persisted metric of ``best_model.zip``, or None if missing, stale (another zip) or
+    another metric. With ``tiebreak`` (a metric name): ``(value, tiebreak value)``, or None
+    if the record has no such tie-break."""
     out = Path(out)
     try:
         rec = json.loads((out / "best.json").read_text())
         ok = rec["metric"] == metric and rec["sha256"] == file_sha256(out / "best_model.zip")
-        return float(rec["value"]) if ok else None
+        if not ok:
+            return None
+        if tiebreak is None:
+            return float(rec["value"])
+        return (float(rec["value"]), float(rec["tiebreak_value"])) if rec.get("tiebreak") == tiebreak else None
     except (OSError, ValueError, KeyError, TypeError):
         return None

@@ -32,6 +32,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | eval_freq | env-steps between evaluations (0 = never) | 50000 |
 | eval_episodes | episodes of the variant's evaluation split per evaluation | 5 |
 | best_metric | metric kept minimal for ``best_model.zip`` | final_distance_error |
+| best_tiebreak | a second metric, kept minimal among the evaluations with the same ``best_metric`` (e.g. ``final_distance_error`` when ``best_metric`` is a contact count that is often 0); null: the first of them is kept | null |
 | best_constraints | {metric: ratio}: an evaluation can become ``best_model.zip`` only if each metric ≤ ratio · the baseline's on the same episodes | {} |
 | checkpoint_freq | env-steps between checkpoints (0 = never) | 50000 |
 """
@@ -188,6 +189,7 @@ class Recipe:
     eval_freq: int = 50_000
     eval_episodes: int = 5
     best_metric: str = "final_distance_error"
+    best_tiebreak: str | None = None
     best_constraints: dict = field(default_factory=dict)
     checkpoint_freq: int = 50_000
 
@@ -260,6 +262,10 @@ class Recipe:
                              "starts at the baseline; set bc_steps: 0.")
         if self.best_metric not in REPORTED:
             raise ValueError(f"recipe best_metric must be one of {list(REPORTED)}, got {self.best_metric!r}.")
+        if self.best_tiebreak is not None and (self.best_tiebreak not in REPORTED
+                                               or self.best_tiebreak == self.best_metric):
+            raise ValueError(f"recipe best_tiebreak must be null or one of {list(REPORTED)} other than "
+                             f"best_metric ({self.best_metric!r}), got {self.best_tiebreak!r}.")
         for m, ratio in self.best_constraints.items():
             if m not in REPORTED:
                 raise ValueError(f"recipe best_constraints key {m!r} must be one of {list(REPORTED)}.")

@@ -67,6 +67,8 @@ def _killed_after_checkpoints(r: Recipe, out: Path, monkeypatch) -> None:
         ({"normalize_reward": "no"}, "normalize_reward must be true or false"),
         ({"variant": 5}, "variant must be a variant name"),
         ({"best_constraints": {"success": math.inf}}, "ratio > 0"),
+        ({"best_tiebreak": "speed"}, "best_tiebreak must be null or one of"),
+        ({"best_tiebreak": "final_distance_error"}, "other than best_metric"),
     ],
 )
 def test_recipe_values_are_refused_up_front(tmp_path, capsys, changes, match):
@@ -246,6 +248,31 @@ def test_a_resume_never_replaces_the_best_model_by_a_worse_one(tmp_path, monkeyp
     assert _sha(best) != sha and read_best(tmp_path, "final_distance_error") == 0.1
 
 
+@pytest.mark.parametrize("tiebreak, best", [(None, 0.3), ("final_distance_error", 0.1)])
+def test_a_tie_on_best_metric_is_broken_by_best_tiebreak_and_survives_a_resume(tmp_path, monkeypatch,
+                                                                              tiebreak, best):
+    # Every evaluation has 0 contacts; without a tie-break the first stays best, with one the
+    # lowest final distance error among them wins (and a resume keeps that record).
+    r = tiny(eval_freq=1152, best_metric="obstacle_collisions", best_tiebreak=tiebreak)
+    seq = [{**{m: 0.0 for m in REPORTED}, "final_distance_error": v} for v in (0.3, 0.1, 0.2, 0.25)]
+    it = iter(seq)
+    with monkeypatch.context() as m:
+        m.setattr(callbacks_mod, "evaluate", lambda *a, **k: next(it))
+        train_mod.train(r.replace(total_timesteps=3456), tmp_path, progress_bar=False)
+    rows = [json.loads(x) for x in (tmp_path / "evaluations.jsonl").read_text().splitlines()]
+    assert [x["eval"]["final_distance_error"] for x in rows] == [0.3, 0.1, 0.2, 0.25][:len(rows)]
+    assert len(rows) >= 3  # (a 4th at the end when PPO's last rollout went past an evaluation)
+    assert json.loads((tmp_path / "best.json").read_text()).get("tiebreak_value", 0.3) == best
+    if tiebreak:
+        assert read_best(tmp_path, "obstacle_collisions", tiebreak) == (0.0, 0.1)
+        assert read_best(tmp_path, "obstacle_collisions", "control_effort") is None  # another tie-break
+        cb = callbacks_mod.FormationEvalCallback(r, tmp_path, 1152, resume=True)
+        assert cb.restore_best() == (0.0, 0.1)
+    else:
+        assert "tiebreak" not in json.loads((tmp_path / "best.json").read_text())
+        assert read_best(tmp_path, "obstacle_collisions") == 0.0
+
+
 def test_a_stale_best_record_is_rebuilt_by_scoring_best_model_again(tmp_path, monkeypatch, capsys):
     r = tiny(eval_freq=1152)
     _killed_after_checkpoints(r, tmp_path, monkeypatch)
@@ -255,7 +282,7 @@ def test_a_stale_best_record_is_rebuilt_by_scoring_best_model_again(tmp_path, mo
     (tmp_path / "best.json").unlink()  # e.g. killed between writing best_model.zip and best.json
     cb = callbacks_mod.FormationEvalCallback(r, tmp_path, 1152, resume=True)
     cb.baseline = {}
-    assert cb.restore_best() == best_value  # the same deterministic episodes give the same number
+    assert cb.restore_best() == (best_value, 0.0)  # the same deterministic episodes give the same number
     assert "scored again" in capsys.readouterr().err
     assert read_best(tmp_path, "final_distance_error") == best_value
 

@@ -3,7 +3,8 @@
 # a robot into an obstacle (baselines/potential_field.py, "Going round an obstacle"). The base alone stops short
 # of the wall, slides along it, goes round its end and catches up with the goal without a contact (split
 # episodes 10-19: success 10/10 at these settings, where the paper's and the separated controller have 0).
-# Rewards and selection as residual_sep_narrow_gap.yaml; 1 M env-steps.
+# Rewards as residual_sep_narrow_gap.yaml; 1 M env-steps. Selected on the fewest wall contacts, ties (every evaluation
+# has none) broken by the lowest final distance error: without the tie-break every seed kept its first evaluation.
 variant: BlockedPath
 algo: ppo
 residual: true
@@ -25,4 +26,5 @@ checkpoint_freq: 250000
 env_overrides: {substeps: 5, max_cycles: 1200, rewards: {formation: 5.0, collision: 50.0, clearance: 10.0, agent_clearance: 5.0}}
 eval_overrides: {substeps: 5, max_cycles: 1200}
 best_metric: obstacle_collisions
+best_tiebreak: final_distance_error
 baseline: {k_sep: 30000.0, delta_sep: 0.4, k_sep_obstacles: 30000.0, goal_cap: 1.0, k_circulation: 1.0}
