@@ -50,7 +50,7 @@ observation of an episode (time = 0) or after :meth:`reset`.
 | delta_sep | 0.4 m | J_s's range δ_s [m], in (0, 1e6] |
 | k_sep_obstacles | 0 (off) | weight of the same short-range term on the observed obstacle points, for every robot, in [0, 1e6] |
 | goal_cap | None (off) | [m] J_g's pull grows as e³ only up to a goal error e = goal_cap, then keeps k_g·goal_cap³ (see below), in (0, 1e6] |
-| k_circulation | 0 (off) | weight of the obstacle term turned by +90° where the robot's other terms press it toward the obstacle (see below), in [0, 1e6] |
+| k_circulation | 0 (off) | weight of the leader's obstacle term turned by +90° while an obstacle stands between it and its goal (see below), in [0, 1e6] |
 
 Every option is off by default, so the default is the paper.
 
@@ -75,12 +75,15 @@ k_o^L·d(δ_io² − d²) is bounded (about 410 at its peak) and fades to 0 at c
 goal's cubic pull k_g·e³ grows without bound as the goal runs on, so the leader is pulled
 through the wall. ``goal_cap`` bounds that pull: beyond e = goal_cap it points at the goal
 with the magnitude k_g·goal_cap³, which the obstacle terms can balance. ``k_circulation``
-then turns the robot off the obstacle instead of leaving it stuck there: where a robot's
-obstacle gradient g_o = k_o ∇J_o and the rest of its gradient r (everything else, before the
-short-range terms) oppose each other, it adds k_circulation · max(0, −ĝ_o·r̂) · R(+90°) g_o,
-a push along the obstacle with a fixed handedness (counter-clockwise round it, x right and y up), which
-carries the robot along a wall, round its end and back to its goal. Both read only observed
-offsets (the goal, the obstacle points). :func:`detour_policy` is the separated controller
+then turns the leader off the obstacle instead of leaving it stuck there: while it chases a
+goal that is farther than its nearest observed obstacle point (within δ_io) and its obstacle
+gradient g_o = k_o^L ∇J_o (which points at the obstacle points) leans toward the goal, it adds
+k_circulation · max(0, ĝ_o·ê) · R(+90°) g_o (ê: the unit vector to the goal), a push along
+the obstacle with a fixed handedness (counter-clockwise round it, x right and y up), which
+carries the leader along a wall, round its end and back to its goal; the followers keep
+their formation on it. A goal in front of an obstacle (nearer than the obstacle point) adds
+nothing, so the rest points of the paper's potentials there stay as they are. Both read
+only observed offsets (the goal, the obstacle points). :func:`detour_policy` is the separated controller
 with the short-range obstacle term, ``goal_cap`` 1 m and ``k_circulation`` 1.
 
 **Valid values.** Numbers may be Python or numpy scalars; booleans must be
@@ -370,30 +373,34 @@ class PotentialFieldPolicy(BatchPolicy):
         if self.goal_cap is None and self.k_circulation == 0:
             return grad
         g = self.gains
-        B, N = points.shape[0], points.shape[1]
+        B = points.shape[0]
         rows, leader = np.arange(B), task["leader"]
         pos = obs["position"]
+        chase = ~task["leader_shape"]  # the envs whose leader chases a goal
+        if not chase.any():
+            return grad
         grad = grad.copy()
+        p = points[rows, leader]
+        to_goal = pos[rows, leader] + obs["goal"][rows, leader] - p
+        e = np.sqrt(np.einsum("bk,bk->b", to_goal, to_goal))
+        lead = grad[rows, leader]
         if self.goal_cap is not None:  # J_g's pull stops growing at e = goal_cap
-            to_goal = pos[rows, leader] + obs["goal"][rows, leader] - points[rows, leader]
-            full = potentials.goal_gradient_from_offset(to_goal)
-            e = np.sqrt(np.einsum("bk,bk->b", to_goal, to_goal))
-            over = ~task["leader_shape"] & (e > self.goal_cap)
-            if over.any():
+            over = chase & (e > self.goal_cap)
+            if over.any():  # (added to the full pull: exact enough, eps·(e/cap)³ relative)
                 scale = np.where(over, (self.goal_cap / np.where(over, e, 1.0)) ** 3 - 1.0, 0.0)
-                grad[rows, leader] += (g.k_g * scale)[:, None] * full
-        if self.k_circulation > 0:  # the obstacle term turned by +90° where the rest presses on
-            slots = obs["obstacles"]
-            to_obst = pos[:, :, None, :] + slots[..., :2] - points[:, :, None, :]
-            k_o = np.full((B, N), g.k_o_follower)
-            k_o[rows, leader] = g.k_o_leader
-            g_o = k_o[..., None] * potentials.obstacle_gradient_from_offsets(
-                to_obst, slots[..., 2] > 0.5, g.delta_io)
-            rest = grad - g_o
-            norms = np.sqrt(np.einsum("bnk,bnk->bn", g_o, g_o) * np.einsum("bnk,bnk->bn", rest, rest))
-            press = np.clip(-np.einsum("bnk,bnk->bn", g_o, rest) / np.maximum(norms, 1e-300), 0.0, None)
-            turned = np.stack([-g_o[..., 1], g_o[..., 0]], -1)
-            grad += (self.k_circulation * press)[..., None] * turned
+                lead = lead + (g.k_g * scale)[:, None] * potentials.goal_gradient_from_offset(to_goal)
+        if self.k_circulation > 0:  # the leader's J_o turned by +90° while an obstacle is in the way
+            slots = obs["obstacles"][rows, leader]  # (B, K, 3) dx, dy, valid from the leader
+            to_obst = pos[rows, leader][:, None, :] + slots[..., :2] - p[:, None, :]
+            near = (slots[..., 2] > 0.5) & (np.einsum("bkc,bkc->bk", to_obst, to_obst) < g.delta_io ** 2)
+            g_o = g.k_o_leader * potentials.obstacle_gradient_from_offsets(to_obst, near, g.delta_io)
+            closest = np.sqrt(np.where(near, np.einsum("bkc,bkc->bk", to_obst, to_obst), np.inf).min(axis=1))
+            size = np.sqrt(np.einsum("bk,bk->b", g_o, g_o)) * e
+            ahead = np.einsum("bk,bk->b", g_o, to_goal) / np.maximum(size, 1e-300)  # ∇J_o points at them
+            ahead = np.where(chase & (e > closest), np.clip(ahead, 0.0, None), 0.0)
+            turned = np.stack([-g_o[:, 1], g_o[:, 0]], -1)
+            lead = lead + (self.k_circulation * ahead)[:, None] * turned
+        grad[rows, leader] = lead
         return grad
 
     def _add_separation(self, grad: np.ndarray, obs: dict) -> np.ndarray:

@@ -179,8 +179,9 @@ def test_kernel_wrap_is_numpys_wrap_angle_bit_for_bit():
 @pytest.mark.parametrize("options", [{}, OPTION_SETS[-1]], ids=["paper", "detour"])
 def test_a_batch_of_different_observed_tasks_gives_the_same_actions_on_both_paths(options,
                                                                                  restore_switch):
-    # Per env: the variant's task; another θ_ref (no rounding of the config's); no θ_ref and no
-    # goal with robot 3 leading; a NaN θ_ref. Both paths read each env's task alike.
+    # Per env: the variant's task; another θ_ref (no rounding of the config's) with robot 2
+    # leading; no θ_ref and no goal with robot 3 leading; a NaN θ_ref. Both paths read each
+    # env's task alike.
     cfg = VARIANTS["OrientedObstacleTracking"](max_cycles=30)
     world = FormationWorld(cfg, 4, seed=6)
     world.reset()
@@ -190,6 +191,9 @@ def test_a_batch_of_different_observed_tasks_gives_the_same_actions_on_both_path
     def doctor(obs):
         obs = obs.copy()
         obs[1, :, th] = np.array([math.cos(0.3), math.sin(0.3)], np.float32)
+        obs[1, 2, goal] = obs[1, 0, goal]  # robot 2 leads env 1, with robot 0's goal
+        obs[1, :, lead] = 0.0
+        obs[1, 2, lead] = 1.0
         obs[2, :, th] = 0.0
         obs[2, :, goal] = 0.0
         obs[2, :, lead] = 0.0
@@ -210,7 +214,7 @@ def test_a_batch_of_different_observed_tasks_gives_the_same_actions_on_both_path
         assert np.isfinite(a_ref[:3]).all() and np.abs(a_ref[:3]).max() > 0
         world.step(np.nan_to_num(a_ref))  # (env 3's NaN gradient: eq. 21 gives speed 0 there)
     task = ref.task(ref.layout.unpack(obs.astype(np.float64)))
-    assert list(task["leader"]) == [0, 0, 3, 0] and list(task["leader_shape"]) == [0, 0, 1, 0]
+    assert list(task["leader"]) == [0, 2, 3, 0] and list(task["leader_shape"]) == [0, 0, 1, 0]
     assert task["theta_ref"][0] == cfg.theta_ref and task["theta_ref"][1] == np.arctan2(
         np.float64(np.float32(math.sin(0.3))), np.float64(np.float32(math.cos(0.3))))
     assert list(task["orient"]) == [True, True, False, True]

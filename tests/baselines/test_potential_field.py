@@ -534,29 +534,32 @@ def test_the_goal_cap_bounds_the_leaders_pull_and_keeps_it_below_the_cap():
             assert np.dot(got, full) / (np.linalg.norm(got) * np.linalg.norm(full)) == pytest.approx(1.0)
 
 
-def test_the_circulation_turns_the_obstacle_term_only_where_the_rest_presses_on_it():
+def test_the_circulation_turns_the_leaders_obstacle_term_only_while_an_obstacle_is_in_the_way():
     cfg = make_config("ObstacleTracking")
-    world = FormationWorld(cfg, 1, seed=1)
+    world = FormationWorld(cfg, 4, seed=1)
     world.reset()
     pol = PotentialFieldPolicy(cfg, k_circulation=2.0)
     u = pol.layout.unpack(world.observe().astype(float))
     slots = np.zeros_like(u["obstacles"])
-    slots[0, 1, 0] = [1.0, 0.0, 1.0]  # follower 1: an obstacle point 1 m ahead (+x)
-    slots[0, 2, 0] = [1.0, 0.0, 1.0]  # follower 2: the same
-    obs = dict(u, obstacles=slots)
-    grad = np.zeros((1, 6, 2))
-    grad[0, 1] = [-3.0, 0.0]  # the rest drives follower 1 into the obstacle (descent +x)
-    grad[0, 2] = [3.0, 0.0]  # and follower 2 away from it
-    g_o = cfg.gains.k_o_follower * potentials.obstacle_gradient_from_offsets(
-        slots[0, 1, None, :, :2], slots[0, 1, None, :, 2] > 0.5, cfg.gains.delta_io)[0]
-    assert g_o[0] > 0 and g_o[1] == 0.0  # ∇J_o points at the obstacle
-    grad[0, 1:3] += g_o  # the full gradients
+    slots[:, :, 0] = [1.0, 0.0, 1.0]  # every robot: an obstacle point 1 m ahead (+x)
+    goal = np.zeros_like(u["goal"])
+    goal[0, 0] = [3.0, 0.0]  # env 0: the goal beyond the obstacle point: turned
+    goal[1, 0] = [0.5, 0.0]  # env 1: the goal in front of it: nothing
+    goal[2, 0] = [-3.0, 0.0]  # env 2: the goal behind the leader: nothing
+    # env 3: no goal (offset (0, 0)): the leader follows J_δ, nothing
+    obs = dict(u, obstacles=slots, goal=goal)
+    grad = np.random.default_rng(0).normal(size=(4, 6, 2))
     task, points = pol.task(obs), obs["position"]  # the robots' own observed positions
+    assert list(task["leader_shape"]) == [False, False, False, True]
     got = pol._add_detour(grad, points, obs, task)
-    # follower 1: rest and obstacle term head-on (cosine 1): + 2 · R(+90°) g_o, descent −y
-    np.testing.assert_allclose(got[0, 1], grad[0, 1] + 2.0 * np.array([0.0, g_o[0]]), rtol=1e-15)
-    assert -got[0, 1, 1] < 0
-    np.testing.assert_array_equal(got[0, [0, 2, 3, 4, 5]], grad[0, [0, 2, 3, 4, 5]])
+    g_o = cfg.gains.k_o_leader * potentials.obstacle_gradient_from_offsets(
+        slots[0, 0, None, :, :2], slots[0, 0, None, :, 2] > 0.5, cfg.gains.delta_io)[0]
+    assert g_o[0] > 0 and g_o[1] == 0.0  # ∇J_o points at the obstacle
+    # env 0: obstacle and goal straight ahead (cosine 1): + 2 · R(+90°) g_o, descent −y
+    np.testing.assert_allclose(got[0, 0], grad[0, 0] + 2.0 * np.array([0.0, g_o[0]]), rtol=1e-15)
+    assert -(got[0, 0, 1] - grad[0, 0, 1]) < 0
+    np.testing.assert_array_equal(got[0, 1:], grad[0, 1:])  # the followers are not turned
+    np.testing.assert_array_equal(got[1:], grad[1:])
     off = PotentialFieldPolicy(cfg)._add_detour(grad, points, obs, task)
     assert off is grad  # both options off: nothing is touched
 
