@@ -113,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--entry", default=None, help="add: the entry's name, e.g. residual_safe")
     p.add_argument("--model", choices=["best_model", "final_model"], default="best_model",
                    help="add: which model of the run (default: the one its evaluation selected)")
-    p.add_argument("--variants", nargs="+", default=None, help="leaderboard: only these variants")
+    p.add_argument("--variants", nargs="+", default=None,
+                   help="leaderboard: only these variants (with --readme, only their rows are replaced)")
     p.add_argument("--episodes", type=_count(1), default=50, help="leaderboard: held-out episodes per entry")
     p.add_argument("--workers", type=_count(1), default=None, help="leaderboard: processes")
     p.add_argument("--out", default="results/zoo", help="leaderboard: output directory")
@@ -170,8 +171,10 @@ def _zoo(args) -> int:
             raise ValueError("zoo add needs the run directory and --entry NAME.")
         print(zoo.add(args.run, args.entry, model=args.model))
         return 0
-    from .zoo.leaderboard import leaderboard, markdown, save, write_readme
+    from .zoo.leaderboard import check_readme, leaderboard, markdown, save, write_readme
 
+    if args.readme:  # a README that cannot take the table fails now, not after the scoring
+        check_readme(args.readme, args.variants)
     rows = leaderboard(args.variants, episodes=args.episodes, workers=args.workers,
                        progress=not args.no_progress)
     if not rows:
@@ -182,8 +185,9 @@ def _zoo(args) -> int:
     print(table)
     if args.readme:
         write_readme(args.readme, table, variants=args.variants)
+        scored = sorted({r["variant"] for r in rows})
         print(f"wrote the leaderboard into {args.readme}"
-              + (f" (the rows of {', '.join(args.variants)}; the others kept)" if args.variants else ""))
+              + (f" (the rows of {', '.join(scored)}; the others kept)" if args.variants else ""))
     print(f"wrote {paths['markdown']}, {paths['json']}")
     return 0
 

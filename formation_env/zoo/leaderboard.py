@@ -184,29 +184,46 @@ def _last(training: dict, key: str):
     return evals[-1].get(key) if evals else None
 
 
-def write_readme(readme, table: str, variants=None) -> None:
-    """Replace the text between the README's leaderboard markers with ``table``.
-
-    With ``variants`` (a collection of names: ``table`` scores only those), only their rows
-    are replaced (:func:`merge_tables`) and the other variants' rows stay as they are.
-    """
-    path = Path(readme)
+def _readme_block(path: Path) -> tuple[str, str, str]:
+    """The README's text before, between and after the leaderboard markers (``ValueError`` if absent)."""
     text = path.read_text()
     if START_MARK not in text or END_MARK not in text:
         raise ValueError(f"{path} has no {START_MARK} … {END_MARK} markers to write the leaderboard between.")
     head, rest = text.split(START_MARK, 1)
     old, tail = rest.split(END_MARK, 1)
+    return head, old, tail
+
+
+def check_readme(readme, variants=None) -> None:
+    """Raise the ``ValueError`` :func:`write_readme` would, before anything is scored."""
+    _, old, _ = _readme_block(Path(readme))
     if variants is not None:
-        table = merge_tables(old, table, variants)
+        merge_tables(old, markdown([]), _names(variants))
+
+
+def write_readme(readme, table: str, variants=None) -> None:
+    """Replace the text between the README's leaderboard markers with ``table``.
+
+    With ``variants`` (variant names: ``table`` scores only those), only their rows are
+    replaced (:func:`merge_tables`) and the other variants' rows stay as they are.
+    """
+    path = Path(readme)
+    head, old, tail = _readme_block(path)
+    if variants is not None:
+        table = merge_tables(old, table, _names(variants))
     path.write_text(f"{head}{START_MARK}\n{table}{END_MARK}{tail}")
 
 
-def _sections(table: str) -> tuple[list[list[str]], list[str]]:
-    """The rows of :func:`markdown`'s two tables (without their headers) and its warnings."""
-    tables: list[list[str]] = []
-    warnings = []
+def _names(variants) -> list[str]:
+    return [variants] if isinstance(variants, str) else list(variants)
+
+
+def _sections(table: str) -> tuple[list[str], list[list[str]], list[str]]:
+    """The header lines, the rows of :func:`markdown`'s two tables and its warnings."""
+    heads, tables, warnings = [], [], []
     for line in table.splitlines():
         if line.startswith("| variant |"):
+            heads.append(line)
             tables.append([])
         elif line.startswith("|---"):
             continue
@@ -214,7 +231,7 @@ def _sections(table: str) -> tuple[list[list[str]], list[str]]:
             tables[-1].append(line)
         elif line.startswith("- ⚠ "):
             warnings.append(line)
-    return tables, warnings
+    return heads, tables, warnings
 
 
 def _row_variant(line: str) -> str:
@@ -224,32 +241,37 @@ def _row_variant(line: str) -> str:
 def merge_tables(old: str, new: str, variants) -> str:
     """:func:`markdown`'s table ``old`` with the rows of ``variants`` replaced by those of ``new``.
 
-    Each variant's new rows take the place of its old ones (appended when it had none); the
-    rows of every other variant, and their warnings, are kept. ``old`` must be a table
-    :func:`markdown` wrote (else ``ValueError``: regenerate the whole table instead).
+    Each variant's new rows (and warnings) take the place of its old ones; a variant that
+    had none is appended, and one of ``variants`` without new rows loses its old ones (its
+    entries are gone). Every other variant's rows and warnings are kept where they were.
+    ``old`` must be a table :func:`markdown` writes today (same headers), else ``ValueError``:
+    regenerate the whole table instead.
     """
-    wanted = set(variants)
-    (old_tables, old_warn), (new_tables, new_warn) = _sections(old), _sections(new)
-    if len(old_tables) != 2 or len(new_tables) != 2:
-        raise ValueError("The README's leaderboard is not a table this command wrote; regenerate it "
+    wanted = set(_names(variants))
+    head = markdown([]).splitlines()
+    (old_heads, old_tables, old_warn), (_, new_tables, new_warn) = _sections(old), _sections(new)
+    if old_heads != [head[0], head[3]] or len(new_tables) != 2:
+        raise ValueError("The README's leaderboard is not a table this version writes; regenerate it "
                          "without --variants.")
     stray = {_row_variant(r) for t in new_tables for r in t} - wanted
     if stray:
         raise ValueError(f"The new table has rows of {sorted(stray)}, not among the variants {sorted(wanted)}.")
 
     def merged(old_rows, new_rows):
-        out, placed = [], False
+        by_variant: dict[str, list[str]] = {}
+        for r in new_rows:
+            by_variant.setdefault(_row_variant(r), []).append(r)
+        out = []
         for r in old_rows:
-            if _row_variant(r) not in wanted:
+            v = _row_variant(r)
+            if v not in wanted:
                 out.append(r)
-            elif not placed:
-                out += new_rows
-                placed = True
-        return out if placed else out + new_rows
+            elif v in by_variant:
+                out += by_variant.pop(v)  # at the variant's first old row
+        return out + [r for rows in by_variant.values() for r in rows]
 
-    head = markdown([]).splitlines()
     t1, t2 = (merged(o, n) for o, n in zip(old_tables, new_tables))
-    warn = [w for w in old_warn if _row_variant(w) not in wanted] + new_warn
+    warn = merged(old_warn, new_warn)
     lines = head[:2] + t1 + [""] + head[3:5] + t2 + ([""] + warn if warn else [])
     return "\n".join(lines) + "\n"
 

@@ -202,8 +202,33 @@ def test_a_leaderboard_of_some_variants_replaces_only_their_rows_in_the_readme(t
         merge_tables(old, new, ["Tracking"])
     with pytest.raises(ValueError, match="regenerate it without --variants"):
         merge_tables("old", new, ["BlockedPath"])
+    with pytest.raises(ValueError, match="regenerate it without --variants"):  # other columns
+        merge_tables(old.replace("| base alone (ratio) |", "|"), new, ["BlockedPath"])
+    assert merge_tables(old, new, "BlockedPath") == got  # one name as a string
+    # two variants with another between them: each at its own place, as a full run orders them
+    two = _fake_table({"Tracking": ["z"], "NarrowGap": ["z"]})
+    assert merge_tables(old, two, ["Tracking", "NarrowGap"]) == _fake_table(
+        {"Tracking": ["z"], "BlockedPath": ["a"], "NarrowGap": ["z"]},
+        warn=["- ⚠ BlockedPath / a: old"])
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n<!-- zoo-leaderboard:start -->\n{old}<!-- zoo-leaderboard:end -->\noutro\n")
     write_readme(readme, new, variants=["BlockedPath"])
     assert readme.read_text() == (f"intro\n<!-- zoo-leaderboard:start -->\n{got}"
                                   "<!-- zoo-leaderboard:end -->\noutro\n")
+
+
+def test_zoo_leaderboard_cli_with_variants_keeps_the_other_rows_of_the_readme(tiny_zoo, monkeypatch,
+                                                                              tmp_path, capsys):
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(tiny_zoo))
+    readme = tmp_path / "README.md"
+    other = _fake_table({"NarrowGap": ["kept"]})
+    readme.write_text(f"<!-- zoo-leaderboard:start -->\n{other}<!-- zoo-leaderboard:end -->\n")
+    args = ["zoo", "leaderboard", "--variants", VARIANT, "--episodes", "2", "--workers", "1",
+            "--out", str(tmp_path / "lb"), "--readme", str(readme), "--no-progress"]
+    assert cli_main(args) == 0
+    text = readme.read_text()
+    assert "| NarrowGap | kept |" in text and f"| {VARIANT} | tiny | success (mean) |" in text
+    assert f"(the rows of {VARIANT}; the others kept)" in capsys.readouterr().out
+    readme.write_text("no markers\n")  # refused before any scoring: one line, exit 2
+    assert cli_main(args) == 2
+    assert "has no <!-- zoo-leaderboard:start -->" in capsys.readouterr().err
