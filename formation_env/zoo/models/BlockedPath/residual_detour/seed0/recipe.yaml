@@ -49,5 +49,6 @@ algo_kwargs:
 eval_freq: 250000
 eval_episodes: 10
 best_metric: obstacle_collisions
+best_tiebreak: final_distance_error
 best_constraints: {}
 checkpoint_freq: 250000
