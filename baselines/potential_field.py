@@ -392,9 +392,10 @@ class PotentialFieldPolicy(BatchPolicy):
         if self.k_circulation > 0:  # the leader's J_o turned by +90° while an obstacle is in the way
             slots = obs["obstacles"][rows, leader]  # (B, K, 3) dx, dy, valid from the leader
             to_obst = pos[rows, leader][:, None, :] + slots[..., :2] - p[:, None, :]
-            near = (slots[..., 2] > 0.5) & (np.einsum("bkc,bkc->bk", to_obst, to_obst) < g.delta_io ** 2)
-            g_o = g.k_o_leader * potentials.obstacle_gradient_from_offsets(to_obst, near, g.delta_io)
-            closest = np.sqrt(np.where(near, np.einsum("bkc,bkc->bk", to_obst, to_obst), np.inf).min(axis=1))
+            valid = slots[..., 2] > 0.5
+            g_o = g.k_o_leader * potentials.obstacle_gradient_from_offsets(to_obst, valid, g.delta_io)
+            sq = np.einsum("bkc,bkc->bk", to_obst, to_obst)  # the nearest point J_o counts (< δ_io)
+            closest = np.sqrt(np.where(valid & (sq < g.delta_io ** 2), sq, np.inf).min(axis=1))
             size = np.sqrt(np.einsum("bk,bk->b", g_o, g_o)) * e
             ahead = np.einsum("bk,bk->b", g_o, to_goal) / np.maximum(size, 1e-300)  # ∇J_o points at them
             ahead = np.where(chase & (e > closest), np.clip(ahead, 0.0, None), 0.0)
@@ -556,7 +557,9 @@ class PotentialFieldPolicy(BatchPolicy):
             obs = lay.unpack(np.asarray(obs_arr, dtype=np.float64))
             if detour:
                 points = (pose if use_robots else self.carts)[..., :2]
-                grad = self._add_detour(grad, points, obs, self.task(obs))
+                grad = self._add_detour(grad, points, obs,  # the kernel's task: leader, leader_shape
+                                        {"leader": task[:, 0].astype(np.intp),
+                                         "leader_shape": task[:, 3] > 0.5})
             grad = self._add_separation(grad, obs)
         theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS

@@ -198,7 +198,7 @@ def check_readme(readme, variants=None) -> None:
     """Raise the ``ValueError`` :func:`write_readme` would, before anything is scored."""
     _, old, _ = _readme_block(Path(readme))
     if variants is not None:
-        merge_tables(old, markdown([]), _names(variants))
+        merge_tables(old, markdown([]), variants)
 
 
 def write_readme(readme, table: str, variants=None) -> None:
@@ -210,7 +210,7 @@ def write_readme(readme, table: str, variants=None) -> None:
     path = Path(readme)
     head, old, tail = _readme_block(path)
     if variants is not None:
-        table = merge_tables(old, table, _names(variants))
+        table = merge_tables(old, table, variants)
     path.write_text(f"{head}{START_MARK}\n{table}{END_MARK}{tail}")
 
 
