@@ -171,6 +171,28 @@ def test_state_and_infos(env):
     assert rew["robot_0"] == pytest.approx(sum(terms.values()))
 
 
+
+@pytest.mark.parametrize("n", [1, 3, 65])  # written out agent by agent, and (> 64) comprehensions
+def test_post_step_dicts_hold_each_agents_values(n):
+    from formation_env.envs.parallel import _UNROLL, _post_step
+
+    assert (n > _UNROLL) == (n == 65)
+    names, agents = ("formation", "effort"), tuple(f"robot_{i}" for i in range(n))
+    rng = np.random.default_rng(n)
+    obs = rng.standard_normal((n, 4)).astype(np.float32)
+    cols = rng.standard_normal((3, 1, n)).tolist()
+    hits = rng.integers(0, 3, (2, 1, n)).tolist()
+    fail_step = rng.integers(0, 10, (1, n)).tolist()
+    o, r, te, tr, infos = _post_step(names, agents)(obs, cols, hits, fail_step, 5, True, False, True)
+    assert list(o) == list(r) == list(te) == list(tr) == list(infos) == list(agents)
+    for i, a in enumerate(agents):
+        assert o[a].base is obs and np.array_equal(o[a], obs[i])
+        assert r[a] == cols[0][0][i] and te[a] is False and tr[a] is True
+        assert infos[a] == {"reward_terms": {"formation": cols[1][0][i], "effort": cols[2][0][i]},
+                            "agent_contacts": hits[0][0][i], "obstacle_contacts": hits[1][0][i],
+                            "failed": fail_step[0][i] <= 5, "left_arena": True}
+    assert len({id(d) for d in infos.values()}) == n  # a dict of its own per agent
+
 def _touching_config():
     """Four robots: 0 and 1 overlap, 2 touches the circle, 3 is alone (zero actions keep it so)."""
     from formation_env.core import FormationConfig, Obstacle, make_formation

@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.experimental import structref
 
 _CACHE = __name__ == "formation_env.core._numba_kernels"
 _SMALL_TURN = 1e-6  # as in dynamics.py
@@ -912,6 +913,53 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
                nearby_of(pose, ic[I_NEARBY], coords, nbr))
     return ok
 
+
+
+# The arrays ``fused_step`` takes besides the action and the outputs, in its order: what
+# a world's plan binds once (its state arrays, the noise-free placeholders, the constants).
+STATE_FIELDS = ("pose", "command", "steps", "cycles", "fail_step", "noise", "goal_table", "parts",
+                "part_mask", "appear_step", "obs_noise", "obs_drop", "codes", "anchored", "fc",
+                "ic", "arena", "nbr", "desired", "coords", "weights", "pre", "alpha", "obs_tb",
+                "near", "degree")
+
+
+@structref.register
+class StepStateType(types.StructRef):
+    """numba's type of a :class:`StepState` (one per combination of its arrays' types)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class StepState(structref.StructRefProxy):
+    """The arrays of :data:`STATE_FIELDS` as one object (made by :func:`new_state`), so that
+    :func:`fused_state` takes 8 arguments where :func:`fused_step` takes 33.
+
+    It holds the arrays themselves (numpy's buffers, no copies): a step through it writes
+    the world's ``pose``, ``steps``, … in place, as ``fused_step`` does. Each array argument
+    costs about 60 ns to pass and the struct one such, about 1.5 µs of a 6-robot step.
+    """
+
+
+structref.define_boxing(StepStateType, StepState)
+structref.define_constructor(StepState, StepStateType, STATE_FIELDS)  # StepState(...) in njit code
+
+
+@njit(cache=_CACHE)
+def new_state(*arrays):
+    """A :class:`StepState` of the arrays of :data:`STATE_FIELDS`, in that order (compiled and
+    cached on disk like the kernels: the proxy's own constructor compiles in every process)."""
+    return StepState(*arrays)
+
+
+@njit(cache=_CACHE)
+def fused_state(st, action, flags, rec, hits, fbuf, ibuf, obs):
+    """:func:`fused_step` with the arrays of the :class:`StepState` ``st``: the same call."""
+    return fused_step(st.pose, action, st.command, st.steps, st.cycles, st.fail_step, st.noise,
+                      st.goal_table, st.parts, st.part_mask, st.appear_step, st.obs_noise,
+                      st.obs_drop, st.codes, flags, rec, hits, fbuf, ibuf, obs, st.anchored, st.fc,
+                      st.ic, st.arena, st.nbr, st.desired, st.coords, st.weights, st.pre, st.alpha,
+                      st.obs_tb, st.near, st.degree)
 
 @njit(cache=_CACHE)
 def nearby_of(pose, L, coords, none):

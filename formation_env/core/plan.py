@@ -343,8 +343,10 @@ class StepPlan:
         (``self.entry``, ``self.bound``, the constants, the output shapes), or None when a
         step draws random numbers, runs numpy reward terms or may outrun the goal table.
 
-        It saves the attribute reads and tuple building of :meth:`step_compiled`, about
-        1 µs of a 20 µs 6-robot ParallelEnv step. ``quick(world, a)`` returns None (the
+        It calls ``fused_state`` with the arrays that do not change between steps bound into
+        one ``StepState`` (8 arguments instead of ``fused_step``'s 33, about 1.5 µs of a
+        20 µs 6-robot ParallelEnv step) and saves the attribute reads and tuple building of
+        :meth:`step_compiled` (about 1 µs). ``quick(world, a)`` returns None (the
         caller then takes :meth:`step_compiled`, which binds again) when one of the
         world's state arrays is not the one bound: a reset, the numpy plan or a user
         replaced it, or it is another world. :meth:`update` drops it.
@@ -352,13 +354,18 @@ class StepPlan:
         if (self.noise_shape is not None or self.sensor_noise or self.dropout
                 or not self.one_call or self.goal_given or not world.batch_size):
             return None
-        entry, consts, layout, non_finite = self.entry, self.consts, self.sense_layout, self.non_finite
+        kern, consts, layout, non_finite = accel.kernels(), self.consts, self.sense_layout, self.non_finite
         pose, command, steps, cycles, fail_step, parts, part_mask, appear_step = self.bound
-        noise, goal_rows, obs_noise, drop, codes = (self.no_noise, self.goal_rows,
-                                                    self.no_obs_noise, self.no_drop, self.call_codes)
         s_flags, s_table, s_contacts, s_fbuf, s_ibuf, s_obs = self.out_shapes
         no_ibuf = self.no_ibuf
         empty, bool_, int64, float32 = np.empty, np.bool_, np.int64, np.float32
+        # The arrays fused_step takes besides the action and the outputs, as one StepState.
+        state = kern.new_state(pose, command, steps, cycles, fail_step, self.no_noise,
+                               self.goal_rows, parts, part_mask, appear_step, self.no_obs_noise,
+                               self.no_drop, self.call_codes, *consts)
+        sample = (state, empty(pose.shape[:2] + (2,)), empty(s_flags, bool_), empty(s_table), empty(s_contacts, int64),
+                  empty(s_fbuf), empty(s_ibuf, int64) if s_ibuf else no_ibuf, empty(s_obs, float32))
+        entry = kern.fused_state.compile(tuple(kern.fused_state.typeof_pyval(x) for x in sample))
 
         def quick(w, a):  # the world comes as an argument: no world → plan → closure cycle
             if not (w.pose is pose and w.command is command and w.steps is steps
@@ -371,9 +378,7 @@ class StepPlan:
             fbuf = empty(s_fbuf)
             ibuf = empty(s_ibuf, int64) if s_ibuf else no_ibuf
             obs = empty(s_obs, float32)
-            if not entry(pose, a, command, steps, cycles, fail_step, noise, goal_rows, parts,
-                         part_mask, appear_step, obs_noise, drop, codes, flags, table, contacts,
-                         fbuf, ibuf, obs, *consts):
+            if not entry(state, a, flags, table, contacts, fbuf, ibuf, obs):
                 raise non_finite()
             record = w._cache = SenseRecord(src=(fbuf, ibuf, contacts, layout))
             w._ready_obs = (record, obs)

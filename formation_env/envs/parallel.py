@@ -134,14 +134,14 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
 
     def _fast_paths(self) -> None:
         """The step's generated helpers (rebuilt after unpickling, not pickled)."""
-        # The agents' actions in order, as a tuple (itemgetter of one key gives the item).
-        getter = operator.itemgetter(*self.possible_agents)
-        self._in_order = getter if len(self.possible_agents) > 1 else (lambda d: (getter(d),))
-        self._infos = _info_dicts(tuple(self.world.plan.names))
+        # The agents' actions in order: a tuple, or with one agent its action (np.array's
+        # ndmin=3 makes either (1, N, 2)).
+        self._in_order = operator.itemgetter(*self.possible_agents)
+        self._post = _post_step(tuple(self.world.plan.names), tuple(self.possible_agents))
 
     def __getstate__(self):
         d = super().__getstate__()
-        del d["_in_order"], d["_infos"]
+        del d["_in_order"], d["_post"]
         return d
 
     def __setstate__(self, d):
@@ -201,21 +201,15 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self._last_obs = obs
         if self.render_mode is not None:
             self._record_frame()
-        agents = self.agents
         # Every per-agent value comes from a few arrays converted once (``tolist``, of the
         # whole B = 1 array: no views), not from N·(terms + 4) numpy scalar conversions;
         # agents are always all N (they end together).
         (left,), (term,), (trunc,) = flags.tolist()
-        cols = table.tolist()  # [[sum over N]], then [[term over N]] per term
-        infos = self._infos(agents, cols, contacts.tolist(), world.fail_step.tolist(),
-                            world.steps.tolist()[0], left)
-        observations = dict(zip(agents, obs))  # (D,) views of the one observation array
-        rewards = dict(zip(agents, cols[0][0]))
-        terminations = dict.fromkeys(agents, term)
-        truncations = dict.fromkeys(agents, trunc)
+        out = self._post(obs, table.tolist(), contacts.tolist(), world.fail_step.tolist(),
+                         world.steps.tolist()[0], left, term, trunc)
         if term or trunc:
             self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return out
 
     def _check_action_keys(self, actions: dict) -> None:
         unknown = [a for a in actions if a not in self._index]
@@ -237,7 +231,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         is wrong.
         """
         try:
-            return np.array((self._in_order(actions),), dtype=np.float64)
+            return np.array(self._in_order(actions), dtype=np.float64, ndmin=3)  # (1, N, 2)
         except (TypeError, ValueError):
             self._check_each_action(actions)
             raise
@@ -250,27 +244,44 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         return self.world.global_state()[0]
 
 
-@functools.lru_cache(maxsize=16)
-def _info_dicts(names: tuple[str, ...]):
-    """``(agents, cols, hits, fail_step, now, left) -> {agent: info}`` for these reward term
-    names, as one comprehension of dict displays.
+_UNROLL = 64  # up to this many agents the step's dicts are written out, agent by agent
 
-    A display (``{"formation": t0, ...}``) builds each dict about twice as fast as
-    ``dict(zip(names, values))``; the function is made once per tuple of names (the
-    reward table's), with the names as string literals. The arrays come as ``tolist()``
-    of the B = 1 world's: ``cols`` the step's reward table (1 + T, 1, N) (the sum, then
-    the terms), ``hits`` its contacts (2, 1, N), ``fail_step`` (1, N).
+
+@functools.lru_cache(maxsize=16)
+def _post_step(names: tuple[str, ...], agents: tuple[str, ...]):
+    """``(obs, cols, hits, fail_step, now, left, term, trunc) -> (observations, rewards,
+    terminations, truncations, infos)``: the five dicts of a step, for these reward term
+    names and agents, in one generated function (made once per pair, like a namedtuple).
+
+    The arrays come as ``tolist()`` of the B = 1 world's: ``cols`` the step's reward table
+    (1 + T, 1, N) (the sum, then the terms), ``hits`` its contacts (2, 1, N), ``fail_step``
+    (1, N); ``obs`` is the (N, D) observation, whose rows become the agents' (D,) views.
+    Each dict is one display with the names as literals (``{"robot_0": …, …}``; for more
+    than ``_UNROLL`` agents, comprehensions over the agents), about twice as fast as
+    ``dict(zip(…))`` and the loops: 6 robots take ~4.4 µs where the loops took ~6 µs.
     """
-    args = ", ".join(f"t{k}" for k in range(len(names)))
-    terms = ", ".join(f"{n!r}: t{k}" for k, n in enumerate(names))
-    columns = "".join(f"cols[{1 + k}][0], " for k in range(len(names)))
-    scope: dict = {}
-    exec("def make(agents, cols, hits, fail_step, now, left):\n"
-         f"    return {{a: {{'reward_terms': {{{terms}}}, 'agent_contacts': h, "
-         "'obstacle_contacts': o, 'failed': f <= now, 'left_arena': left}\n"
-         f"            for a, {args}{',' if names else ''} h, o, f in zip(agents, {columns}"
-         "hits[0][0], hits[1][0], fail_step[0])}", scope)
-    return scope["make"]
+    T = len(names)
+    src = ["def post(obs, cols, hits, fail_step, now, left, term, trunc):",
+           f"    r, {''.join(f'c{k}, ' for k in range(T))}= [c[0] for c in cols]",
+           "    h, o, f = hits[0][0], hits[1][0], fail_step[0]"]
+
+    def info(i):
+        terms = ", ".join(f"{n!r}: c{k}[{i}]" for k, n in enumerate(names))
+        return (f"{{'reward_terms': {{{terms}}}, 'agent_contacts': h[{i}], "
+                f"'obstacle_contacts': o[{i}], 'failed': f[{i}] <= now, 'left_arena': left}}")
+
+    if len(agents) <= _UNROLL:
+        def each(value):
+            return "{" + ", ".join(f"{a!r}: {value(i)}" for i, a in enumerate(agents)) + "}"
+    else:
+        def each(value):
+            return f"{{a: {value('i')} for i, a in enumerate(agents)}}"
+    dicts = [each(lambda i: f"obs[{i}]"), each(lambda i: f"r[{i}]"), each(lambda i: "term"),
+             each(lambda i: "trunc"), each(info)]
+    src.append(f"    return ({', '.join(dicts)})")
+    scope = {"agents": agents}
+    exec("\n".join(src), scope)
+    return scope["post"]
 
 
 def _manual(doc: str) -> str:
