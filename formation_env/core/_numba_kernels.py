@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit, types
 from numba.experimental import structref
+from numpy.lib.stride_tricks import as_strided
 
 _CACHE = __name__ == "formation_env.core._numba_kernels"
 _SMALL_TURN = 1e-6  # as in dynamics.py
@@ -175,7 +176,7 @@ def sense(pose, nbr, desired, parts, part_mask, active, use_obstacles, robot_rad
     return others, dist, nearest, od, ohits, ahits, clearance, ferr
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")  # see fused_step
 def sense_into(pose, nbr, desired, parts, part_mask, active, robot_radius, near, degree,
                others, dist, nearest, od, ohits, ahits, clearance, ferr):
     """:func:`sense` into given arrays (the obstacles counted are ``od.shape[2]``)."""
@@ -306,7 +307,7 @@ I_NEARBY = I_SENSE + 8
 I_OBS_AT = I_NEARBY + 1
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")  # see fused_step
 def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise, arena,
             goal_table, a, goal):
     """Clip the actions, integrate ``substeps`` steps of the robot model, advance the counters.
@@ -367,7 +368,7 @@ def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, n
     return True, outside
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")  # see fused_step
 def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre, theta_ref,
                  alpha):
     """Write the reward table ``rec`` (1 + T, B, N): their sum at 0, then the weighted
@@ -414,7 +415,7 @@ def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, code
             rec[0, b, i] = acc
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")  # see fused_step
 def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, tsec, nearest, od,
             slots, sensing_range, bounds, at, noise, sigma, drop, nearby):
     """Fill the float32 observations ``obs`` (B, N, D) like ``observation.numpy_observe``.
@@ -853,6 +854,10 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     | fbuf, ibuf | flat float64, int64 | the rest of the sensing (``plan.sense_buffer``; its starts in ``ic[I_SENSE:]``) |
     | obs | (B, N, D) float32 | the next observation (written only with ``codes``) |
 
+    The stages it calls are inlined (numba's ``inline="always"``): a call of a compiled
+    function with a dozen array arguments costs about 0.2 µs, and inlining them took a
+    fifth off this kernel's time at 6 robots (bit-identical; 1 s more to compile).
+
     Outputs passed in, not returned: an array handed back to Python costs about as much
     as the arithmetic of a small step, one allocated by the caller a fifth of that. The
     arguments from ``anchored`` on are the world's constants (``StepPlan.consts``, one
@@ -870,14 +875,16 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     o0, o1, o2, o3, o4, o5, o6, o7 = (ic[I_SENSE], ic[I_SENSE + 1], ic[I_SENSE + 2],
                                       ic[I_SENSE + 3], ic[I_SENSE + 4], ic[I_SENSE + 5],
                                       ic[I_SENSE + 6], ic[I_SENSE + 7])
-    others = fbuf[:o0].reshape((B, N, M, 2))
-    dist = fbuf[o0:o1].reshape((B, N, M))
-    nearest = fbuf[o1:o2].reshape((B, N, O, 2))
-    od = fbuf[o2:o3].reshape((B, N, O))
-    clearance = fbuf[o3:o4].reshape((B, N))
-    ferr = fbuf[o4:o5].reshape((B, N))
-    goal = fbuf[o5:o6].reshape((B, 2))
-    a = fbuf[o6:o7].reshape((B, N, 2))
+    # C-ordered views of the flat buffer, by their strides [bytes] (numba's reshape calls a
+    # C helper, about 30 ns each).
+    others = as_strided(fbuf[:o0], shape=(B, N, M, 2), strides=(16 * N * M, 16 * M, 16, 8))
+    dist = as_strided(fbuf[o0:o1], shape=(B, N, M), strides=(8 * N * M, 8 * M, 8))
+    nearest = as_strided(fbuf[o1:o2], shape=(B, N, O, 2), strides=(16 * N * O, 16 * O, 16, 8))
+    od = as_strided(fbuf[o2:o3], shape=(B, N, O), strides=(8 * N * O, 8 * O, 8))
+    clearance = as_strided(fbuf[o3:o4], shape=(B, N), strides=(8 * N, 8))
+    ferr = as_strided(fbuf[o4:o5], shape=(B, N), strides=(8 * N, 8))
+    goal = as_strided(fbuf[o5:o6], shape=(B, 2), strides=(16, 8))
+    a = as_strided(fbuf[o6:o7], shape=(B, N, 2), strides=(16 * N, 16, 8))
     ok, outside = advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise,
                           arena, goal_table, a, goal)
     if not ok:
@@ -970,7 +977,7 @@ def nearby_of(pose, L, coords, none):
     return nearest_neighbours(pose, L, coords)[0]
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")  # see fused_step
 def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits,
            ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
            obs_drop, obs, nearby):
