@@ -962,10 +962,18 @@ def new_state(*arrays):
 @njit(cache=_CACHE)
 def fused_state(st, action, flags, rec, hits, fbuf, ibuf, obs):
     """:func:`fused_step` with the arrays of the :class:`StepState` ``st``: the same call."""
-    return fused_step(st.pose, action, st.command, st.steps, st.cycles, st.fail_step, st.noise,
-                      st.goal_table, st.parts, st.part_mask, st.appear_step, st.obs_noise,
-                      st.obs_drop, st.codes, flags, rec, hits, fbuf, ibuf, obs, st.anchored, st.fc,
-                      st.ic, st.arena, st.nbr, st.desired, st.coords, st.weights, st.pre, st.alpha,
+    return fused_draws(st, action, st.noise, st.obs_noise, st.obs_drop, flags, rec, hits, fbuf,
+                       ibuf, obs)
+
+
+@njit(cache=_CACHE, inline="always")
+def fused_draws(st, action, noise, obs_noise, obs_drop, flags, rec, hits, fbuf, ibuf, obs):
+    """:func:`fused_state` with this step's random draws (actuator ``noise``, sensor
+    ``obs_noise``, dropouts ``obs_drop``) in place of ``st``'s noise-free placeholders."""
+    return fused_step(st.pose, action, st.command, st.steps, st.cycles, st.fail_step, noise,
+                      st.goal_table, st.parts, st.part_mask, st.appear_step, obs_noise, obs_drop,
+                      st.codes, flags, rec, hits, fbuf, ibuf, obs, st.anchored, st.fc, st.ic,
+                      st.arena, st.nbr, st.desired, st.coords, st.weights, st.pre, st.alpha,
                       st.obs_tb, st.near, st.degree)
 
 @njit(cache=_CACHE)

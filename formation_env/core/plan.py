@@ -255,12 +255,12 @@ class StepPlan:
 
     def step_compiled(self, world, a: np.ndarray):
         B = world.batch_size
-        if self.noise_shape is not None:  # the draws of the numpy path, in its order
-            if not np.isfinite(a).all():
-                raise self.non_finite()
-            noise = world.rng.standard_normal(self.noise_shape)
-        else:
-            noise = self.no_noise
+        if (self.noise_shape is not None or self.sensor_noise or self.dropout) \
+                and not np.isfinite(a).all():
+            raise self.non_finite()  # before any draw: a refused step draws nothing (as numpy's)
+        # The draws of the numpy path, in its order.
+        noise = (world.rng.standard_normal(self.noise_shape) if self.noise_shape is not None
+                 else self.no_noise)
         goal_rows = self.goal_rows
         if self.goal_given:  # a horizon longer than the goal table: past it, goals from numpy
             steps = world.steps
@@ -339,33 +339,40 @@ class StepPlan:
         return ok
 
     def _quick(self, world):
-        """:meth:`step_compiled` of the common case as one closure over everything it passes
-        (``self.entry``, ``self.bound``, the constants, the output shapes), or None when a
-        step draws random numbers, runs numpy reward terms or may outrun the goal table.
+        """:meth:`step_compiled` of the common case as one closure over everything it passes,
+        or None when a step runs numpy reward terms or may outrun the goal table.
 
-        It calls ``fused_state`` with the arrays that do not change between steps bound into
-        one ``StepState`` (8 arguments instead of ``fused_step``'s 33, about 1.5 µs of a
-        20 µs 6-robot ParallelEnv step) and saves the attribute reads and tuple building of
-        :meth:`step_compiled` (about 1 µs). ``quick(world, a)`` returns None (the
-        caller then takes :meth:`step_compiled`, which binds again) when one of the
-        world's state arrays is not the one bound: a reset, the numpy plan or a user
-        replaced it, or it is another world. :meth:`update` drops it.
+        It calls ``fused_state`` (or, when a step draws random numbers, ``fused_draws``)
+        with the arrays that do not change between steps bound into one ``StepState``
+        (8 or 11 arguments instead of ``fused_step``'s 33, about 1.5 µs of a 20 µs 6-robot
+        ParallelEnv step) and saves the attribute reads and tuple building of
+        :meth:`step_compiled` (about 1 µs). The draws are those of the numpy plan, in its
+        order, after the action was found finite (a refused step draws nothing).
+        ``quick(world, a)`` returns None (the caller then takes :meth:`step_compiled`,
+        which binds again) when one of the world's state arrays is not the one bound: a
+        reset, the numpy plan or a user replaced it, or it is another world.
+        :meth:`update` drops it.
         """
-        if (self.noise_shape is not None or self.sensor_noise or self.dropout
-                or not self.one_call or self.goal_given or not world.batch_size):
+        if not self.one_call or self.goal_given or not world.batch_size:
             return None
         kern, consts, layout, non_finite = accel.kernels(), self.consts, self.sense_layout, self.non_finite
         pose, command, steps, cycles, fail_step, parts, part_mask, appear_step = self.bound
         s_flags, s_table, s_contacts, s_fbuf, s_ibuf, s_obs = self.out_shapes
-        no_ibuf = self.no_ibuf
-        empty, bool_, int64, float32 = np.empty, np.bool_, np.int64, np.float32
+        no_ibuf, B = self.no_ibuf, world.batch_size
+        empty, bool_, int64, float32, isfinite = np.empty, np.bool_, np.int64, np.float32, np.isfinite
         # The arrays fused_step takes besides the action and the outputs, as one StepState.
         state = kern.new_state(pose, command, steps, cycles, fail_step, self.no_noise,
                                self.goal_rows, parts, part_mask, appear_step, self.no_obs_noise,
                                self.no_drop, self.call_codes, *consts)
-        sample = (state, empty(pose.shape[:2] + (2,)), empty(s_flags, bool_), empty(s_table), empty(s_contacts, int64),
-                  empty(s_fbuf), empty(s_ibuf, int64) if s_ibuf else no_ibuf, empty(s_obs, float32))
-        entry = kern.fused_state.compile(tuple(kern.fused_state.typeof_pyval(x) for x in sample))
+        outs = (empty(s_flags, bool_), empty(s_table), empty(s_contacts, int64), empty(s_fbuf),
+                empty(s_ibuf, int64) if s_ibuf else no_ibuf, empty(s_obs, float32))
+        noise_shape, sensor, dropout = self.noise_shape, self.sensor_noise, self.dropout
+        draws = noise_shape is not None or sensor or dropout
+        kernel = kern.fused_draws if draws else kern.fused_state
+        sample = ((state, empty(pose.shape[:2] + (2,)), self.no_noise, self.no_obs_noise,
+                   self.no_drop) if draws else (state, empty(pose.shape[:2] + (2,)))) + outs
+        entry = kernel.compile(tuple(kernel.typeof_pyval(x) for x in sample))
+        no_noise, no_obs_noise, no_drop = self.no_noise, self.no_obs_noise, self.no_drop
 
         def quick(w, a):  # the world comes as an argument: no world → plan → closure cycle
             if not (w.pose is pose and w.command is command and w.steps is steps
@@ -378,7 +385,17 @@ class StepPlan:
             fbuf = empty(s_fbuf)
             ibuf = empty(s_ibuf, int64) if s_ibuf else no_ibuf
             obs = empty(s_obs, float32)
-            if not entry(state, a, flags, table, contacts, fbuf, ibuf, obs):
+            if draws:
+                if not isfinite(a).all():
+                    raise non_finite()
+                noise = w.rng.standard_normal(noise_shape) if noise_shape is not None else no_noise
+                ok = entry(state, a, noise,
+                           w.rng.standard_normal(w._noise_count(B)) if sensor else no_obs_noise,
+                           w._dropout(B) if dropout else no_drop,
+                           flags, table, contacts, fbuf, ibuf, obs)
+            else:
+                ok = entry(state, a, flags, table, contacts, fbuf, ibuf, obs)
+            if not ok:
                 raise non_finite()
             record = w._cache = SenseRecord(src=(fbuf, ibuf, contacts, layout))
             w._ready_obs = (record, obs)

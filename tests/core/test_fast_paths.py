@@ -283,3 +283,22 @@ def test_the_quick_step_of_one_world_does_not_step_another_sharing_its_plan():
     c.step(np.zeros((2, 6, 2)))
     np.testing.assert_array_equal(a.steps, before)
     np.testing.assert_array_equal(c.steps, before + a.config.substeps)
+
+
+@pytest.mark.parametrize("variant", ["LossyComms", "NoisyTracking"])  # dropouts; both noises
+def test_a_refused_step_draws_no_random_numbers(variant):
+    """A NaN action is refused before the step's draws (as on the numpy path), so a world
+    that refused one steps on exactly as its twin that never saw it."""
+    a, b = _twins(variant)
+    rng = np.random.default_rng(2)
+    bad = np.zeros((2, 6, 2))
+    bad[1, 3, 0] = np.nan
+    for k in range(4):
+        if k == 1:
+            with pytest.raises(ValueError, match="NaN or infinite"):
+                a.step(bad)
+        act = rng.uniform(-1, 1, (2, 6, 2))
+        ra, rb = a.step(act), b.step(act)
+        np.testing.assert_array_equal(ra.table, rb.table)
+        np.testing.assert_array_equal(a.observe(), b.observe())
+    np.testing.assert_array_equal(a.rng.standard_normal(3), b.rng.standard_normal(3))
