@@ -43,8 +43,8 @@ Rows (``group``):
   that step, and one ``rgb_array`` frame of 1000 robots (``--swarm-only`` runs just these);
 * ``variants``: the ``ParallelEnv.step()`` of every registered variant (its own N,
   obstacles, θ_ref, noise, dynamics), with its time relative to the fastest variant
-  and its agent-steps/s against MPE2's ``simple_formation_v1`` (``--variants-only``
-  runs just this group and MPE2's row).
+  and its agent-steps/s against MPE2's ``simple_formation_v1``, whose repeats are taken
+  in turn with the variant's (``--variants-only`` runs just this group).
 
 The peers are the optional ``compare`` extra (``pip install -e '.[compare]'``,
 which ``make bench`` does); a missing one prints ``not installed``.
@@ -191,10 +191,16 @@ def single_rows(repeats, budget):
 
 
 def variant_rows(repeats, budget):
-    """One row per registered variant: its ParallelEnv step, cycling 8 random joint actions."""
+    """One row per registered variant: its ParallelEnv step, cycling 8 random joint actions.
+
+    With MPE2 installed, each variant's repeats are taken in turn with MPE2
+    ``simple_formation_v1``'s (:func:`measure_interleaved`), and its ratio is to that MPE2
+    time, measured in the same minutes (the host's speed changes between the rows of a run).
+    """
     from formation_env.registration import make_config
     from formation_env.variants import VARIANTS
 
+    peer_name, peer = mpe2_single_step("simple_formation_v1")
     rows = []
     for name in sorted(VARIANTS):
         env = FormationParallelEnv(make_config(name))
@@ -202,8 +208,15 @@ def variant_rows(repeats, budget):
         rng = np.random.default_rng(0)
         acts = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
                 for _ in range(8)]
-        rows.append(row("variants", f"formation-env ParallelEnv ({name}, {path_name()})", 1,
-                        env.config.n_agents, measure(cycling_step(env, acts), repeats, budget)))
+        step, N = cycling_step(env, acts), env.config.n_agents
+        if peer is None:
+            sec, ratio = measure(step, repeats, budget), None
+        else:
+            sec, peer_sec = measure_interleaved([step, peer], repeats, budget)
+            ratio = {f"{peer_name} at {peer_sec * 1e3:.3f} ms (timed in turn)":
+                     (N / sec) / (N_SINGLE / peer_sec)}
+        rows.append({**row("variants", f"formation-env ParallelEnv ({name}, {path_name()})", 1,
+                           N, sec), "ratio": ratio})
     fastest = min(r["ms_per_step"] for r in rows)
     for r in rows:
         r["note"] = f"{r['ms_per_step'] / fastest:.2f}x the fastest variant's step time"
@@ -401,11 +414,11 @@ def add_ratios(rows):
     """Ratio of each of our rows to every peer row of the same group, B and N."""
     peers = [r for r in rows if r["name"].startswith(("MPE2", "VMAS")) and r["agent_steps_per_s"]]
     for r in rows:
-        if r["name"].startswith(("MPE2", "VMAS")) or not r["agent_steps_per_s"]:
+        if (r["name"].startswith(("MPE2", "VMAS")) or not r["agent_steps_per_s"]
+                or r["ratio"] is not None):  # a variant row's: to the MPE2 time taken with it
             continue
         ratios = {p["name"]: r["agent_steps_per_s"] / p["agent_steps_per_s"] for p in peers
-                  if (p["group"] == r["group"] and p["B"] == r["B"] and p["N"] == r["N"])
-                  or (r["group"] == "variants" and p["name"] == "MPE2 simple_formation_v1")}
+                  if p["group"] == r["group"] and p["B"] == r["B"] and p["N"] == r["N"]}
         if ratios:
             r["ratio"] = ratios
 
@@ -468,7 +481,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=None, help="timed repeats per row (median)")
     ap.add_argument("--out", default="results/throughput.json", help="where to write the JSON")
     ap.add_argument("--variants-only", action="store_true",
-                    help="only the per-variant ParallelEnv rows (and MPE2 simple_formation_v1)")
+                    help="only the per-variant ParallelEnv rows (each timed in turn with MPE2)")
     ap.add_argument("--swarm-only", action="store_true", help="only the swarm rows")
     args = ap.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 7)
@@ -481,7 +494,7 @@ def main(argv=None):
     numba_default = accel.numba_enabled()
     load_before = load_average()
     if args.variants_only:
-        rows = variant_rows(repeats, budget) + [mpe2_single("simple_formation_v1", repeats, budget)]
+        rows = variant_rows(repeats, budget)
         add_ratios(rows)
         print_table(rows)
         return
