@@ -876,7 +876,16 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
                                       ic[I_SENSE + 3], ic[I_SENSE + 4], ic[I_SENSE + 5],
                                       ic[I_SENSE + 6], ic[I_SENSE + 7])
     # C-ordered views of the flat buffer, by their strides [bytes] (numba's reshape calls a
-    # C helper, about 30 ns each).
+    # C helper, about 30 ns each); as_strided checks no size, so the layout is checked here
+    # (a state array replaced with other shapes, not through set_state, would not fit it).
+    if (o0 != B * N * M * 2 or o1 - o0 != B * N * M or o2 - o1 != B * N * O * 2
+            or o3 - o2 != B * N * O or o4 - o3 != B * N or o5 - o4 != B * N or o6 - o5 != B * 2
+            or o7 - o6 != B * N * 2 or fbuf.shape[0] < o7 or flags.shape[1] != B
+            or rec.shape[1] != B or rec.shape[2] != N or hits.shape[1] != B
+            or hits.shape[2] != N or obs.shape[0] != B or obs.shape[1] != N
+            or action.shape[0] != B or action.shape[1] != N):
+        raise ValueError("The world's state arrays do not fit its step plan's layout (a state "
+                         "array replaced with another shape?); change them with set_state().")
     others = as_strided(fbuf[:o0], shape=(B, N, M, 2), strides=(16 * N * M, 16 * M, 16, 8))
     dist = as_strided(fbuf[o0:o1], shape=(B, N, M), strides=(8 * N * M, 8 * M, 8))
     nearest = as_strided(fbuf[o1:o2], shape=(B, N, O, 2), strides=(16 * N * O, 16 * O, 16, 8))

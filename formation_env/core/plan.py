@@ -323,7 +323,7 @@ class StepPlan:
         then binds ``self.entry``, the compiled entry point of the types seen, to the
         world's ``state`` arrays.
 
-        The dispatcher types all 34 arguments on each call, a fifth of a small step. The
+        The dispatcher types all 33 arguments on each call, a fifth of a small step. The
         entry point skips that and trusts the types, so :meth:`step_compiled` calls it only
         while every argument keeps its type: the world's state arrays (made once and written
         in place; compared by identity with ``self.bound``), the plan's constants (a reset

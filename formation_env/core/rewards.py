@@ -123,6 +123,7 @@ class RewardTerm:
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.isidentifier():
             raise ValueError(f"RewardTerm.name must be an identifier, got {self.name!r}.")
+        object.__setattr__(self, "name", str(self.name))  # a str subclass (np.str_) as plain str
         check_number("RewardTerm", "weight", self.weight, nonneg=True, upper=MAX_WEIGHT)
         if not callable(self.compute):
             raise ValueError(f"RewardTerm.compute must be callable, got {self.compute!r}.")

@@ -313,10 +313,10 @@ class FormationWorld:
             except ValueError:
                 raise ValueError(f"action must have shape {self._action_shape} (B, N, 2), "
                                  f"got {a.shape}.") from None
-        if a.dtype.kind != "f" or a.dtype.itemsize != 8:
+        if a.dtype != _F64:  # another float width, ints, or float64 in the other byte order
             if a.dtype.kind not in "iuf":
                 raise ValueError(f"action must hold real numbers, got dtype {a.dtype}.")
-            a = a.astype(float)
+            a = a.astype(_F64)
         return a if a.flags.c_contiguous else np.ascontiguousarray(a)
 
     # ----------------------------------------------------------- sensing

@@ -134,8 +134,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
 
     def _fast_paths(self) -> None:
         """The step's generated helpers (rebuilt after unpickling, not pickled)."""
-        # The agents' actions in order: a tuple, or with one agent its action (np.array's
-        # ndmin=3 makes either (1, N, 2)).
+        # The agents' actions in order, as a tuple (np.array's ndmin=3 makes it (1, N, 2)).
         self._in_order = operator.itemgetter(*self.possible_agents)
         self._post = _post_step(tuple(self.world.plan.names), tuple(self.possible_agents))
 

@@ -302,3 +302,42 @@ def test_a_refused_step_draws_no_random_numbers(variant):
         np.testing.assert_array_equal(ra.table, rb.table)
         np.testing.assert_array_equal(a.observe(), b.observe())
     np.testing.assert_array_equal(a.rng.standard_normal(3), b.rng.standard_normal(3))
+
+
+def test_a_state_array_replaced_with_other_shapes_is_refused_not_misread():
+    """The kernel's views of its flat sensing buffer are laid out for the shapes the plan saw
+    (set_state re-plans); a world whose obstacle arrays were replaced with more slots behind
+    its back gets a ValueError naming set_state, not values read past the buffer."""
+    from formation_env.core import accel
+
+    if not accel.numba_enabled():
+        pytest.skip("numba is off: the numpy path takes any number of obstacle slots")
+    w, _ = _twins(B=1)
+    w.step(np.zeros((1, 6, 2)))
+    for name in ("parts", "part_mask", "appear_step"):
+        setattr(w, name, np.ascontiguousarray(np.concatenate([getattr(w, name)] * 4, axis=1)))
+    before = w.pose.copy()
+    with pytest.raises(ValueError, match="set_state"):
+        w.step(np.zeros((1, 6, 2)))
+    np.testing.assert_array_equal(w.pose, before)  # refused before anything moved
+
+
+@pytest.mark.parametrize("variant", ["ObstacleTracking", "NoisyTracking"])
+def test_a_big_endian_action_is_converted_not_misread(variant):
+    from formation_env.core import accel
+
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (4, 2, 6, 2))
+    poses = []
+    for numba_on, order in ((accel.numba_enabled(), ">f8"), (accel.numba_enabled(), "<f8"),
+                            (False, "<f8")):
+        prev = accel.use_numba(numba_on)
+        try:
+            w, _ = _twins(variant)
+            for k, act in enumerate(acts):
+                w.step(act.astype(order) if k else act)  # bound on a native first step
+            poses.append(w.pose.copy())
+        finally:
+            accel.use_numba(prev)
+    np.testing.assert_array_equal(poses[0], poses[1])
+    np.testing.assert_array_equal(poses[1], poses[2])

@@ -70,6 +70,22 @@ def test_a_registered_term_is_the_same_on_both_paths(speed_term):
             np.testing.assert_array_equal(o_fast, o_ref)
 
 
+
+def test_a_term_named_by_a_str_subclass_reaches_the_parallel_env_infos():
+    from formation_env.envs import FormationParallelEnv
+
+    term = RewardTerm(np.str_("spin"), "−|ω|", "rad/s", "all", 0.1,
+                      compute=lambda ctx: -np.abs(ctx.command[..., 1]))
+    assert type(term.name) is str
+    register_reward_term(term)
+    try:
+        env = FormationParallelEnv(make_config("Tracking"))
+        env.reset(seed=0)
+        _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
+        assert infos["robot_1"]["reward_terms"]["spin"] == 0.0
+    finally:
+        REWARD_TERMS.remove(term)
+
 def test_register_reward_term_refuses_duplicates_and_kernel_codes():
     with pytest.raises(ValueError, match="exists"):
         register_reward_term(RewardTerm("effort", "", "", "", 1.0, compute=lambda c: 0))
