@@ -930,7 +930,6 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     return ok
 
 
-
 # The arrays ``fused_step`` takes besides the action and the outputs, in its order: what
 # a world's plan binds once (its state arrays, the noise-free placeholders, the constants).
 STATE_FIELDS = ("pose", "command", "steps", "cycles", "fail_step", "noise", "goal_table", "parts",
@@ -984,6 +983,7 @@ def fused_draws(st, action, noise, obs_noise, obs_drop, flags, rec, hits, fbuf, 
                       st.codes, flags, rec, hits, fbuf, ibuf, obs, st.anchored, st.fc, st.ic,
                       st.arena, st.nbr, st.desired, st.coords, st.weights, st.pre, st.alpha,
                       st.obs_tb, st.near, st.degree)
+
 
 @njit(cache=_CACHE)
 def nearby_of(pose, L, coords, none):

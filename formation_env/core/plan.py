@@ -123,6 +123,20 @@ def sense_views(fbuf, ibuf, hits, layout):
     return d, a
 
 
+
+def step_draws(world, a, noise_shape, sensor, dropout, none):
+    """This step's random numbers on a compiled plan, as the numpy plan draws them: the
+    actuator noise (``noise_shape``, or None), then the sensor noise (``sensor``) and the
+    dropouts (``dropout``) of the observation that follows; ``none`` holds the three
+    placeholders of the draws a variant does not make. The action ``a`` is checked first,
+    so a refused step draws nothing (as on numpy's path)."""
+    if not np.isfinite(a).all():
+        raise StepPlan.non_finite()
+    rng, B = world.rng, world.batch_size
+    return (rng.standard_normal(noise_shape) if noise_shape is not None else none[0],
+            rng.standard_normal(world._noise_count(B)) if sensor else none[1],
+            world._dropout(B) if dropout else none[2])
+
 class StepPlan:
     """The constants and stages of one world's step (see the module docstring)."""
 
@@ -255,12 +269,10 @@ class StepPlan:
 
     def step_compiled(self, world, a: np.ndarray):
         B = world.batch_size
-        if (self.noise_shape is not None or self.sensor_noise or self.dropout) \
-                and not np.isfinite(a).all():
-            raise self.non_finite()  # before any draw: a refused step draws nothing (as numpy's)
-        # The draws of the numpy path, in its order.
-        noise = (world.rng.standard_normal(self.noise_shape) if self.noise_shape is not None
-                 else self.no_noise)
+        none = (self.no_noise, self.no_obs_noise, self.no_drop)
+        noise, obs_noise, obs_drop = (
+            step_draws(world, a, self.noise_shape, self.sensor_noise, self.dropout, none)
+            if self.noise_shape is not None or self.sensor_noise or self.dropout else none)
         goal_rows = self.goal_rows
         if self.goal_given:  # a horizon longer than the goal table: past it, goals from numpy
             steps = world.steps
@@ -270,9 +282,6 @@ class StepPlan:
                 self.late = late
             if late:
                 goal_rows = world._goal.at(steps + self.substeps)
-        obs_noise = (world.rng.standard_normal(world._noise_count(B)) if self.sensor_noise
-                     else self.no_obs_noise)
-        obs_drop = world._dropout(B) if self.dropout else self.no_drop
         kern = accel.kernels()
         shapes = self.out_shapes
         # Fresh outputs each step (a StepResult stays valid after the next step).
@@ -358,8 +367,8 @@ class StepPlan:
         kern, consts, layout, non_finite = accel.kernels(), self.consts, self.sense_layout, self.non_finite
         pose, command, steps, cycles, fail_step, parts, part_mask, appear_step = self.bound
         s_flags, s_table, s_contacts, s_fbuf, s_ibuf, s_obs = self.out_shapes
-        no_ibuf, B = self.no_ibuf, world.batch_size
-        empty, bool_, int64, float32, isfinite = np.empty, np.bool_, np.int64, np.float32, np.isfinite
+        no_ibuf = self.no_ibuf
+        empty, bool_, int64, float32 = np.empty, np.bool_, np.int64, np.float32
         # The arrays fused_step takes besides the action and the outputs, as one StepState.
         state = kern.new_state(pose, command, steps, cycles, fail_step, self.no_noise,
                                self.goal_rows, parts, part_mask, appear_step, self.no_obs_noise,
@@ -367,12 +376,11 @@ class StepPlan:
         outs = (empty(s_flags, bool_), empty(s_table), empty(s_contacts, int64), empty(s_fbuf),
                 empty(s_ibuf, int64) if s_ibuf else no_ibuf, empty(s_obs, float32))
         noise_shape, sensor, dropout = self.noise_shape, self.sensor_noise, self.dropout
+        none = (self.no_noise, self.no_obs_noise, self.no_drop)
         draws = noise_shape is not None or sensor or dropout
         kernel = kern.fused_draws if draws else kern.fused_state
-        sample = ((state, empty(pose.shape[:2] + (2,)), self.no_noise, self.no_obs_noise,
-                   self.no_drop) if draws else (state, empty(pose.shape[:2] + (2,)))) + outs
+        sample = (state, empty(pose.shape[:2] + (2,))) + (none if draws else ()) + outs
         entry = kernel.compile(tuple(kernel.typeof_pyval(x) for x in sample))
-        no_noise, no_obs_noise, no_drop = self.no_noise, self.no_obs_noise, self.no_drop
 
         def quick(w, a):  # the world comes as an argument: no world → plan → closure cycle
             if not (w.pose is pose and w.command is command and w.steps is steps
@@ -386,12 +394,7 @@ class StepPlan:
             ibuf = empty(s_ibuf, int64) if s_ibuf else no_ibuf
             obs = empty(s_obs, float32)
             if draws:
-                if not isfinite(a).all():
-                    raise non_finite()
-                noise = w.rng.standard_normal(noise_shape) if noise_shape is not None else no_noise
-                ok = entry(state, a, noise,
-                           w.rng.standard_normal(w._noise_count(B)) if sensor else no_obs_noise,
-                           w._dropout(B) if dropout else no_drop,
+                ok = entry(state, a, *step_draws(w, a, noise_shape, sensor, dropout, none),
                            flags, table, contacts, fbuf, ibuf, obs)
             else:
                 ok = entry(state, a, flags, table, contacts, fbuf, ibuf, obs)
