@@ -25,7 +25,7 @@ export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export MPLBACKEND := Agg
 
-.PHONY: run test test-compat test-integrations lint install bench clean
+.PHONY: run test test-compat test-integrations test-portable lint install bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -60,11 +60,25 @@ test: lint $(STAMP)
 	wait $$builder; built=$$?; \
 	if [ $$built -ne 0 ]; then cat .venvs-build.log; echo "building the compat/integration venvs failed"; fi; \
 	[ $$suite -eq 0 ] && [ $$built -eq 0 ]
+	$(MAKE) test-portable
 	$(MAKE) test-compat
 	$(MAKE) test-integrations
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# The stored numbers again, with this host's instruction sets out of the picture: numpy's
+# SIMD dispatch above its baseline switched off, numba compiled for a generic x86-64 CPU,
+# glibc's FMA/AVX builds of its maths deselected. Every number must come out the same.
+PORTABLE_TESTS := tests/core/test_math.py tests/benchmark/test_reference.py \
+                  tests/test_reproduce.py::test_the_stored_reproduction_table_is_reproduced_exactly \
+                  tests/core/test_fast_paths.py tests/baselines/test_numba_policy.py
+NPY_DISPATCHED = $$($(BIN)/python -c "import numpy._core._multiarray_umath as m; \
+                   print(' '.join(f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)))")
+test-portable: $(STAMP)
+	NPY_DISABLE_CPU_FEATURES="$(NPY_DISPATCHED)" NUMBA_CPU_NAME=generic \
+	GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX512F,-AVX2,-FMA,-AVX \
+	$(BIN)/python -m pytest -q -n auto -p no:cacheprovider $(PORTABLE_TESTS)
 
 test-compat: $(COMPAT_STAMP)
 	$(COMPAT_VENV)/bin/python -c "import gymnasium, pettingzoo; print('compat: gymnasium', gymnasium.__version__, 'pettingzoo', pettingzoo.__version__)"

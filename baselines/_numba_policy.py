@@ -12,9 +12,10 @@ floating-point order, one loop over (env, agent) each:
 | :func:`displacement` | the swarm option's shape term (``shape_term="displacement"``) | ``_slot_offsets``, ``_displacement_gradient`` |
 | :func:`local_tops` | eq. 21's maximum over each robot's neighbourhood (``speed_mode="local"``) | ``_local_tops`` |
 
-The three ``arctan2`` of the step (heading, bearing to the leader, cart
-heading) stay numpy calls between the kernels: numba's ``atan2`` differs
-from numpy's (SIMD) one in the last bit. The einsum reductions of
+The three ``atan2`` of the step (heading, bearing to the leader, cart
+heading) are :func:`formation_env.core._math.atan2` between the kernels;
+cos and sin inside them are the core's ``sin_cos`` kernel, the numpy
+path's :func:`formation_env.core._math.sin_cos` bit for bit. The einsum reductions of
 :mod:`formation_env.core.potentials` add their terms left to right from 0,
 which the loops here repeat, so both paths give bit-identical actions and
 carts (``tests/baselines/test_numba_policy.py``).
@@ -51,6 +52,7 @@ from numba import njit
 from formation_env.core.accel import kernels
 
 _wrap = kernels().wrap_angle  # the core's numba angle wrap (numpy's wrap_angle bit for bit)
+_sin_cos = kernels().sin_cos  # formation_env.core._math.sin_cos bit for bit
 
 _CACHE = __name__ == "baselines._numba_policy"
 _BEARING_EPS2 = 1e-12  # as in potentials.py
@@ -274,8 +276,9 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
                 v = 0.0
             v_r[b, i] = v
             prev = carts[b, i, 2]
-            cx = carts[b, i, 0] + v * math.cos(th_r) * dt
-            cy = carts[b, i, 1] + v * math.sin(th_r) * dt
+            sr, cr = _sin_cos(th_r)
+            cx = carts[b, i, 0] + v * cr * dt
+            cy = carts[b, i, 1] + v * sr * dt
             new[b, i, 0] = cx
             new[b, i, 1] = cy
             new[b, i, 2] = th_r
@@ -285,14 +288,15 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
             else:
                 w_r = _wrap(th_r - prev) / dt if feedforward else 0.0
                 th = pose[b, i, 2]
-                c, s = math.cos(th), math.sin(th)
+                s, c = _sin_cos(th)
                 dx = cx - pose[b, i, 0]
                 dy = cy - pose[b, i, 1]
                 e1 = c * dx + s * dy
                 e2 = -s * dx + c * dy
                 e3 = _wrap(th_r - th)
-                a0 = (v * math.cos(e3) + k1 * e1) / v_limit
-                a1 = ((w_r + k2 * v * e2) + k3 * v * math.sin(e3)) / w_limit
+                s3, c3 = _sin_cos(e3)
+                a0 = (v * c3 + k1 * e1) / v_limit
+                a1 = ((w_r + k2 * v * e2) + k3 * v * s3) / w_limit
             if not include[i]:
                 a0 = 0.0
                 a1 = 0.0

@@ -129,9 +129,12 @@ import numpy as np
 from formation_env.core import (
     ObservationLayout,
     accel,
+    atan2,
     control,
+    cos,
     potentials,
     robot_model,
+    sin,
     wrap_angle,
 )
 
@@ -202,6 +205,11 @@ def _theta_ref(value):
     return float(value)
 
 
+
+def _cube(x: np.ndarray) -> np.ndarray:
+    """x³ as two products (numpy's ``**`` calls ``power``, whose SIMD code follows the CPU)."""
+    return x * x * x
+
 class PotentialFieldPolicy(BatchPolicy):
     """The paper's potential-field + Kanayama controller (see module docs)."""
 
@@ -264,7 +272,7 @@ class PotentialFieldPolicy(BatchPolicy):
         self._include[list(cfg.anchored)] = False
         hint = cfg.theta_ref  # (the numba task kernel's θ_ref hint: cos, sin in float64, float32, θ)
         self._hints = (np.full(5, np.nan) if hint is None else np.array(
-            [np.cos(hint), np.sin(hint), np.float32(np.cos(hint)), np.float32(np.sin(hint)), hint]))
+            [cos(hint), sin(hint), np.float32(cos(hint)), np.float32(sin(hint)), hint]))
         self._at: dict[tuple[int, int], np.ndarray] = {}  # the numba path's indices, per mode
         self.carts: np.ndarray | None = None  # (B, N, 3)
         self.last_v_r: np.ndarray | None = None
@@ -300,12 +308,12 @@ class PotentialFieldPolicy(BatchPolicy):
             controlled = cs.any(axis=1)  # (0, 0): not controlled
             hint, theta_ref = self.config.theta_ref, None
             if hint is not None:  # the config's exact angle where the observed pair is its rounding
-                exact = np.array([np.cos(hint), np.sin(hint)])
+                exact = np.array([cos(hint), sin(hint)])
                 same = ((cs == exact) | (cs == exact.astype(np.float32))).all(axis=1)
                 if same.all():
                     theta_ref = np.full(B, float(hint))
             if theta_ref is None:
-                theta_ref = np.arctan2(cs[:, 1], cs[:, 0])
+                theta_ref = atan2(cs[:, 1], cs[:, 0])
                 if hint is not None:
                     theta_ref = np.where(same, hint, theta_ref)
                 theta_ref = np.where(controlled, theta_ref, 0.0)
@@ -387,7 +395,7 @@ class PotentialFieldPolicy(BatchPolicy):
         if self.goal_cap is not None:  # J_g's pull stops growing at e = goal_cap
             over = chase & (e > self.goal_cap)
             if over.any():  # (added to the full pull: exact enough, eps·(e/cap)³ relative)
-                scale = np.where(over, (self.goal_cap / np.where(over, e, 1.0)) ** 3 - 1.0, 0.0)
+                scale = np.where(over, _cube(self.goal_cap / np.where(over, e, 1.0)) - 1.0, 0.0)
                 lead = lead + (g.k_g * scale)[:, None] * potentials.goal_gradient_from_offset(to_goal)
         if self.k_circulation > 0:  # the leader's J_o turned by +90° while an obstacle is in the way
             slots = obs["obstacles"][rows, leader]  # (B, K, 3) dx, dy, valid from the leader
@@ -455,7 +463,7 @@ class PotentialFieldPolicy(BatchPolicy):
         idx = self._slot_indices(obs)
         dc = c[idx] - c[None, :, None, :]  # (B or 1, N, M, 2)
         th = task["theta_ref"][:, None, None]
-        co, si = np.cos(th), np.sin(th)
+        co, si = cos(th), sin(th)
         target = np.stack([co * dc[..., 0] - si * dc[..., 1], si * dc[..., 0] + co * dc[..., 1]], -1)
         err = off - target
         if "valid" in obs:
@@ -465,7 +473,7 @@ class PotentialFieldPolicy(BatchPolicy):
     def _local_speeds(self, grad: np.ndarray, obs: dict) -> tuple[np.ndarray, np.ndarray]:
         """θ_r and v_r with eq. 21's max taken over each robot and its observed neighbours."""
         norm = np.sqrt(np.einsum("...k,...k->...", grad, grad))
-        theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        theta_r = atan2(-grad[..., 1], -grad[..., 0])
         top = self._local_tops(norm, obs)
         v_r = np.where(top > 0, norm / np.where(top > 0, top, 1.0), 0.0) * self.gains.v_max
         return theta_r, v_r
@@ -517,7 +525,7 @@ class PotentialFieldPolicy(BatchPolicy):
         else:
             mode, fixed = (1, 0.0) if self.theta_ref is None else (2, float(self.theta_ref))
         head = obs_arr[..., sl["heading"]].astype(np.float64)
-        theta = np.arctan2(head[..., 1], head[..., 0])
+        theta = atan2(head[..., 1], head[..., 0])
         init = self.carts is None or self.carts.shape[0] != B
         carts = np.empty((B, N, 3)) if init else self.carts
         use_robots = self.gradient_at != "carts"
@@ -539,16 +547,16 @@ class PotentialFieldPolicy(BatchPolicy):
         if not ok:  # (the carts are untouched)
             raise ValueError(_ONE_LEADER)
         self.carts = carts
-        if any_need:  # an observed θ_ref that is no rounding of the config's: numpy's atan2
+        if any_need:  # an observed θ_ref that is no rounding of the config's
             rows = np.flatnonzero(np.isnan(task[:, 1]))
             cs = obs_arr[rows, task[rows, 0].astype(np.intp), sl["theta_ref"]].astype(np.float64)
-            task[rows, 1] = np.arctan2(cs[:, 1], cs[:, 0])
-        theta_i1 = np.arctan2(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
+            task[rows, 1] = atan2(cs[:, 1], cs[:, 0])
+        theta_i1 = atan2(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
         shape = _NO_SHAPE
-        if self.shape_term == "displacement":  # cos/sin of θ_ref from numpy (its SIMD cos)
+        if self.shape_term == "displacement":  # cos/sin of θ_ref (formation_env.core._math)
             th = task[:, 1]
             shape = kern.displacement(obs_arr, pose if use_robots else self.carts, at,
-                                      self._coords, self._others, np.cos(th), np.sin(th),
+                                      self._coords, self._others, cos(th), sin(th),
                                       float(g.k_delta))
         grad = kern.gradient(obs_arr, pose, self.carts, use_robots, self._others, to_leader,
                              theta_i1, task, lay.obstacle_slots, par, at, shape)
@@ -561,7 +569,7 @@ class PotentialFieldPolicy(BatchPolicy):
                                         {"leader": task[:, 0].astype(np.intp),
                                          "leader_shape": task[:, 3] > 0.5})
             grad = self._add_separation(grad, obs)
-        theta_r = np.arctan2(-grad[..., 1], -grad[..., 0])
+        theta_r = atan2(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":
             tops = kern.local_tops(grad, obs_arr, at, self._include, self._others)
@@ -577,7 +585,7 @@ class PotentialFieldPolicy(BatchPolicy):
         task = self.task(obs)  # (raises before any state changes)
         B = obs_arr.shape[0]
         pose = np.concatenate(
-            [obs["position"], np.arctan2(obs["heading"][..., 1], obs["heading"][..., 0])[..., None]], -1
+            [obs["position"], atan2(obs["heading"][..., 1], obs["heading"][..., 0])[..., None]], -1
         )
         if self.carts is None or self.carts.shape[0] != B:
             self.carts = pose.copy()

@@ -19,7 +19,7 @@ import math
 import numbers
 from collections.abc import Callable
 
-from .core import ControllerGains, FormationConfig, Line, Obstacle, Sine, make_formation
+from .core import ControllerGains, FormationConfig, Line, Obstacle, Sine, make_formation, sin_cos
 from .core.formations import paper_triangle
 from .core.validation import check_number
 
@@ -39,7 +39,7 @@ _UNICYCLE = dict(dynamics="unicycle", v_limit=2.0, omega_limit=20.0)
 
 def _rot(p, a: float) -> tuple[float, float]:
     """``p`` turned by ``a`` [rad] about the origin."""
-    c, s = math.cos(a), math.sin(a)
+    s, c = sin_cos(a)
     return (c * p[0] - s * p[1], s * p[0] + c * p[1])
 
 

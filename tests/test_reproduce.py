@@ -55,3 +55,49 @@ def test_reproduce_rejects_bad_arguments(tmp_path):
         reproduce(tmp_path, experiments=["9z"], verbose=False)
     with pytest.raises(ValueError, match="horizon_scale"):
         reproduce(tmp_path, horizon_scale=0.0, verbose=False)
+
+
+# ------------------------------------------------ the stored reproduction table, to the last bit
+def _stored_rows():
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "reproduction" / "scores.json"
+    return json.loads(path.read_text())["rows"]
+
+
+def _same(stored: dict, row: dict) -> list[str]:
+    out = []
+    for k, v in stored.items():
+        got = row.get(k, "")
+        if isinstance(v, float) and isinstance(got, float) and math.isnan(v) and math.isnan(got):
+            continue
+        if got != v:
+            out.append(f"{stored['experiment']} seed {stored['seed']}: {k} = {got!r}, stored {v!r}")
+    return out
+
+
+def _rerun_row(stored: dict) -> dict:
+    variant, overrides, _ = EXPERIMENTS[stored["experiment"]]
+    r = run_episode(make_config(variant, **overrides), stored["seed"])
+    r.experiment = stored["experiment"]
+    row = {"experiment": r.experiment, "variant": variant, **summarize(r)}
+    row.update({f"target_{k}": v for k, v in check_targets(row, r.experiment).items()})
+    return row
+
+
+def _sample(rows, every: bool):
+    return [r for r in rows if every or r["seed"] == 0]
+
+
+@pytest.mark.parametrize("stored", _sample(_stored_rows(), every=False),
+                         ids=lambda r: f"{r['experiment']}-seed{r['seed']}")
+def test_the_stored_reproduction_table_is_reproduced_exactly(stored):
+    assert _same(stored, _rerun_row(stored)) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stored", _sample(_stored_rows(), every=True),
+                         ids=lambda r: f"{r['experiment']}-seed{r['seed']}")
+def test_every_row_of_the_stored_reproduction_table_is_reproduced_exactly(stored):
+    assert _same(stored, _rerun_row(stored)) == []

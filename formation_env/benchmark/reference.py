@@ -111,8 +111,13 @@ def reference_table(data: dict) -> str:
     return "\n".join(lines)
 
 
-def compare_with_reference(results, data: dict, rtol: float = 1e-6, atol: float = 1e-9) -> list[str]:
-    """Mismatches between re-run episodes (EpisodeResults of the baseline) and the stored ones."""
+def compare_with_reference(results, data: dict, rtol: float = 0.0, atol: float = 0.0) -> list[str]:
+    """Mismatches between re-run episodes (EpisodeResults of the baseline) and the stored ones.
+
+    Exact by default: the step, the baseline and the metrics give the same bits on every
+    x86-64 host (the docs' benchmark page says what is promised), and JSON keeps every
+    float64 exactly.
+    """
     problems = []
     for e in results:
         stored = data["variants"].get(e.variant)

@@ -36,7 +36,7 @@ from . import (
                sensing,
                trajectories,
 )
-from ._math import wrap_angle
+from ._math import atan2, cos, sin, sin_cos, wrap_angle
 from .config import ControllerGains, FormationConfig
 from .dynamics import RobotModel, register_robot_model, robot_model
 from .formations import Formation, make_formation, paper_triangle
@@ -50,6 +50,7 @@ from .world import FormationWorld
 __all__ = [
     "accel", "control", "dynamics", "episodes", "formations", "geometry", "metrics",
     "observation", "potentials", "rewards", "sensing", "trajectories", "wrap_angle",
+    "atan2", "cos", "sin", "sin_cos",
     "RobotModel", "register_robot_model", "robot_model", "OBSERVATION_FIELDS", "REWARD_TERMS",
     "RewardTerm", "register_reward_term", "ControllerGains", "FormationConfig", "RewardWeights", "Formation",
     "make_formation", "paper_triangle", "Obstacle", "Circle", "Lemniscate", "Line", "Sine",

@@ -20,6 +20,8 @@ from numba import njit, types
 from numba.experimental import structref
 from numpy.lib.stride_tricks import as_strided
 
+from . import _math as _m
+
 _CACHE = __name__ == "formation_env.core._numba_kernels"
 _SMALL_TURN = 1e-6  # as in dynamics.py
 _PI = math.pi
@@ -45,6 +47,68 @@ def _wrap(a):
 
 
 wrap_angle = _wrap  # the public name (the baseline's kernels call it)
+
+
+@njit(cache=_CACHE, inline="always")
+def sin_cos(a):
+    """(sin a, cos a) of :func:`formation_env.core._math.sin_cos`, bit for bit (a scalar)."""
+    fn = np.floor(a * _m.INVPIO2 + 0.5)
+    t = a - fn * _m.PIO2_1
+    w = fn * _m.PIO2_2
+    r = t - w
+    w = fn * _m.PIO2_2T - ((t - r) - w)
+    y0 = r - w
+    y1 = (r - y0) - w
+    z = y0 * y0
+    v = z * y0
+    rs = _m.S2 + z * (_m.S3 + z * (_m.S4 + z * (_m.S5 + z * _m.S6)))
+    ks = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _m.S1)
+    rc = z * (_m.C1 + z * (_m.C2 + z * (_m.C3 + z * (_m.C4 + z * (_m.C5 + z * _m.C6)))))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    kc = w + (((1.0 - w) - hz) + (z * rc - y0 * y1))
+    q = fn - 4.0 * np.floor(fn * 0.25)
+    if q == 0.0:
+        return ks, kc
+    if q == 1.0:
+        return kc, -ks
+    if q == 2.0:
+        return -ks, -kc
+    if q == 3.0:
+        return -kc, ks
+    return a - a, a - a  # a not finite: NaN, NaN
+
+
+@njit(cache=_CACHE, inline="always")
+def atan2(y, x):
+    """:func:`formation_env.core._math.atan2`, bit for bit (scalars)."""
+    ax, ay = abs(x), abs(y)
+    swap = ay > ax
+    num, den = (ax, ay) if swap else (ay, ax)
+    a = num / (1.0 if den == 0.0 else den)
+    mid = a >= 0.4375
+    top = a >= 0.6875
+    if top:
+        u = (a - 1.0) / (a + 1.0)
+    elif mid:
+        u = (2.0 * a - 1.0) / (2.0 + a)
+    else:
+        u = a
+    z = u * u
+    w = z * z
+    s1 = z * (_m.AT0 + w * (_m.AT2 + w * (_m.AT4 + w * (_m.AT6 + w * (_m.AT8 + w * _m.AT10)))))
+    s2 = w * (_m.AT1 + w * (_m.AT3 + w * (_m.AT5 + w * (_m.AT7 + w * _m.AT9))))
+    if top:
+        r = _m.ATAN_ONE_HI - ((u * (s1 + s2) - _m.ATAN_ONE_LO) - u)
+    elif mid:
+        r = _m.ATAN_HALF_HI - ((u * (s1 + s2) - _m.ATAN_HALF_LO) - u)
+    else:
+        r = u - u * (s1 + s2)
+    if swap:
+        r = _m.PIO2_HI - (r - _m.PIO2_LO)
+    if np.signbit(x):
+        r = _m.PI_HI - (r - _m.PI_LO)
+    return math.copysign(r, y)
 
 
 @njit(cache=_CACHE, inline="always")
@@ -118,12 +182,12 @@ def unicycle_substep(pose, a, v_limit, omega_limit, dt, offset, frozen, v_noise,
                 v = 0.0
                 w = 0.0
             x, y, th = pose[b, i, 0], pose[b, i, 1], pose[b, i, 2]
-            c0, s0 = math.cos(th), math.sin(th)
+            s0, c0 = sin_cos(th)
             ax = x - offset * c0
             ay = y - offset * s0
             dth = w * dt
             th1 = th + dth
-            c1, s1 = math.cos(th1), math.sin(th1)
+            s1, c1 = sin_cos(th1)
             if abs(dth) < _SMALL_TURN:
                 fx = c0 - 0.5 * dth * s0
                 fy = s0 + 0.5 * dth * c0
@@ -376,8 +440,7 @@ def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, code
 
     ``codes[t]`` names what term t is (``rewards.REWARD_TERMS[t].kernel``), computed here
     as the numpy reference does: 0 formation, 1 tracking, 2 collision, 3 effort,
-    4 orientation from θ_ref and ``alpha`` (N,) α_i1 (the C library's atan2, as
-    ``rewards.libm_atan2``); −1: the already weighted values ``pre[t]`` (B, N), computed
+    4 orientation from θ_ref and ``alpha`` (N,) α_i1 (``_math.atan2``); −1: the already weighted values ``pre[t]`` (B, N), computed
     on numpy.
     """
     B, N = pose.shape[0], pose.shape[1]
@@ -405,7 +468,7 @@ def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, code
                 elif c == 4:
                     r = 0.0
                     if i > 0:
-                        th = math.atan2(ly - pose[b, i, 1], lx - pose[b, i, 0])
+                        th = atan2(ly - pose[b, i, 1], lx - pose[b, i, 0])
                         r = -abs(_wrap((theta_ref + alpha[i]) - th))
                     v = w * r
                 else:
@@ -468,8 +531,9 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
                 row[a_pos] = px
                 row[a_pos + 1] = py
             th = pose[b, i, 2]
-            row[a_head] = math.cos(th)
-            row[a_head + 1] = math.sin(th)
+            sth, cth = sin_cos(th)
+            row[a_head] = cth
+            row[a_head + 1] = sth
             row[a_cmd] = command[b, i, 0]
             row[a_cmd + 1] = command[b, i, 1]
             for m in range(M):
@@ -483,8 +547,9 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
                 if a_vel >= 0:  # v_j − v_i, v = command v · (cos θ, sin θ)
                     j = nbr[nb, i, m]
                     vi, vj = command[b, i, 0], command[b, j, 0]
-                    row[a_vel + 2 * m] = vj * math.cos(pose[b, j, 2]) - vi * math.cos(th)
-                    row[a_vel + 2 * m + 1] = vj * math.sin(pose[b, j, 2]) - vi * math.sin(th)
+                    sj, cj = sin_cos(pose[b, j, 2])
+                    row[a_vel + 2 * m] = vj * cj - vi * cth
+                    row[a_vel + 2 * m + 1] = vj * sj - vi * sth
                 if dropping and drop[b, i, m]:
                     row[a_oth + 2 * m] = 0.0
                     row[a_oth + 2 * m + 1] = 0.0
@@ -498,8 +563,9 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
                 row[a_near + 2 * m + 1] = pose[b, j, 1] - py
                 if a_nvel >= 0:
                     vi, vj = command[b, i, 0], command[b, j, 0]
-                    row[a_nvel + 2 * m] = vj * math.cos(pose[b, j, 2]) - vi * math.cos(th)
-                    row[a_nvel + 2 * m + 1] = vj * math.sin(pose[b, j, 2]) - vi * math.sin(th)
+                    sj, cj = sin_cos(pose[b, j, 2])
+                    row[a_nvel + 2 * m] = vj * cj - vi * cth
+                    row[a_nvel + 2 * m + 1] = vj * sj - vi * sth
             lx = pose[b, 0, 0] - px
             ly = pose[b, 0, 1] - py
             if noisy:

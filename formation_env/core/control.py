@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._math import wrap_angle
+from ._math import atan2, sin_cos, wrap_angle
 
 
 def cart_velocity(
@@ -38,7 +38,7 @@ def cart_velocity(
     to rest. Where every gradient is zero the carts stand still.
     """
     norm = np.sqrt(np.einsum("...k,...k->...", gradient, gradient))
-    theta_r = np.arctan2(-gradient[..., 1], -gradient[..., 0])
+    theta_r = atan2(-gradient[..., 1], -gradient[..., 0])
     if mode == "normalize":
         ref = norm if include is None else np.where(include, norm, 0.0)
         top = ref.max(axis=-1, keepdims=True)
@@ -55,15 +55,16 @@ def advance_carts(
 ) -> np.ndarray:
     """Eq. 22: move carts (B, N, 3) = (x_r, y_r, θ_r) along θ_r at v_r for ``dt`` [s]."""
     out = np.empty_like(carts)
-    out[..., 0] = carts[..., 0] + v_r * np.cos(theta_r) * dt
-    out[..., 1] = carts[..., 1] + v_r * np.sin(theta_r) * dt
+    s, c = sin_cos(theta_r)
+    out[..., 0] = carts[..., 0] + v_r * c * dt
+    out[..., 1] = carts[..., 1] + v_r * s * dt
     out[..., 2] = theta_r
     return out
 
 
 def tracking_error(pose: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Eq. 16: (e1, e2, e3) of reference ``ref`` seen from ``pose`` (both (..., 3))."""
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    s, c = sin_cos(pose[..., 2])
     dx = ref[..., 0] - pose[..., 0]
     dy = ref[..., 1] - pose[..., 1]
     e = np.empty(np.broadcast_shapes(pose.shape, ref.shape))
@@ -91,6 +92,7 @@ def kanayama_control(
     | return v, ω | (...) | m/s, rad/s |
     """
     e = tracking_error(pose, ref)
-    v = v_r * np.cos(e[..., 2]) + k1 * e[..., 0]
-    w = omega_r + k2 * v_r * e[..., 1] + k3 * v_r * np.sin(e[..., 2])
+    s3, c3 = sin_cos(e[..., 2])
+    v = v_r * c3 + k1 * e[..., 0]
+    w = omega_r + k2 * v_r * e[..., 1] + k3 * v_r * s3
     return v, w

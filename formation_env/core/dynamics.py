@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._math import wrap_angle
+from ._math import sin_cos, wrap_angle
 
 # Below this |ω·Δt| [rad] the arc is integrated with a series expansion.
 _SMALL_TURN = 1e-6
@@ -38,12 +38,12 @@ def unicycle_step(
     | return | (..., 3), θ wrapped to (−π, π] | |
     """
     x, y, th = pose[..., 0], pose[..., 1], pose[..., 2]
-    c0, s0 = np.cos(th), np.sin(th)
+    s0, c0 = sin_cos(th)
     # Axle position A = C − d (cos θ, sin θ); A moves on an arc.
     ax, ay = x - offset * c0, y - offset * s0
     dth = omega * dt
     th1 = th + dth
-    c1, s1 = np.cos(th1), np.sin(th1)
+    s1, c1 = sin_cos(th1)
     small = np.abs(dth) < _SMALL_TURN
     safe = np.where(small, 1.0, dth)
     # sin(θ+Δ) − sin θ = Δ·(cos θ − Δ/2 sin θ) + O(Δ³); likewise for cos.

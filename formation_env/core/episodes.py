@@ -167,7 +167,7 @@ def place_random_obstacles(rng, config, goal: GoalTable, parts, mask, appear, fi
         ahead = min(horizon, at + int(round(rng.uniform(4.0, 8.0) / config.dt)))
         base, after, before = goal.at(np.array([ahead, min(horizon, ahead + 1), max(0, ahead - 1)]))
         nxt = after - before
-        nrm = np.hypot(*nxt)
+        nrm = np.sqrt(nxt[0] * nxt[0] + nxt[1] * nxt[1])
         normal = np.array([-nxt[1], nxt[0]]) / nrm if nrm > 0 else np.array([0.0, 1.0])
         r = rng.uniform(*config.random_obstacle_radius)
         lateral = rng.uniform(-1.5, 1.5)

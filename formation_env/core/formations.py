@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._math import wrap_angle
+from ._math import atan2, cos, sin, sin_cos, wrap_angle
 
 # Tolerance [m] for a distance matrix to count as realisable in the plane.
 REALISABLE_TOL = 1e-6
@@ -90,7 +90,7 @@ class Formation:
         d.setflags(write=False)
         object.__setattr__(self, "coords", c)
         object.__setattr__(self, "_distances", d)
-        b = np.arctan2(-c[:, 1], -c[:, 0])
+        b = atan2(-c[:, 1], -c[:, 0])
         b[0] = 0.0
         b = wrap_angle(b)
         b.setflags(write=False)
@@ -115,8 +115,7 @@ class Formation:
 
     def placed(self, leader_xy, theta_ref: float = 0.0) -> np.ndarray:
         """Desired world positions (N, 2) with the leader at ``leader_xy`` rotated by θ_ref."""
-        c, s = math.cos(theta_ref), math.sin(theta_ref)
-        return self.coords @ np.array([[c, s], [-s, c]]) + np.asarray(leader_xy, float)
+        return _rotate(self.coords, theta_ref) + np.asarray(leader_xy, float)
 
     def scaled(self, factor: float) -> Formation:
         return Formation(self.coords * factor, f"{self.name}x{factor:g}", self.edges)
@@ -243,7 +242,7 @@ class Formation:
         coords = coords - coords[0]
         if bearings is None:
             # Put agent 1 (the first follower) behind the leader, along −x.
-            ang = math.atan2(coords[1, 1], coords[1, 0])
+            ang = atan2(coords[1, 1], coords[1, 0])
             coords = _rotate(coords, math.pi - ang)
             return cls(coords, name)
         b = np.asarray(bearings, dtype=float)
@@ -252,10 +251,10 @@ class Formation:
         best = None
         for mirror in (False, True):
             c = coords * np.array([1.0, -1.0]) if mirror else coords
-            actual = np.arctan2(-c[1:, 1], -c[1:, 0])
-            rot = math.atan2(np.sin(b[1:] - actual).mean(), np.cos(b[1:] - actual).mean())
+            actual = atan2(-c[1:, 1], -c[1:, 0])
+            rot = atan2(sin(b[1:] - actual).mean(), cos(b[1:] - actual).mean())
             cr = _rotate(c, rot)
-            res = np.abs(wrap_angle(np.arctan2(-cr[1:, 1], -cr[1:, 0]) - b[1:])).max()
+            res = np.abs(wrap_angle(atan2(-cr[1:, 1], -cr[1:, 0]) - b[1:])).max()
             if best is None or res < best[0]:
                 best = (res, cr)
         if best[0] > 1e-6:
@@ -398,8 +397,8 @@ def _distance_matrix(c: np.ndarray) -> np.ndarray:
 
 
 def _rotate(c: np.ndarray, ang: float) -> np.ndarray:
-    co, si = math.cos(ang), math.sin(ang)
-    return c @ np.array([[co, si], [-si, co]])
+    si, co = sin_cos(ang)  # written out: a matrix product's rounding follows the BLAS build
+    return np.stack([c[:, 0] * co - c[:, 1] * si, c[:, 0] * si + c[:, 1] * co], -1)
 
 
 def _embed_planar(d: np.ndarray) -> np.ndarray:
@@ -416,7 +415,7 @@ def _embed_planar(d: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------- library
 def paper_triangle() -> Formation:
     """The paper's 6-agent triangle (SPEC §4), leader at the apex, 1 m sides."""
-    c30, s30 = math.cos(math.pi / 6), math.sin(math.pi / 6)
+    c30, s30 = cos(math.pi / 6), sin(math.pi / 6)
     p2 = np.array([-c30, -s30])
     p6 = np.array([-c30, s30])
     coords = np.array([[0.0, 0.0], p2, 2 * p2, [-math.sqrt(3), 0.0], 2 * p6, p6])
@@ -455,7 +454,7 @@ def wedge(n: int, spacing: float = 1.0, angle: float = math.pi / 6) -> Formation
     while len(pts) < n:
         for side in (1, -1):
             if len(pts) < n:
-                pts.append((-k * spacing * math.cos(angle), side * k * spacing * math.sin(angle)))
+                pts.append((-k * spacing * cos(angle), side * k * spacing * sin(angle)))
         k += 1
     return Formation(np.array(pts), f"wedge{n}")
 
@@ -476,7 +475,7 @@ def diamond(n: int = 4, spacing: float = 1.0) -> Formation:
 def circle(n: int, radius: float = 1.0) -> Formation:
     """Agents evenly on a circle; the leader at its front (+x)."""
     a = 2 * math.pi * np.arange(n) / n
-    pts = np.stack([radius * np.cos(a) - radius, radius * np.sin(a)], -1)
+    pts = np.stack([radius * cos(a) - radius, radius * sin(a)], -1)
     return Formation(pts, f"circle{n}")
 
 
@@ -494,7 +493,7 @@ LIBRARY = {
     "column": column,
     "wedge": wedge,
     "diamond": diamond,
-    "circle": lambda n, spacing=1.0: circle(n, spacing / (2 * math.sin(math.pi / n))),
+    "circle": lambda n, spacing=1.0: circle(n, spacing / (2 * sin(math.pi / n))),
     "grid": grid,
 }
 
@@ -525,7 +524,7 @@ def disc(n: int, spacing: float = 1.0) -> Formation:
     pts = np.array([((j + 0.5 * (k % 2)) * spacing, k * h * spacing)
                     for k in range(-r, r + 1) for j in range(-r, r + 1)])
     d2 = np.round((pts**2).sum(1), 9)
-    order = np.lexsort((np.arctan2(pts[:, 1], pts[:, 0]), d2))
+    order = np.lexsort((atan2(pts[:, 1], pts[:, 0]), d2))
     pts = pts[order[:n]]
     lead = int(np.lexsort((np.abs(pts[:, 1]), -np.round(pts[:, 0], 9)))[0])
     pts[[0, lead]] = pts[[lead, 0]]

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._math import sin_cos
+
 # Padding parts sit far away so that they are never the nearest one.
 _FAR = 1e9
 
@@ -110,9 +112,9 @@ class Obstacle:
             raise ValueError(f"{name}: width and depth must be > 0, got {width}, {depth}.")
         w, d = width / 2.0, depth
         local = np.array([[-w, -d], [-w, 0.0], [w, 0.0], [w, -d]])
-        c, s = math.cos(heading), math.sin(heading)
-        rot = np.array([[c, -s], [s, c]])
-        pts = local @ rot.T + np.asarray(center, float)
+        s, c = sin_cos(heading)
+        cx, cy = np.asarray(center, float)
+        pts = np.stack([local[:, 0] * c - local[:, 1] * s + cx, local[:, 0] * s + local[:, 1] * c + cy], -1)
         return cls.polyline(pts, name)
 
     # ------------------------------------------------------------- helpers

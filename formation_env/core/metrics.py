@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._math import wrap_angle
+from ._math import atan2, sin_cos, wrap_angle
 from .geometry import pairwise_distances
 from .potentials import bearing_errors_from_offsets
 
@@ -52,8 +52,9 @@ def _procrustes(p: np.ndarray, coords: np.ndarray):
     crs = np.einsum("...n,...n->...", cc[..., 0], pc[..., 1]) - np.einsum(
         "...n,...n->...", cc[..., 1], pc[..., 0]
     )
-    ang = np.arctan2(crs, dot)
-    c, s = np.cos(ang)[..., None], np.sin(ang)[..., None]
+    ang = atan2(crs, dot)
+    s, c = sin_cos(ang)
+    c, s = c[..., None], s[..., None]
     fx = c * cc[..., 0] - s * cc[..., 1]
     fy = s * cc[..., 0] + c * cc[..., 1]
     res = (pc[..., 0] - fx) ** 2 + (pc[..., 1] - fy) ** 2

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._math import sin_cos
 from .dynamics import robot_model
 
 
@@ -77,7 +78,7 @@ def relative_velocities(pose: np.ndarray, command: np.ndarray, index: np.ndarray
     v = command v · (cos θ, sin θ) in the world frame [m/s]."""
     B = pose.shape[0]
     th = pose[..., 2]
-    vel = command[..., :1] * np.stack([np.cos(th), np.sin(th)], -1)  # (B, N, 2)
+    vel = command[..., :1] * np.stack(sin_cos(th)[::-1], -1)  # (B, N, 2)
     index = np.broadcast_to(index, (B,) + index.shape[1:])
     return np.take_along_axis(vel[:, None, :, :], index[..., None], 2) - vel[:, :, None, :]
 
@@ -137,7 +138,7 @@ def _goal(ctx: ObsContext):
 def _theta_ref(cfg):
     t = np.zeros((cfg.n_agents, 2))
     if cfg.theta_ref is not None:
-        t[:] = (np.cos(cfg.theta_ref), np.sin(cfg.theta_ref))
+        t[:] = sin_cos(cfg.theta_ref)[::-1]
     return t
 
 
@@ -159,7 +160,7 @@ def _is_leader(cfg):
 
 def _heading(ctx):
     th = ctx.pose[..., 2]
-    return np.stack([np.cos(th), np.sin(th)], -1)
+    return np.stack(sin_cos(th)[::-1], -1)
 
 
 def _neighbour_mode(lay) -> bool:

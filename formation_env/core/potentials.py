@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._math import wrap_angle
+from ._math import atan2, wrap_angle
 
 # Below this squared distance [m²] the bearing to the leader is undefined and
 # the orientation gradient is taken as zero instead of blowing up as 1/r.
@@ -71,7 +71,7 @@ def bearing_errors_from_offsets(
     to_leader: np.ndarray, alpha: np.ndarray, theta_ref: np.ndarray | float
 ) -> np.ndarray:
     """e_i = wrap(θ_ref + α_i1 − θ_i1) from ``to_leader = p_1 − p_i`` (..., 2) [rad]."""
-    theta_i1 = np.arctan2(to_leader[..., 1], to_leader[..., 0])
+    theta_i1 = atan2(to_leader[..., 1], to_leader[..., 0])
     return wrap_angle(np.asarray(theta_ref) + alpha - theta_i1)
 
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._math import wrap_angle
+from ._math import atan2, wrap_angle
 from .validation import MAX_WEIGHT, check_number
 
 
@@ -63,24 +63,10 @@ def _formation(ctx: RewardContext) -> np.ndarray:
     return -np.abs(s["dist"] - s["desired"]).mean(-1)
 
 
-def libm_atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """atan2(y, x) as the C library computes it (the compiled kernels' ``math.atan2``).
-
-    numpy's ``arctan2`` runs SIMD code on some CPUs (AVX-512) that differs from the C
-    library in the last bit; the argument of a complex logarithm is the C library's atan2
-    on every CPU (signed zeros kept). So the reward term is the same on both paths and on
-    every machine.
-    """
-    z = np.empty(np.broadcast_shapes(y.shape, x.shape), complex)
-    z.real, z.imag = x, y
-    with np.errstate(divide="ignore", invalid="ignore"):  # log(0) = -inf + i·atan2(0, 0)
-        return np.log(z).imag
-
-
 def _orientation(ctx: RewardContext) -> np.ndarray:
     pos = ctx.pose[..., :2]
     d = pos[:, :1] - pos  # p_leader − p_i
-    theta = libm_atan2(d[..., 1], d[..., 0])
+    theta = atan2(d[..., 1], d[..., 0])
     e = wrap_angle((ctx.config.theta_ref + ctx.config.formation.bearings) - theta)
     out = -np.abs(e)
     out[:, 0] = 0.0

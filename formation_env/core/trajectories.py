@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._math import cos, sin
+
 
 def _finite(name: str, **values) -> None:
     for k, v in values.items():
@@ -72,7 +74,7 @@ class Line(Trajectory):
 
     def position(self, t):
         t = np.asarray(t, float)[..., None]
-        u = np.array([math.cos(self.heading), math.sin(self.heading)])
+        u = np.array([cos(self.heading), sin(self.heading)])
         return np.asarray(self.start, float) + self.speed * t * u
 
 
@@ -91,8 +93,8 @@ class Sine(Trajectory):
     def position(self, t):
         t = np.asarray(t, float)
         s = self.speed * t
-        lat = self.amplitude * np.sin(2 * math.pi * t / self.period)
-        c, si = math.cos(self.heading), math.sin(self.heading)
+        lat = self.amplitude * sin(2 * math.pi * t / self.period)
+        c, si = cos(self.heading), sin(self.heading)
         x = self.start[0] + c * s - si * lat
         y = self.start[1] + si * s + c * lat
         return np.stack([x, y], -1)
@@ -112,7 +114,7 @@ class Circle(Trajectory):
     def position(self, t):
         a = self.phase + self.speed / self.radius * np.asarray(t, float)
         return np.stack(
-            [self.center[0] + self.radius * np.cos(a), self.center[1] + self.radius * np.sin(a)], -1
+            [self.center[0] + self.radius * cos(a), self.center[1] + self.radius * sin(a)], -1
         )
 
 
@@ -132,8 +134,8 @@ class Lemniscate(Trajectory):
         ph = 2 * math.pi * np.asarray(t, float) / self.period
         return np.stack(
             [
-                self.center[0] + self.scale * np.sin(ph),
-                self.center[1] + self.scale * np.sin(ph) * np.cos(ph),
+                self.center[0] + self.scale * sin(ph),
+                self.center[1] + self.scale * sin(ph) * cos(ph),
             ],
             -1,
         )
