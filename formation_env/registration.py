@@ -3,7 +3,7 @@
 | registry | make | gives |
 |---|---|---|
 | Gymnasium | ``gymnasium.make(id)`` | :class:`~formation_env.envs.FormationGymEnv` (joint obs/action) |
-| Gymnasium | ``gymnasium.make_vec(id, num_envs=B)`` | :class:`~formation_env.vector.FormationGymVectorEnv` |
+| Gymnasium | ``gymnasium.make_vec(id, num_envs=B)`` | :class:`~formation_env.vector.FormationGymVectorEnv`: B copies of ``make(id)``, in every mode (``per_robot=True``: one sub-env per robot) |
 | PettingZoo ≥ 1.27 | ``pettingzoo.make("parallel", id)`` | :class:`~formation_env.envs.FormationParallelEnv` |
 | PettingZoo ≥ 1.27 | ``pettingzoo.make("aec", id)`` | the AEC view (:mod:`formation_env.formation_v0`) |
 
@@ -49,10 +49,14 @@ def make_gym(variant: str, render_mode: str | None = None, **overrides):
 
 
 def make_gym_vector(variant: str, num_envs: int = 1, max_episode_steps: int | None = None,
-                    **kwargs):
+                    per_robot: bool = False, **kwargs):
     """Gymnasium's ``vector_entry_point``: a :class:`FormationGymVectorEnv` of ``num_envs`` worlds.
 
-    It has ``num_envs × N`` sub-envs, one per robot (rows as in
+    As Gymnasium's contract asks, its ``num_envs`` sub-envs are copies of what
+    ``gymnasium.make(id)`` gives: the joint observation (N·D,), the joint action
+    (2N,), the team reward, and terminations of shape (num_envs,), whatever the
+    vectorization mode. ``per_robot=True`` gives the training layout instead:
+    ``num_envs × N`` sub-envs, one per robot (rows as in
     :class:`~formation_env.vector.FormationVecEnv`). ``max_episode_steps``
     (which ``make_vec`` may pass) sets ``max_cycles``; ``seed``,
     ``base_policy``, ``autoreset_mode`` and ``render_mode`` go to the vector
@@ -62,7 +66,8 @@ def make_gym_vector(variant: str, num_envs: int = 1, max_episode_steps: int | No
 
     if max_episode_steps is not None:
         kwargs["max_cycles"] = max_episode_steps
-    return FormationGymVectorEnv(variant_name(variant), n_envs=num_envs, **kwargs)
+    return FormationGymVectorEnv(variant_name(variant), n_envs=num_envs, per_robot=per_robot,
+                                 **kwargs)
 
 
 def pettingzoo_has_registry() -> bool:

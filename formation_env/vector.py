@@ -48,6 +48,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .core import FormationConfig, FormationWorld
+from .core.validation import check_seed
 
 try:  # SB3 is the optional ``train`` extra.
     from stable_baselines3.common.vec_env import VecEnv as _SB3VecEnv
@@ -147,9 +148,7 @@ class _BatchedRows:
         self.obs = np.zeros((self.n_worlds, self.n_agents, self.world.obs_dim), np.float32)
 
     def reset_all(self, seed: int | None, options: dict | None) -> np.ndarray:
-        if seed is not None:
-            self.world.rng = np.random.default_rng(seed)
-        self.world.reset(options=options)
+        self.world.reset(options=options, seed=seed)
         if self.baseline is not None and callable(getattr(self.baseline, "reset", None)):
             self.baseline.reset()
         self.obs = self.world.observe()
@@ -319,9 +318,7 @@ class FormationVecEnv(_SB3VecEnv):
         Unlike SB3's default, ``seed(None)`` draws nothing (no global RNG is used).
         """
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-                raise ValueError(f"seed must be an int or None, got {seed!r}.")
-            self._pending_seed = int(seed)
+            self._pending_seed = check_seed(seed)
         return [self._pending_seed] * self.num_envs
 
     def reset(self):
@@ -487,9 +484,14 @@ def _gym_vector_base():
 
 
 class FormationGymVectorEnv(_gym_vector_base()):
-    """Gymnasium 1.x ``VectorEnv`` over B worlds, one sub-env per robot row (B·N sub-envs).
+    """Gymnasium 1.x ``VectorEnv`` over B worlds.
 
-    Rows, rewards and ``base_policy`` (residual mode) are as in :class:`FormationVecEnv`.
+    | ``per_robot`` | sub-envs | observation, action | reward, terminated, truncated |
+    |---|---|---|---|
+    | True (default here) | B·N, one per robot row (as :class:`FormationVecEnv`) | (B·N, D), (B·N, 2) | per robot, (B·N,) |
+    | False (what ``gymnasium.make_vec(id)`` gives) | B copies of ``gymnasium.make(id)`` | (B, N·D), (B, 2N) | the team's, (B,) |
+
+    ``base_policy`` (residual mode) is as in :class:`FormationVecEnv`.
     ``metadata["autoreset_mode"]`` declares the autoreset: ``NEXT_STEP``
     (Gymnasium's default: the step after a world ends resets it and returns
     its first observation with reward 0) or ``SAME_STEP`` (the world is
@@ -502,7 +504,8 @@ class FormationGymVectorEnv(_gym_vector_base()):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25, "autoreset_mode": None}
 
     def __init__(self, config, n_envs: int = 8, *, seed: int | None = None, base_policy=None,
-                 autoreset_mode: str | Any = "NextStep", render_mode: str | None = None, **overrides):
+                 autoreset_mode: str | Any = "NextStep", render_mode: str | None = None,
+                 per_robot: bool = True, **overrides):
         from gymnasium.vector import AutoresetMode
         from gymnasium.vector.utils import batch_space
 
@@ -526,9 +529,19 @@ class FormationGymVectorEnv(_gym_vector_base()):
         if self.render_mode == "human":
             raise ValueError("FormationGymVectorEnv renders only render_mode='rgb_array' (or None).")
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
-        self.num_envs = self.core.n_rows
-        self.single_observation_space = self.core.single_observation_space
-        self.single_action_space = self.core.single_action_space
+        if not isinstance(per_robot, bool):
+            raise ValueError(f"per_robot must be True or False, got {per_robot!r}.")
+        self.per_robot = per_robot
+        if per_robot:
+            self.num_envs = self.core.n_rows
+            self.single_observation_space = self.core.single_observation_space
+            self.single_action_space = self.core.single_action_space
+        else:  # the spaces of FormationGymEnv
+            N, one = cfg.n_agents, self.core.single_observation_space
+            self.num_envs = self.core.n_worlds
+            self.single_observation_space = spaces.Box(np.tile(one.low, N), np.tile(one.high, N),
+                                                       dtype=np.float32)
+            self.single_action_space = spaces.Box(-1.0, 1.0, (2 * N,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.core.n_worlds, bool)
@@ -539,16 +552,23 @@ class FormationGymVectorEnv(_gym_vector_base()):
         return self.core.world
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-            raise ValueError(f"seed must be an int or None (one seed for the whole batch), got {seed!r}.")
+        seed = check_seed(seed)  # one seed for the whole batch
         obs = self.core.reset_all(seed, options)
         self._autoreset[:] = False
-        return self.core.rows(obs), {}
+        return self._out(obs), {}
+
+    def _out(self, obs: np.ndarray) -> np.ndarray:
+        return self.core.rows(obs) if self.per_robot else obs.reshape(self.num_envs, -1).copy()
 
     def step(self, actions):
         from gymnasium.vector import AutoresetMode
 
         core, N = self.core, self.core.n_agents
+        if not self.per_robot:
+            shape = np.shape(actions)
+            if shape != (self.num_envs, 2 * N):
+                raise ValueError(f"actions must have shape ({self.num_envs}, {2 * N}) (one joint action "
+                                 f"of N = {N} robots x 2 per world), got {shape}.")
         pending = self._autoreset.copy()
         res = core.step_worlds(actions)
         obs = core.obs
@@ -566,7 +586,7 @@ class FormationGymVectorEnv(_gym_vector_base()):
         if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
             if np.any(done):
                 ids = np.flatnonzero(done)
-                final = np.repeat(done, N)
+                final = np.repeat(done, N) if self.per_robot else done.copy()
                 final_obs = np.empty(self.num_envs, object)
                 final_obs[:] = [None] * self.num_envs
                 rows = obs.reshape(self.num_envs, -1)
@@ -579,6 +599,8 @@ class FormationGymVectorEnv(_gym_vector_base()):
             self._autoreset[:] = False
         else:
             self._autoreset = done
+        if not self.per_robot:
+            return self._out(obs), rewards.sum(-1), term, trunc, infos
         return (self.core.rows(obs), rewards.reshape(-1),
                 np.repeat(term, N), np.repeat(trunc, N), infos)
 
@@ -614,7 +636,7 @@ class _SuperSuitSeeding(_SB3VecEnvWrapper):
 
     def seed(self, seed: int | None = None):
         if seed is not None:
-            self._pending_seed = int(seed)
+            self._pending_seed = check_seed(seed)
         return [self._pending_seed] * self.num_envs
 
     def reset(self):

@@ -62,28 +62,62 @@ def test_aec_env_of_every_id_passes_api_test(eid):
 
 
 @pytest.mark.parametrize("eid", ENV_IDS)
-def test_make_vec_gives_the_batched_vector_env(eid):
+def test_make_vec_gives_num_envs_copies_of_make_in_every_mode(eid):
+    single = gymnasium.make(eid, max_cycles=6)
+    for mode in ("vector_entry_point", "sync"):
+        venv = gymnasium.make_vec(eid, num_envs=2, vectorization_mode=mode, max_cycles=6)
+        assert venv.num_envs == 2, mode
+        assert venv.single_observation_space == single.observation_space, mode
+        assert venv.single_action_space == single.action_space, mode
+        if mode == "vector_entry_point":
+            assert isinstance(venv, FormationGymVectorEnv) and venv.config.max_cycles == 6
+            assert venv.spec.id == eid
+        obs, _ = venv.reset(seed=0)
+        assert venv.observation_space.contains(obs)
+        trunc = np.zeros(2, bool)
+        for _ in range(6):
+            obs, rew, term, trunc, _ = venv.step(venv.action_space.sample())
+            assert rew.shape == term.shape == trunc.shape == (2,), mode
+        assert trunc.all(), mode
+        venv.close()
+    single.close()
+
+
+def test_the_vector_entry_point_steps_the_episodes_of_make_with_the_team_reward():
+    from formation_env.envs import FormationGymEnv
+
+    venv = gymnasium.make_vec("formation/Tracking-v0", num_envs=1, max_cycles=20)
+    env = FormationGymEnv(make_config("Tracking", max_cycles=20))
+    ov, _ = venv.reset(seed=3)
+    oe, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        np.testing.assert_array_equal(ov[0], oe)
+        a = rng.uniform(-1, 1, (1, env.action_space.shape[0])).astype(np.float32)
+        ov, rv, tv, cv, _ = venv.step(a)
+        oe, re_, te, ce, _ = env.step(a[0])
+        assert rv[0] == re_ and bool(tv[0]) == te and bool(cv[0]) == ce
+    with pytest.raises(ValueError, match=r"actions must have shape \(1, 12\)"):
+        venv.step(np.zeros((6, 2)))
+
+
+def test_make_vec_per_robot_gives_the_training_rows(eid="formation/Tracking-v0"):
     n = make_config(eid).n_agents
     venv = gymnasium.make_vec(eid, num_envs=2, vectorization_mode="vector_entry_point",
-                              max_cycles=6)
-    assert isinstance(venv, FormationGymVectorEnv)
-    assert venv.num_envs == 2 * n and venv.config.max_cycles == 6  # one sub-env per robot row
-    assert venv.spec.id == eid
-    obs, _ = venv.reset(seed=0)
-    assert venv.observation_space.contains(obs)
-    trunc = np.zeros(venv.num_envs, bool)
-    for _ in range(6):
-        obs, rew, term, trunc, _ = venv.step(venv.action_space.sample())
-        assert rew.shape == (venv.num_envs,)
-    assert trunc.all()
-    venv.close()
+                              per_robot=True, max_cycles=6)
+    assert venv.num_envs == 2 * n and venv.single_action_space.shape == (2,)
+    venv.reset(seed=0)
+    _, rew, term, _, _ = venv.step(venv.action_space.sample())
+    assert rew.shape == term.shape == (2 * n,)
+    with pytest.raises(ValueError, match="per_robot must be True or False"):
+        FormationGymVectorEnv("Tracking", 2, per_robot="yes")
 
 
 def test_make_vec_matches_the_vector_env_built_directly_bit_for_bit():
     from baselines import PotentialFieldPolicy
 
     kw = dict(theta_ref=0.5, base_policy=PotentialFieldPolicy, autoreset_mode="SameStep")
-    a = gymnasium.make_vec("formation/OrientedTracking-v0", num_envs=3, **kw)  # mode by default
+    a = gymnasium.make_vec("formation/OrientedTracking-v0", num_envs=3, per_robot=True, **kw)
     b = FormationGymVectorEnv("OrientedTracking", n_envs=3, **kw)
     assert isinstance(a, FormationGymVectorEnv) and a.config == b.config
     oa, _ = a.reset(seed=4)

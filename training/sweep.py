@@ -31,9 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .recipe import Recipe
+from .recipe import MAX_SEED, Recipe
 
 RESULT_FILE = "sweep_result.json"
+
+
+MAX_SWEEP = 10_000  # runs in one sweep: more is a typo, not a plan
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -48,7 +51,13 @@ def parse_seeds(text: str) -> list[int]:
             raise ValueError(f"--seeds must look like 0-4 or 0,3,7 (integers >= 0), got {text!r}.") from None
         if not rng or rng.start < 0:
             raise ValueError(f"--seeds range {part!r} is empty or negative; write LOW-HIGH with 0 <= LOW <= HIGH.")
-        seeds += [s for s in rng if s not in seeds]
+        if rng.stop - 1 > MAX_SEED:
+            raise ValueError(f"--seeds {part!r} goes past the largest seed, {MAX_SEED}.")
+        if len(seeds) + len(rng) > MAX_SWEEP:
+            raise ValueError(f"--seeds {text!r} asks for more than {MAX_SWEEP} runs; a sweep is one run "
+                             "per seed, so give a few seeds (e.g. 0-4).")
+        known = set(seeds)
+        seeds += [s for s in rng if s not in known]
     return seeds
 
 

@@ -82,3 +82,13 @@ def check_pair(owner: str, name: str, value, *, ordered=False, low: float | None
     if ordered and a > b:
         raise ValueError(f"{owner}.{name} must be (lo, hi) with lo <= hi, got {value!r}.")
     return a, b
+
+
+def check_seed(seed, name: str = "seed") -> int | None:
+    """``seed`` as an int, or None: a non-negative integer (numpy integers too), not a bool,
+    a float or a negative number (numpy's generators take any integer >= 0)."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0 (e.g. reset(seed=0)), got {seed!r}.")
+    return int(seed)

@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import accel
+from ._math import sin_cos
 from .config import FormationConfig
 from .dynamics import robot_model
 from .episodes import (
@@ -57,7 +58,7 @@ from .observation import (
 )
 from .plan import SenseRecord, StepPlan, StepResult
 from .sensing import neighbour_indices, numpy_sense
-from .validation import check_int
+from .validation import check_int, check_seed
 
 _F64 = np.dtype(np.float64)
 
@@ -81,7 +82,7 @@ class FormationWorld:
         B = check_int("FormationWorld", "batch_size", batch_size, low=1)
         self.config, self.batch_size = config, B
         self.n_agents = N = config.n_agents
-        self.rng = np.random.default_rng(seed)
+        self.rng = np.random.default_rng(check_seed(seed))
         self.model = robot_model(config.dynamics)
         self.layout = lay = ObservationLayout.from_config(config)
         self.obs_dim, self.state_dim = lay.size, 6 * N + 5
@@ -180,14 +181,18 @@ class FormationWorld:
         self.plan.update(self)
         self._cache = self._ready_obs = None
 
-    def reset(self, env_ids=None, options: dict | None = None) -> None:
+    def reset(self, env_ids=None, options: dict | None = None, seed: int | None = None) -> None:
         """Start new episodes for ``env_ids`` (default: all); ``options`` for those episodes.
 
-        See :mod:`~formation_env.core.episodes` for the options. Everything is validated
-        and drawn before the state changes: a reset that raises leaves the world as it was.
+        See :mod:`~formation_env.core.episodes` for the options. ``seed`` (an int >= 0)
+        restarts the world's generator before the draws. Everything is validated and
+        drawn before the state changes: a reset that raises leaves the world, its
+        generator included, as it was.
         """
+        seed = check_seed(seed)
         ids = self._env_ids(env_ids)
         opts = parse_options(options, self.config)
+        rng = self.rng if seed is None else np.random.default_rng(seed)
         cfg, B, N = self.config, self.batch_size, self.n_agents
         full = len(ids) == B
         if "trajectory" in opts:
@@ -209,13 +214,14 @@ class FormationWorld:
         poses = np.empty((len(ids), N, 3))
         fail = np.full((len(ids), N), NEVER, np.int64)
         for k in range(len(ids)):
-            poses[k] = opts["initial_poses"] if "initial_poses" in opts else sample_poses(self.rng, cfg)
+            poses[k] = opts["initial_poses"] if "initial_poses" in opts else sample_poses(rng, cfg)
             if cfg.random_obstacles:
-                place_random_obstacles(self.rng, cfg, goal, parts[k], mask[k], appear[k], cap)
-            failure = opts["failure"] if "failure" in opts else sample_failure(self.rng, cfg)
+                place_random_obstacles(rng, cfg, goal, parts[k], mask[k], appear[k], cap)
+            failure = opts["failure"] if "failure" in opts else sample_failure(rng, cfg)
             if failure is not None:
                 fail[k, failure[0]] = failure[1]
         # Commit: nothing above changed the world.
+        self.rng = rng
         if goal is not self._goal:
             self._goal, self.trajectory = goal, traj
         if full:
@@ -423,11 +429,11 @@ class FormationWorld:
         cfg = self.config
         B = self.batch_size
         per = np.concatenate(
-            [self.pose[..., :2], np.cos(self.pose[..., 2:3]), np.sin(self.pose[..., 2:3]), self.command], -1
+            [self.pose[..., :2], *sin_cos(self.pose[..., 2:3])[::-1], self.command], -1
         ).reshape(B, -1)
         th = np.zeros((B, 2))
         if cfg.theta_ref is not None:
-            th[:] = (np.cos(cfg.theta_ref), np.sin(cfg.theta_ref))
+            th[:] = sin_cos(cfg.theta_ref)[::-1]
         extra = np.concatenate([self.goal(), th, self.time()[:, None]], -1)
         return np.concatenate([per, extra], -1).astype(np.float32)
 

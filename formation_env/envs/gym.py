@@ -7,6 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..core import FormationConfig
+from ..core.validation import check_seed
 from ._common import RenderMixin, check_action_array, make_single_world
 
 
@@ -64,10 +65,9 @@ class FormationGymEnv(RenderMixin, gymnasium.Env):
         self._done = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        seed = check_seed(seed)
+        self.world.reset(options=options, seed=seed)  # (raises before anything changes)
         super().reset(seed=seed)
-        if seed is not None:
-            self.world.rng = np.random.default_rng(seed)
-        self.world.reset(options=options)
         self._done = False
         self._reset_renderer()
         return self.world.observe()[0].reshape(-1), {}

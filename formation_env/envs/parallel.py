@@ -166,10 +166,8 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
 
     # ---------------------------------------------------------------- API
     def reset(self, seed: int | None = None, options: dict | None = None):
-        if seed is not None:
-            self.world.rng = np.random.default_rng(seed)
         self.agents = []  # a reset that raises leaves no live episode (the world is unchanged)
-        self.world.reset(options=options)
+        self.world.reset(options=options, seed=seed)
         self.agents = list(self.possible_agents)
         obs = self.world.observe()[0]
         self._last_obs = obs
