@@ -17,7 +17,7 @@ Rows (``group``):
 
 * ``single``: the PettingZoo ``ParallelEnv.step()`` of one env, N = 6, the
   paper's obstacle-tracking variant (Π obstacle, observations, rewards,
-  infos), against MPE2's ``simple_formation_v1`` and ``simple_spread_v3``
+  infos), against MPE2's newest ``simple_formation`` and ``simple_spread``
   parallel envs at N = 6 (continuous actions), their repeats taken in turn
   (:func:`measure_interleaved`: round after round, one repeat of each), so that a change
   of the host's speed during the run affects all three alike;
@@ -43,11 +43,12 @@ Rows (``group``):
   that step, and one ``rgb_array`` frame of 1000 robots (``--swarm-only`` runs just these);
 * ``variants``: the ``ParallelEnv.step()`` of every registered variant (its own N,
   obstacles, θ_ref, noise, dynamics), with its time relative to the fastest variant
-  and its agent-steps/s against MPE2's ``simple_formation_v1``, whose repeats are taken
+  and its agent-steps/s against MPE2's ``simple_formation``, whose repeats are taken
   in turn with the variant's (``--variants-only`` runs just this group).
 
 The peers are the optional ``compare`` extra (``pip install -e '.[compare]'``,
-which ``make bench`` does); a missing one prints ``not installed``.
+which ``make bench`` does); a missing one prints ``not installed``
+(``--peers-only`` then fails), and an installed MPE2 without the scenario module is an error.
 """
 
 from __future__ import annotations
@@ -181,8 +182,8 @@ def ours_single(repeats, budget):
 
 def single_rows(repeats, budget):
     """The ``single`` group: our ParallelEnv and MPE2's two, timed in turn (interleaved)."""
-    steppers = [ours_single_step()] + [mpe2_single_step(m) for m in ("simple_formation_v1",
-                                                                     "simple_spread_v3")]
+    steppers = [ours_single_step()] + [mpe2_single_step(m) for m in ("simple_formation",
+                                                                     "simple_spread")]
     live = [(name, fn) for name, fn in steppers if fn is not None]
     secs = dict(zip((name for name, _ in live),
                     measure_interleaved([fn for _, fn in live], repeats, budget)))
@@ -194,13 +195,13 @@ def variant_rows(repeats, budget):
     """One row per registered variant: its ParallelEnv step, cycling 8 random joint actions.
 
     With MPE2 installed, each variant's repeats are taken in turn with MPE2
-    ``simple_formation_v1``'s (:func:`measure_interleaved`), and its ratio is to that MPE2
+    ``simple_formation``'s (:func:`measure_interleaved`), and its ratio is to that MPE2
     time, measured in the same minutes (the host's speed changes between the rows of a run).
     """
     from formation_env.registration import make_config
     from formation_env.variants import VARIANTS
 
-    peer_name, peer = mpe2_single_step("simple_formation_v1")
+    peer_name, peer = mpe2_single_step("simple_formation")
     rows = []
     for name in sorted(VARIANTS):
         env = FormationParallelEnv(make_config(name))
@@ -236,28 +237,47 @@ def cycling_step(env, acts):
     return step
 
 
-def mpe2_single_step(module_name: str):
-    """(row name, step function) of an MPE2 parallel env at N = 6 (step None: not installed)."""
-    name = f"MPE2 {module_name}"
-    try:
-        import importlib
+def mpe2_module(base: str):
+    """MPE2's newest ``base_vK`` module (MPE2 bumps the suffix when a scenario changes:
+    ``simple_formation_v1`` in 1.1, ``_v2`` in 1.2). None when MPE2 is not installed; a
+    ``RuntimeError`` naming what is there when MPE2 is installed without such a module."""
+    import importlib
+    import importlib.util
+    import pkgutil
+    import re
 
-        mod = importlib.import_module(f"mpe2.{module_name}")
-    except ImportError:
-        return name, None
+    if importlib.util.find_spec("mpe2") is None:
+        return None
+    import mpe2
+
+    found = sorted(((int(m.group(1)), name) for _, name, _ in pkgutil.iter_modules(mpe2.__path__)
+                    if (m := re.fullmatch(rf"{re.escape(base)}_v(\d+)", name))), reverse=True)
+    if not found:
+        have = sorted(name for _, name, _ in pkgutil.iter_modules(mpe2.__path__))
+        raise RuntimeError(f"MPE2 {getattr(mpe2, '__version__', '?')} is installed but has no "
+                           f"{base}_v* module (it has {have}); update benchmarks/throughput.py.")
+    return importlib.import_module(f"mpe2.{found[0][1]}")
+
+
+def mpe2_single_step(base: str):
+    """(row name, step function) of an MPE2 parallel env at N = 6 (step None: not installed)."""
+    mod = mpe2_module(base)
+    if mod is None:
+        return f"MPE2 {base}", None
     env = mod.parallel_env(N=N_SINGLE, continuous_actions=True, max_cycles=10**9)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [{a: rng.uniform(0, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
             for _ in range(8)]
-    return name, cycling_step(env, acts)
+    return f"MPE2 {mod.__name__.split('.')[-1]}", cycling_step(env, acts)
 
 
-def mpe2_single(module_name: str, repeats, budget):
-    name, step = mpe2_single_step(module_name)
-    if step is None:
-        return missing("single", name, 1, N_SINGLE)
-    return row("single", name, 1, N_SINGLE, measure(step, repeats, budget))
+def vmas_rows(batches, repeats, budget):
+    """VMAS ``navigation`` and ``diff_drive`` at each batch size."""
+    rows = []
+    for B in batches:
+        rows += [vmas_batched(s, B, repeats, budget) for s in ("navigation", "diff_drive")]
+    return rows
 
 
 def vmas_batched(scenario: str, B: int, repeats, budget):
@@ -483,6 +503,9 @@ def main(argv=None):
     ap.add_argument("--variants-only", action="store_true",
                     help="only the per-variant ParallelEnv rows (each timed in turn with MPE2)")
     ap.add_argument("--swarm-only", action="store_true", help="only the swarm rows")
+    ap.add_argument("--peers-only", action="store_true",
+                    help="only the rows timed against MPE2 and VMAS (with --quick: CI's check that "
+                         "every peer is found)")
     args = ap.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 7)
     if repeats < 1:
@@ -501,13 +524,25 @@ def main(argv=None):
     if args.swarm_only:
         print_table(swarm_rows(repeats, budget))
         return
+    if args.peers_only:
+        rows = single_rows(repeats, budget)
+        rows.append(row("batched", f"formation-env FormationWorld (core, {path_name()})", batches[0],
+                        N_SINGLE, measure(world_stepper(paper_config(N_SINGLE), batches[0]),
+                                          repeats, budget)))
+        rows += vmas_rows(batches[:1], repeats, budget)
+        add_ratios(rows)
+        print_table(rows)
+        absent = [r["name"] for r in rows if r.get("ms_per_step") is None]
+        if absent:
+            raise SystemExit(f"peers not installed: {', '.join(absent)} (pip install -e '.[compare]')")
+        return
     rows = single_rows(repeats, budget)
     for B in batches:
         rows.append(row("batched", f"formation-env FormationWorld (core, {path_name()})", B,
                         N_SINGLE, measure(world_stepper(paper_config(N_SINGLE), B), repeats,
                                           budget)))
         rows.append(vecenv_batched(B, repeats, budget))
-        rows += [vmas_batched(s, B, repeats, budget) for s in ("navigation", "diff_drive")]
+        rows += vmas_rows([B], repeats, budget)
     rows.append(bare_kernel(1024, N_SINGLE, repeats, budget))
     rows += scaling_rows(scaling, repeats, budget)
     if numba_default:  # the numpy reference path of the same rows, for the record
