@@ -20,10 +20,10 @@ def make_vec_env(recipe, seed: int | None = None):
     env = FormationVecEnv(recipe.train_config(), recipe.n_envs,
                           base_policy=recipe.baseline_policy if recipe.residual else None,
                           seed=recipe.seed if seed is None else seed)
-    if recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)):
+    if recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)) or recipe.residual_cost:
         from .shaping import ResidualShaping
 
-        env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost)
+        env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost, recipe.residual_cost)
     env = VecMonitor(env)
     if recipe.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)

@@ -16,6 +16,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | baseline | keyword arguments of the paper's controller :class:`~baselines.PotentialFieldPolicy` (e.g. ``{shape_term: displacement, speed_mode: local}``, the swarm options): the residual's base policy in training, evaluation and the model's sidecar (so the benchmark rebuilds the same base), the reference the evaluations compare with and the behaviour-cloning teacher | {} (the paper's) |
 | residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
+| residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | critic | ``shared``: actor and critic read the robot's observation (IPPO); ``central``: the critic also reads the world's state and the robot's index (MAPPO, :mod:`training.mappo`; the saved policy acts from observations alone) | shared |
@@ -51,7 +52,7 @@ CRITICS = ("shared", "central")
 MAX_SEED = 2**32 - 1  # numpy's and SB3's set_random_seed limit
 # The metrics an evaluation reports (training.evaluate); best_metric and best_constraints name them.
 REPORTED = ("final_distance_error", "mean_distance_error", "final_orientation_error",
-            "final_tracking_error", "agent_collisions", "obstacle_collisions", "control_effort",
+            "final_tracking_error", "mean_tracking_error", "agent_collisions", "obstacle_collisions", "control_effort",
             "success", "return")
 # Keyword arguments the trainer sets itself, or that are recipe keys of their own.
 TOP_LEVEL = {"learning_rate": "learning_rate", "gamma": "gamma", "seed": "seed", "policy_kwargs": "net_arch / log_std_init",
@@ -171,6 +172,7 @@ class Recipe:
     baseline: dict = field(default_factory=dict)
     residual_scale: float = 1.0
     effort_cost: float | tuple[float, float] = 0.0
+    residual_cost: float = 0.0
     bc_steps: int = 0
     bc_epochs: int = 10
     bc_lr: float = 1e-3
@@ -220,13 +222,16 @@ class Recipe:
             if len(costs) != 2:
                 raise ValueError(f"recipe effort_cost must be a number or a pair [c_v, c_omega], got {costs!r}.")
             object.__setattr__(self, "effort_cost", tuple(costs))
-        for name, v in [("residual_scale", self.residual_scale)] + [
+        for name, v in [("residual_scale", self.residual_scale), ("residual_cost", self.residual_cost)] + [
                 ("effort_cost", c) for c in (costs if isinstance(costs, (list, tuple)) else [costs])]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost a pair "
                                  f"of them), got {v!r}.")
         if not self.residual_scale > 0:
             raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
+        if self.residual_cost and not self.residual:
+            raise ValueError("recipe residual_cost only applies to residual policies; set residual: true "
+                             "or remove residual_cost.")
         if self.residual_scale != 1.0 and not self.residual:
             raise ValueError("recipe residual_scale only applies to residual policies; set residual: true "
                              "or remove residual_scale.")

@@ -5,6 +5,7 @@
 | option | effect on a step |
 |---|---|
 | ``residual_scale`` s | the policy's action a ∈ [-1, 1] reaches the env as s · a, so a residual policy moves the baseline's normalised action by at most ± s |
+| ``residual_cost`` r | each robot's reward gets −r · ‖a‖² of the policy's own action a ∈ [-1, 1]² (before the scale): a residual pays for moving its base, so it moves it only where that earns more |
 | ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort``. A pair (c_v, c_ω) charges −(c_v · v² + c_ω · ω²) · Δt |
 
 The world's own effort term penalises the *normalised* action (ω / ω_max
@@ -24,8 +25,12 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 class ResidualShaping(VecEnvWrapper):
     """Scale the policy's action and/or charge the applied command's effort (see module docs)."""
 
-    def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0):
+    def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0, residual_cost: float = 0.0):
         super().__init__(venv)
+        if not (np.isfinite(residual_cost) and residual_cost >= 0):
+            raise ValueError(f"residual_cost must be a finite number >= 0, got {residual_cost!r}.")
+        self.residual_cost = float(residual_cost)
+        self._cost_of_action = None
         if not (np.isfinite(residual_scale) and residual_scale > 0):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}.")
         costs = np.broadcast_to(np.asarray(effort_cost, dtype=float), (2,)).copy() \
@@ -41,6 +46,8 @@ class ResidualShaping(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        if self.residual_cost:
+            self._cost_of_action = self.residual_cost * np.square(a).reshape(len(a), -1).sum(-1)
         self.venv.step_async(self.residual_scale * a)
 
     def step_wait(self):
@@ -49,4 +56,6 @@ class ResidualShaping(VecEnvWrapper):
             cmd = self.venv.world.command  # (B, N, 2) physical units
             cost = (np.square(cmd) @ self.effort_cost).reshape(-1) * self.decision_dt  # per robot row
             rewards = (rewards - cost).astype(np.float32)
+        if self.residual_cost:
+            rewards = (rewards - self._cost_of_action).astype(np.float32)
         return obs, rewards, dones, infos

@@ -188,6 +188,33 @@ def test_residual_scale_and_effort_cost_shape_the_training_env():
         assert np.all(r_shaped < r_plain)
 
 
+def test_residual_cost_charges_the_learned_action_before_its_scale():
+    from baselines import PotentialFieldPolicy
+    from formation_env.vector import FormationVecEnv
+    from training.shaping import ResidualShaping
+
+    over = {"substeps": 5, "max_cycles": 40}
+    base = {"base_policy": PotentialFieldPolicy}
+    plain = FormationVecEnv("Tracking", 1, seed=4, **base, **over)
+    shaped = ResidualShaping(FormationVecEnv("Tracking", 1, seed=4, **base, **over),
+                             residual_scale=0.5, residual_cost=0.3)
+    plain.reset(), shaped.reset()
+    a = np.random.default_rng(2).uniform(-1.5, 1.5, (6, 2)).astype(np.float32)
+    for _ in range(3):
+        plain.step_async(0.5 * np.clip(a, -1, 1))
+        _, r_plain, _, _ = plain.step_wait()
+        shaped.step_async(a)
+        _, r_shaped, _, _ = shaped.step_wait()
+        np.testing.assert_array_equal(plain.world.pose, shaped.venv.world.pose)
+        cost = 0.3 * (np.clip(a.astype(np.float64), -1, 1) ** 2).sum(-1)
+        np.testing.assert_allclose(r_shaped, r_plain - cost, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="residual_cost only applies to residual"):
+        Recipe(variant="Tracking", residual_cost=0.1)
+    with pytest.raises(ValueError, match="residual_cost must be a finite number >= 0"):
+        Recipe(variant="Tracking", residual=True, residual_cost=-1.0)
+    assert Recipe(variant="Tracking", residual=True, residual_cost=0.2).residual_cost == 0.2
+
+
 def test_effort_cost_pair_weighs_v_and_omega_separately():
     from baselines import PotentialFieldPolicy
     from formation_env.vector import FormationVecEnv
