@@ -14,7 +14,8 @@ COMPAT_TESTS := tests/core tests/baselines tests/hardening/test_validation.py \
                 tests/hardening/test_edge_cases.py tests/test_rendering.py \
                 tests/test_registration.py tests/test_conventions.py \
                 tests/integrations/test_agilerl.py
-# RLlib (which pins gymnasium 1.2.2), Ray, TorchRL and BenchMARL on the CPU torch.
+# RLlib (which pins gymnasium 1.2.2), Ray, TorchRL and BenchMARL on the CPU torch; the
+# throughput peers (MPE2, VMAS), timed once in a quick run so that a rename is caught.
 INTEG_VENV  ?= .venv-integrations
 INTEG_STAMP := $(INTEG_VENV)/.installed
 INTEG_TESTS := tests/integrations/test_ray_backend.py tests/integrations/test_ray_hook.py \
@@ -43,7 +44,7 @@ $(COMPAT_STAMP): pyproject.toml
 $(INTEG_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(INTEG_VENV)
 	$(INTEG_VENV)/bin/pip install --quiet torch==2.13.0
-	$(INTEG_VENV)/bin/pip install --quiet $(CPU_TORCH) -e ".[dev,train,rllib,torchrl,benchmarl]"
+	$(INTEG_VENV)/bin/pip install --quiet $(CPU_TORCH) -e ".[dev,train,rllib,torchrl,benchmarl,compare]"
 	touch $(INTEG_STAMP)
 
 install: $(STAMP)
@@ -86,6 +87,7 @@ test-compat: $(COMPAT_STAMP)
 
 test-integrations: $(INTEG_STAMP)
 	RAY_USAGE_STATS_ENABLED=0 $(INTEG_VENV)/bin/python -m pytest -q $(INTEG_TESTS)
+	$(INTEG_VENV)/bin/python benchmarks/throughput.py --quick --peers-only
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet -e ".[compare]"

@@ -111,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["list", "leaderboard", "add"])
     p.add_argument("run", nargs="?", default=None, help="add: the formation-train run directory")
     p.add_argument("--entry", default=None, help="add: the entry's name, e.g. residual_safe")
+    p.add_argument("--replace", action="store_true", help="add: overwrite a seed the zoo has already")
     p.add_argument("--model", choices=["best_model", "final_model"], default="best_model",
                    help="add: which model of the run (default: the one its evaluation selected)")
     p.add_argument("--variants", nargs="+", default=None,
@@ -169,7 +170,7 @@ def _zoo(args) -> int:
     if args.action == "add":
         if not args.run or not args.entry:
             raise ValueError("zoo add needs the run directory and --entry NAME.")
-        print(zoo.add(args.run, args.entry, model=args.model))
+        print(zoo.add(args.run, args.entry, model=args.model, replace=args.replace))
         return 0
     from .zoo.leaderboard import check_readme, leaderboard, markdown, save, write_readme
 

@@ -214,6 +214,9 @@ class BenchmarkResult:
         return write_all(self, out, render=render)
 
 
+MAX_SPLIT_EPISODES = 1_000_000  # the split episodes a run may reach (their seeds are derived one by one)
+
+
 def _check_int(name: str, value, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ValueError(f"{name} must be an integer >= {low}, got {value!r}.")
@@ -294,8 +297,12 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
 
     check_backend(backend, address)
     start = _check_int("start", start, 0)
+    if start + episodes > MAX_SPLIT_EPISODES:
+        raise ValueError(f"start + episodes = {start + episodes} goes past split episode {MAX_SPLIT_EPISODES} "
+                         "(each episode's seeds are derived one by one; the standard split is 0-49).")
     sets = sets_to_overrides(settings or {})
-    out_dir = check_out_dir(out) if out is not None else None
+    if out is not None:
+        check_out_dir(out, create=False)  # (created below, once everything else was checked)
     recorded = [recorded_settings(spec) for spec in policies]
     rows = plan_rows(list(policies), _unique_labels(policies), recorded, sets)
     labels = _unique_labels([r.label for r in rows], name_of=_safe_label)
@@ -331,6 +338,8 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
            "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
            "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
            "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol)}
+    # The output directory only now, once everything above was checked: a refused run creates none.
+    out_dir = check_out_dir(out) if out is not None else None
     journal = Journal(out_dir, run) if out_dir is not None else None
     done = journal.start(resume) if journal is not None else {}
     tasks = []

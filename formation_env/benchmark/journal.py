@@ -31,8 +31,11 @@ OUTPUT_FILES = ("summary.md", "summary.csv", "episodes.json")
 OUTPUT_DIRS = {"journal": "*.json", "trajectories": "episode_*.npz", "gifs": "*.gif", "plots": "*.png"}
 
 
-def check_out_dir(out) -> Path:
-    """``out`` as a Path of a directory that exists (created) and is writable; ValueError otherwise."""
+def check_out_dir(out, create: bool = True) -> Path:
+    """``out`` as a Path of a directory that exists (created) and is writable; ValueError otherwise.
+
+    ``create=False`` checks only what can be checked without creating it (a path, not a file).
+    """
     if isinstance(out, bytes):
         out = out.decode()
     if not isinstance(out, (str, Path)):
@@ -42,6 +45,8 @@ def check_out_dir(out) -> Path:
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise ValueError(f"out {str(path)!r} is a file, not a directory; pass a directory for the results.")
+    if not create:
+        return path
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

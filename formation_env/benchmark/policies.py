@@ -209,7 +209,12 @@ def _load_callable(spec: str, config: FormationConfig):
         obj = getattr(obj, part)
     if not callable(obj):
         raise ValueError(f"Policy {spec!r}: {attr!r} is not callable.")
-    return _check_policy(obj(config), spec)
+    try:
+        made = obj(config)
+    except TypeError as exc:  # not a factory of one config argument (e.g. os:getcwd)
+        raise ValueError(f"Policy {spec!r}: calling {attr}(config) failed ({exc}); a policy spec names "
+                         "a class or factory that takes the env's FormationConfig.") from None
+    return _check_policy(made, spec)
 
 
 

@@ -327,12 +327,36 @@ def load_sb3_model(path: str | Path, config: FormationConfig, trust_pickle: bool
         if trust_pickle:
             import stable_baselines3 as sb3
 
-            model = getattr(sb3, algorithm).load(path, device="cpu")
+            model = _full_load(getattr(sb3, algorithm), path)
         else:
             model = _safe_load(path, algorithm, config, data, side)
         _MODEL_CACHE.clear()  # keep one model per worker
         _MODEL_CACHE[key] = model
     return _MODEL_CACHE[key], side
+
+
+def _full_load(cls, path: str):
+    """SB3's full load (it unpickles), also of a zip saved without the optimizer state (the
+    zoo's): SB3's own ``load`` insists on ``policy.optimizer.pth``, inference needs only the
+    weights."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    try:
+        data, params, variables = load_from_zip_file(path, device="cpu")
+    except Exception as exc:  # a broken pickle is the file's fault: a one-line error
+        raise ValueError(f"{path}: SB3 could not unpickle it ({type(exc).__name__}: {exc}).") from exc
+    if data is None or "policy" not in params:
+        raise ValueError(f"{path}: not an SB3 model (no data or no policy weights in it).")
+    if "policy.optimizer" in params:
+        return cls.load(path, device="cpu")
+    model = cls(policy=data["policy_class"], env=None, device="cpu", _init_setup_model=False)
+    model.__dict__.update(data)
+    model._setup_model()
+    model.policy.load_state_dict(params["policy"])
+    for name, value in (variables or {}).items():  # e.g. SAC's log_ent_coef
+        if hasattr(model, name):
+            getattr(model, name).data.copy_(value.data)
+    return model
 
 
 # ----------------------------------------------------------------- the policy

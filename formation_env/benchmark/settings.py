@@ -63,6 +63,9 @@ def sets_to_overrides(pairs) -> dict:
         if not isinstance(key, str) or not key:
             raise ValueError(f"A setting's key must be a non-empty string, got {key!r}.")
         head, _, sub = key.partition(".")
+        if head == "name":
+            raise ValueError("--set name=...: a config's name is its variant's and cannot be set; "
+                             "register a variant of your own (register_variant) for another name.")
         if sub:
             nested = out.setdefault(head, {})
             if not isinstance(nested, dict):

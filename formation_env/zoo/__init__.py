@@ -144,50 +144,155 @@ def label(spec: str) -> str:
     return ".".join(parts[1:])
 
 
-def add(run_dir, entry: str, model: str = "best_model", seed: str | None = None, dest=None) -> Path:
+def _read_json(path: Path, what: str = "object"):
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot be read ({exc}).") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}).") from None
+    if what == "object" and not isinstance(value, dict):
+        raise ValueError(f"{path}: must hold a JSON object {{...}}, got {type(value).__name__}.")
+    return value
+
+
+def _read_run(run: Path, model: str) -> dict:
+    """Everything ``add`` copies, read and checked before anything is written (ValueError naming the file)."""
+    import yaml
+
+    from ..variants import VARIANTS
+
+    src = run / f"{model}.zip"
+    for p in (src, src.with_suffix(".json"), run / "config.yaml"):
+        if not p.is_file():
+            raise ValueError(f"{str(run)!r} is not a finished formation-train run: {p.name} is missing.")
+    try:
+        with zipfile.ZipFile(src) as z:
+            bad = z.testzip()
+            names = set(z.namelist())
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"{src}: not a readable zip ({exc}); copy the run again.") from None
+    if bad is not None:
+        raise ValueError(f"{src}: member {bad} is corrupt; copy the run again.")
+    if "policy.pth" not in names:
+        raise ValueError(f"{src}: has no policy.pth (not an SB3 model).")
+    side = _read_json(src.with_suffix(".json"))
+    settings = side.get("settings")
+    if not isinstance(settings, dict) or not settings.get("variant"):
+        raise ValueError(f"{src.with_suffix('.json')}: records no settings.variant; retrain with this version "
+                         "of formation-train so the zoo knows the settings the model was made at.")
+    variant = settings["variant"]
+    if not isinstance(variant, str) or variant not in VARIANTS:
+        raise ValueError(f"{src.with_suffix('.json')}: settings.variant {variant!r} is not a registered "
+                         f"variant (one of {list(VARIANTS)}).")
+    if not isinstance(settings.get("overrides", {}), dict):
+        raise ValueError(f"{src.with_suffix('.json')}: settings.overrides must be an object.")
+    try:
+        recipe = yaml.safe_load((run / "config.yaml").read_text())
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        at = f" (line {where.line + 1})" if where is not None else ""
+        raise ValueError(f"{run / 'config.yaml'}: not valid YAML{at}.") from None
+    if not isinstance(recipe, dict):
+        raise ValueError(f"{run / 'config.yaml'}: must be a YAML mapping of recipe keys.")
+    seed = recipe.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise ValueError(f"{run / 'config.yaml'}: seed must be an integer in [0, 2**32), got {seed!r}.")
+    evals = []
+    path = run / "evaluations.jsonl"
+    if path.is_file():
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                e = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path} line {n}: not valid JSON ({exc.msg}).") from None
+            if not isinstance(e, dict) or "timesteps" not in e or not isinstance(e.get("eval"), dict):
+                raise ValueError(f"{path} line {n}: an evaluation needs 'timesteps' and an 'eval' object.")
+            evals.append(e)
+    best = _read_json(run / "best.json") if (run / "best.json").is_file() else None
+    return {"src": src, "side": side, "variant": variant, "overrides": settings.get("overrides", {}),
+            "recipe": recipe, "seed": seed, "evals": evals, "best": best}
+
+
+def add(run_dir, entry: str, model: str = "best_model", seed: str | None = None, dest=None,
+        replace: bool = False) -> Path:
     """Copy a finished ``formation-train`` run into the zoo; returns the seed folder.
 
     ``model`` is ``best_model`` (what the run's evaluation selected) or
     ``final_model``; ``seed`` defaults to ``seed<recipe seed>``. The zip is
     written without the optimizer state (inference needs only the weights).
+
+    All or nothing: every file of the run is read and checked, and the model is
+    loaded for its variant as the benchmark will, before the seed folder appears;
+    it is written into a staging folder beside it and renamed into place, so a
+    failure (a corrupt file, a full disk) leaves the zoo as it was. An existing
+    seed is refused unless ``replace``. Nothing is written outside the zoo root.
     """
     run = Path(run_dir)
-    src = run / f"{model}.zip"
-    for p in (src, src.with_suffix(".json"), run / "config.yaml"):
-        if not p.is_file():
-            raise ValueError(f"{str(run)!r} is not a finished formation-train run: {p.name} is missing.")
-    if not _NAME.match(entry):
+    if model not in ("best_model", "final_model"):
+        raise ValueError(f"model must be 'best_model' or 'final_model', got {model!r}.")
+    if not isinstance(entry, str) or not _NAME.match(entry):
         raise ValueError(f"entry name {entry!r} may use letters, digits and '_.+-' only.")
-    side = json.loads(src.with_suffix(".json").read_text())
-    variant = (side.get("settings") or {}).get("variant")
-    if not variant:
-        raise ValueError(f"{src.with_suffix('.json')} records no settings; retrain with this version of "
-                         "formation-train so the zoo knows the settings the model was made at.")
-    import yaml
+    got = _read_run(run, model)
+    seed = seed or f"seed{got['seed']}"
+    if not isinstance(seed, str) or not _NAME.match(seed):
+        raise ValueError(f"seed folder name {seed!r} may use letters, digits and '_.+-' only.")
+    base = (Path(dest) if dest is not None else root()).resolve()
+    out = base / got["variant"] / entry / seed
+    if out.resolve().parent.parent.parent != base:  # (the names above cannot leave it; belt and braces)
+        raise ValueError(f"{out} is outside the zoo {base}.")
+    if out.exists() and not replace:
+        raise ValueError(f"zoo:{got['variant']}/{entry}/{seed} exists already in {base}; pass --replace "
+                         "(replace=True) to overwrite it.")
+    import tempfile
 
-    recipe = yaml.safe_load((run / "config.yaml").read_text())
-    seed = seed or f"seed{recipe.get('seed', 0)}"
-    out = (Path(dest) if dest is not None else root()) / variant / entry / seed
-    out.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(out / "model.zip", "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if item.filename != "policy.optimizer.pth":
-                zout.writestr(item, zin.read(item.filename))
-    (out / "model.json").write_text(json.dumps(side, indent=2) + "\n")
-    shutil.copyfile(run / "config.yaml", out / "recipe.yaml")
-    if (run / "versions.json").is_file():
-        shutil.copyfile(run / "versions.json", out / "versions.json")
-    evals = []
-    if (run / "evaluations.jsonl").is_file():
-        evals = [json.loads(line) for line in (run / "evaluations.jsonl").read_text().splitlines() if line.strip()]
-    best = json.loads((run / "best.json").read_text()) if (run / "best.json").is_file() else None
-    info = {"model": model, "run": run.name, **(side.get("training") or {}),
-            "total_timesteps": recipe.get("total_timesteps"), "best": best,
-            "final_wall_time_s": (evals[-1].get("wall_time_s") if evals else None),
-            "evaluations": [{"timesteps": e["timesteps"], "wall_time_s": e.get("wall_time_s"),
-                             "eval": e["eval"], "admissible": e.get("admissible")} for e in evals]}
-    (out / "training.json").write_text(json.dumps(info, indent=1, allow_nan=True) + "\n")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{seed}.staging-", dir=out.parent))
+    try:
+        with zipfile.ZipFile(got["src"]) as zin, \
+                zipfile.ZipFile(stage / "model.zip", "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                if item.filename != "policy.optimizer.pth":
+                    zout.writestr(item, zin.read(item.filename))
+        side = got["side"]
+        (stage / "model.json").write_text(json.dumps(side, indent=2) + "\n")
+        shutil.copyfile(run / "config.yaml", stage / "recipe.yaml")
+        if (run / "versions.json").is_file():
+            shutil.copyfile(run / "versions.json", stage / "versions.json")
+        evals, recipe = got["evals"], got["recipe"]
+        info = {"model": model, "run": run.name, **(side.get("training") or {}),
+                "total_timesteps": recipe.get("total_timesteps"), "best": got["best"],
+                "final_wall_time_s": (evals[-1].get("wall_time_s") if evals else None),
+                "evaluations": [{"timesteps": e["timesteps"], "wall_time_s": e.get("wall_time_s"),
+                                 "eval": e["eval"], "admissible": e.get("admissible")} for e in evals]}
+        (stage / "training.json").write_text(json.dumps(info, indent=1, allow_nan=True) + "\n")
+        _check_loads(stage / "model.zip", got["src"], got["variant"], got["overrides"])
+        old = None
+        if out.exists():  # replace: the old seed steps aside, the new one takes its name
+            old = out.with_name(f".{seed}.replaced-{os.getpid()}")
+            os.replace(out, old)
+        os.replace(stage, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
     return out
+
+
+def _check_loads(path: Path, src: Path, variant: str, overrides: dict) -> None:
+    """The staged model as the benchmark loads it (weights only), for its variant at its settings."""
+    from ..benchmark.policies import load_sb3_policy
+    from ..variants import make_config
+
+    try:
+        config = make_config(variant, **overrides)
+        load_sb3_policy(path, config, trust_pickle=False)
+    except ValueError as exc:
+        raise ValueError(f"{src}: the model does not load for {variant} as the benchmark loads it: "
+                         f"{exc}") from None
 
 
 __all__ = ["Entry", "add", "entries", "expand", "find", "label", "load", "model_path", "root"]
