@@ -18,6 +18,7 @@ With ``out``, every finished episode is journalled as it completes
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import math
@@ -36,7 +37,7 @@ from ..registration import make_config, variant_name
 from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
 from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult, run_episode
-from .journal import Journal, check_out_dir, inside
+from .journal import Journal, OutLock, check_out_dir, config_digest, inside
 from .policies import expand_spec, load_policy, model_file, policy_label, recorded_settings
 from .report import markdown_report, save_trajectory, write_all
 from .settings import (
@@ -224,7 +225,8 @@ def _check_int(name: str, value, low: int) -> int:
 
 
 def _spec_identity(spec, label: str) -> dict:
-    """What a policy is, for the journal: the spec, and its model file's (and sidecar's) sha256."""
+    """What a policy is, for the journal: the spec, and the sha256 of its model file and sidecar
+    (or of every file of a plug-in's folder)."""
     if not isinstance(spec, str):
         return {"label": label, "object": type(spec).__qualname__}
     out = {"label": label, "spec": spec}
@@ -234,8 +236,12 @@ def _spec_identity(spec, label: str) -> dict:
         with open(path, "rb") as fh:
             out["sha256"] = hashlib.file_digest(fh, "sha256").hexdigest()
         side = path.with_suffix(".json")
-        if path.suffix == ".zip" and side.is_file():
+        if side.is_file() and side != path:  # a zip's sidecar, BenchMARL's actor.json beside actor.pt
             out["sidecar_sha256"] = hashlib.sha256(side.read_bytes()).hexdigest()
+    elif ":" in spec and Path(spec.partition(":")[2]).is_dir():  # a plug-in's folder (benchmarl:, rllib:)
+        folder = Path(spec.partition(":")[2])
+        out["files_sha256"] = {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+                               for p in sorted(folder.rglob("*")) if p.is_file()}
     return out
 
 
@@ -337,61 +343,63 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                                             zip(policies, _unique_labels(policies))],
            "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
            "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
-           "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol)}
+           "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
+           "configs": {f"{lab}/{v}": config_digest(make_config(v, **o)) for (lab, v), o in overrides.items()}}
     # The output directory only now, once everything above was checked: a refused run creates none.
     out_dir = check_out_dir(out) if out is not None else None
-    journal = Journal(out_dir, run) if out_dir is not None else None
-    done = journal.start(resume) if journal is not None else {}
-    tasks = []
-    for row in rows:
-        for v in names:
-            split = make_split(v, start + episodes)
-            for k in range(start, start + episodes):
-                traj = None
-                if out_dir is not None:
-                    traj = str(inside(out_dir, out_dir / "trajectories" / row.label / v / f"episode_{k:04d}.npz"))
-                tasks.append(Task(row.spec, row.label, v, overrides[(row.label, v)], k, int(split.seeds[k]),
-                                  int(split.policy_seeds[k]), float(shape_tol), float(orientation_tol),
-                                  traj, keep_trajectories, bool(trust_pickle)))
+    with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext():  # one run per folder
+        journal = Journal(out_dir, run) if out_dir is not None else None
+        done = journal.start(resume) if journal is not None else {}
+        tasks = []
+        for row in rows:
+            for v in names:
+                split = make_split(v, start + episodes)
+                for k in range(start, start + episodes):
+                    traj = None
+                    if out_dir is not None:
+                        traj = str(inside(out_dir, out_dir / "trajectories" / row.label / v / f"episode_{k:04d}.npz"))
+                    tasks.append(Task(row.spec, row.label, v, overrides[(row.label, v)], k, int(split.seeds[k]),
+                                      int(split.policy_seeds[k]), float(shape_tol), float(orientation_tol),
+                                      traj, keep_trajectories, bool(trust_pickle)))
 
-    def finished(t: Task):
-        e = done.get((t.label, t.variant, t.index))
-        ok = e is not None and e.seed == t.seed and (t.traj_path is None or os.path.isfile(t.traj_path))
-        return e if ok and not t.keep_trajectory else None
+        def finished(t: Task):
+            e = done.get((t.label, t.variant, t.index))
+            ok = e is not None and e.seed == t.seed and (t.traj_path is None or os.path.isfile(t.traj_path))
+            return e if ok and not t.keep_trajectory else None
 
-    results = {i: finished(t) for i, t in enumerate(tasks)}
-    pending = [i for i, r in results.items() if r is None]
-    record = journal.record if journal is not None else None
-    try:
-        todo = [tasks[i] for i in pending]
-        if backend == "ray":
-            from .ray_backend import run_tasks_ray
+        results = {i: finished(t) for i, t in enumerate(tasks)}
+        pending = [i for i, r in results.items() if r is None]
+        record = journal.record if journal is not None else None
+        try:
+            todo = [tasks[i] for i in pending]
+            if backend == "ray":
+                from .ray_backend import run_tasks_ray
 
-            fresh = run_tasks_ray(todo, run_task, workers, address, _progress(len(todo), progress),
-                                  on_result=record)
-        else:
-            fresh = run_tasks(todo, workers, progress, mp_context, on_result=record)
-    except BenchmarkInterrupted as exc:
-        n_done = len(tasks) - len(pending) + exc.done
-        where = f"; they are journalled in {str(out_dir)!r}: run the same command with --resume to finish" \
-            if out_dir is not None else " (pass out=... to keep finished episodes)"
-        raise BenchmarkInterrupted(f"Interrupted: {n_done} of {len(tasks)} episodes finished{where}.",
-                                   n_done, len(tasks)) from None
-    for i, r in zip(pending, fresh):
-        results[i] = r
-    settings = {
-        "package_versions": package_versions(),
-        "episodes": int(episodes), "start": start, "horizon": horizon, "set": sets,
-        "max_cycles": max_cycles, "rows": infos,
-        "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
-        "version": VERSION, "policy_specs": [s if isinstance(s, str) else repr(s) for s in policies],
-        "workers": int(workers), "backend": backend,
-    }
-    result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
-                             settings)
-    if out_dir is not None:
-        result.save(out_dir, render=render)
-    return result
+                fresh = run_tasks_ray(todo, run_task, workers, address, _progress(len(todo), progress),
+                                      on_result=record)
+            else:
+                fresh = run_tasks(todo, workers, progress, mp_context, on_result=record)
+        except BenchmarkInterrupted as exc:
+            n_done = len(tasks) - len(pending) + exc.done
+            where = f"; they are journalled in {str(out_dir)!r}: run the same command with --resume to finish" \
+                if out_dir is not None else " (pass out=... to keep finished episodes)"
+            raise BenchmarkInterrupted(f"Interrupted: {n_done} of {len(tasks)} episodes finished{where}.",
+                                       n_done, len(tasks)) from None
+        for i, r in zip(pending, fresh):
+            results[i] = r
+        settings = {
+            "package_versions": package_versions(),
+            "episodes": int(episodes), "start": start, "horizon": horizon, "set": sets,
+            "max_cycles": max_cycles, "rows": infos,
+            "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
+            "version": VERSION, "policy_specs": [s if isinstance(s, str) else repr(s) for s in policies],
+            "workers": int(workers), "backend": backend,
+        }
+        result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
+                                 settings)
+        if out_dir is not None:
+            result.save(out_dir, render=render)
+        return result
 
 
 def _safe_label(text: str) -> str:

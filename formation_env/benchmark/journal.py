@@ -17,18 +17,26 @@ gives exactly the numbers of an uninterrupted one.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
+import os
+import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from .._atomic import atomic_write_text, remove_stray_temporaries
-from .episode import EpisodeResult
+from .episode import METRICS, EpisodeResult
 
-# Files and folders a benchmark writes under ``out`` (a fresh run removes the previous run's).
+# Files and folders a benchmark writes under ``out`` (a fresh run removes the previous run's, by
+# the names it gives them: a file of the user's own in plots/ or gifs/ stays).
 OUTPUT_FILES = ("summary.md", "summary.csv", "episodes.json")
 OUTPUT_DIRS = {"journal": "*.json", "trajectories": "episode_*.npz", "gifs": "*.gif", "plots": "*.png"}
+_OURS = {"plots": re.compile(rf"^(curves_[A-Za-z0-9_]+|{'|'.join(METRICS)})\.png$"),
+         "gifs": re.compile(r"^.+_[A-Za-z0-9_]+_\d+\.gif$")}
+LOCK = ".benchmark.lock"
 
 
 def check_out_dir(out, create: bool = True) -> Path:
@@ -77,8 +85,9 @@ def clear_outputs(out: Path) -> None:
         d = out / folder
         if not d.is_dir():
             continue
+        ours = _OURS.get(folder)
         for p in d.rglob(pattern):
-            if p.is_file():
+            if p.is_file() and (ours is None or ours.match(p.name)):
                 p.unlink()
         remove_stray_temporaries(d)
         for sub in sorted((q for q in d.rglob("*") if q.is_dir()), key=lambda q: -len(q.parts)):
@@ -144,8 +153,82 @@ class Journal:
                 e = episode_from_json(p.read_text())
             except (ValueError, KeyError, TypeError):
                 continue  # not ours or unreadable: the episode runs again
+            if any(m not in e.metrics for m in METRICS):
+                continue  # an older version's entry, without a metric of today's: it runs again
             done[(e.policy, e.variant, e.index)] = e
         return done
 
     def record(self, e: EpisodeResult) -> None:
         atomic_write_text(self.entry_path(e.policy, e.variant, e.index), episode_to_json(e))
+
+
+def config_digest(config) -> str:
+    """sha256 of everything a config holds (fields, formation coordinates, obstacles, rewards):
+    the journal pins each variant's full definition, not only its name."""
+    def walk(x):
+        if dataclasses.is_dataclass(x) and not isinstance(x, type):
+            return [type(x).__name__, {f.name: walk(getattr(x, f.name)) for f in dataclasses.fields(x)}]
+        if isinstance(x, np.ndarray):
+            return ["ndarray", str(x.dtype), list(x.shape), hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest()]
+        if isinstance(x, dict):
+            return {str(k): walk(v) for k, v in sorted(x.items(), key=lambda kv: str(kv[0]))}
+        if isinstance(x, (list, tuple)):
+            return [walk(v) for v in x]
+        if x is None or isinstance(x, (bool, int, float, str)):
+            return repr(x)
+        if isinstance(x, np.generic):
+            return repr(x.item())
+        state = getattr(x, "_values", None) or getattr(x, "__dict__", None)  # RewardWeights, plain objects
+        return [type(x).__qualname__, walk(dict(state)) if state is not None else repr(x)]
+    return hashlib.sha256(json.dumps(walk(config), sort_keys=True).encode()).hexdigest()
+
+
+class OutLock:
+    """``out/.benchmark.lock``: one benchmark writes into a folder at a time.
+
+    Taken with O_EXCL; a lock whose process is gone (a killed run) is taken over.
+    """
+
+    def __init__(self, out: Path):
+        self.path = Path(out) / LOCK
+        self.held = False
+
+    def __enter__(self):
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                pid = _lock_owner(self.path)
+                if pid is not None and pid != os.getpid() and _alive(pid):
+                    raise ValueError(f"Another benchmark (process {pid}) is writing into {str(self.path.parent)!r}; "
+                                     "wait for it or choose another --out.") from None
+                self.path.unlink(missing_ok=True)  # a stale lock of a run that died
+                continue
+            with os.fdopen(fd, "w") as fh:
+                fh.write(str(os.getpid()))
+            self.held = True
+            return self
+        raise ValueError(f"Could not lock {str(self.path)!r}; remove it if no benchmark runs there.")
+
+    def __exit__(self, *exc):
+        if self.held:
+            self.path.unlink(missing_ok=True)
+            self.held = False
+        return False
+
+
+def _lock_owner(path: Path) -> int | None:
+    try:
+        return int(path.read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

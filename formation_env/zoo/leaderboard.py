@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import atomic_write_text
 from . import Entry, entries
 
 METRICS = ("success", "final_distance_error", "final_tracking_error", "agent_collisions",
@@ -185,13 +186,25 @@ def _last(training: dict, key: str):
 
 
 def _readme_block(path: Path) -> tuple[str, str, str]:
-    """The README's text before, between and after the leaderboard markers (``ValueError`` if absent)."""
+    """The README's text before, between and after the leaderboard markers (``ValueError`` if absent).
+
+    A marker counts only on a line of its own (a sentence that quotes one is text), once
+    each, the start before the end.
+    """
     text = path.read_text()
-    if START_MARK not in text or END_MARK not in text:
-        raise ValueError(f"{path} has no {START_MARK} … {END_MARK} markers to write the leaderboard between.")
-    head, rest = text.split(START_MARK, 1)
-    old, tail = rest.split(END_MARK, 1)
-    return head, old, tail
+    lines = text.splitlines(keepends=True)
+    at = {m: [k for k, line in enumerate(lines) if line.strip() == m] for m in (START_MARK, END_MARK)}
+    if not at[START_MARK] or not at[END_MARK]:
+        raise ValueError(f"{path} has no {START_MARK} … {END_MARK} markers (each on a line of its own) to "
+                         "write the leaderboard between.")
+    if len(at[START_MARK]) > 1 or len(at[END_MARK]) > 1:
+        raise ValueError(f"{path} has the leaderboard markers more than once (lines "
+                         f"{[k + 1 for k in at[START_MARK] + at[END_MARK]]}); keep one pair.")
+    i, j = at[START_MARK][0], at[END_MARK][0]
+    if j < i:
+        raise ValueError(f"{path}: the leaderboard's end marker (line {j + 1}) comes before its start marker "
+                         f"(line {i + 1}); put {START_MARK} first.")
+    return "".join(lines[:i]), "".join(lines[i + 1:j]), "".join(lines[j + 1:])
 
 
 def check_readme(readme, variants=None) -> None:
@@ -211,7 +224,7 @@ def write_readme(readme, table: str, variants=None) -> None:
     head, old, tail = _readme_block(path)
     if variants is not None:
         table = merge_tables(old, table, variants)
-    path.write_text(f"{head}{START_MARK}\n{table}{END_MARK}{tail}")
+    atomic_write_text(path, f"{head}{START_MARK}\n{table}{END_MARK}\n{tail}")  # all or nothing
 
 
 def _names(variants) -> list[str]:

@@ -140,3 +140,45 @@ def test_trust_pickle_loads_a_zoo_model_without_its_optimizer_state(run, tmp_pat
     w = FormationWorld(cfg, 2, seed=0)
     w.reset()
     assert (full.act_batch(w.observe()) == safe.act_batch(w.observe())).all()
+
+
+# ------------------------------------------------------------------ the README's leaderboard block
+from formation_env.zoo.leaderboard import END_MARK, START_MARK, write_readme  # noqa: E402
+
+
+def test_markers_in_the_wrong_order_are_named(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"a\n{END_MARK}\nold\n{START_MARK}\nb\n")
+    with pytest.raises(ValueError, match="end marker .line 2. comes before its start marker .line 4."):
+        write_readme(readme, "| t |\n")
+    assert readme.read_text() == f"a\n{END_MARK}\nold\n{START_MARK}\nb\n"
+
+
+def test_markers_quoted_in_a_sentence_are_text(tmp_path):
+    readme = tmp_path / "README.md"
+    body = (f"The table sits between `{START_MARK}` and `{END_MARK}`.\n"
+            f"{START_MARK}\nold\n{END_MARK}\nend\n")
+    readme.write_text(body)
+    write_readme(readme, "| new |\n")
+    assert readme.read_text() == (f"The table sits between `{START_MARK}` and `{END_MARK}`.\n"
+                                  f"{START_MARK}\n| new |\n{END_MARK}\nend\n")
+
+
+def test_a_readme_write_that_fails_leaves_the_readme_whole(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    readme = tmp_path / "README.md"
+    text = f"intro\n{START_MARK}\nold\n{END_MARK}\n" + "rest of a long README\n" * 1000
+    readme.write_text(text)
+    real = Path.write_text
+
+    def half_then_full_disk(self, data, *a, **k):
+        real(self, data[: len(data) // 2], *a, **k)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", half_then_full_disk)
+    with pytest.raises(OSError):
+        write_readme(readme, "| new |\n")
+    monkeypatch.undo()
+    assert readme.read_text() == text
+    assert [p.name for p in tmp_path.iterdir()] == ["README.md"]
