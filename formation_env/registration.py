@@ -25,6 +25,7 @@ ENV_IDS = [env_id(name) for name in VARIANTS]
 """Every registered id, in registration order (grows with :func:`register_variant`)."""
 
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+RESERVED = ("paper", "all")  # the benchmark's selections of variants
 
 
 def make_parallel(variant: str, render_mode: str | None = None, **overrides):
@@ -111,9 +112,11 @@ def register_variant(name: str, config_factory: Callable, *, replace: bool = Fal
     """Add a variant of your own; returns its id ``formation/<name>-v0``.
 
     ``config_factory(**overrides)`` must return a
-    :class:`~formation_env.core.FormationConfig` (e.g. ``lambda **kw:
-    make_config("Tracking", max_cycles=3000, **kw)``); it is called once
-    here, with no arguments, to check that. The variant is then
+    :class:`~formation_env.core.FormationConfig` named ``name`` in which the
+    overrides win, e.g. ``lambda **kw: make_config("Tracking", **{"max_cycles":
+    3000, **kw}).replace(name="LongTracking")``; it is called here, with no
+    arguments and with one override, to check that. ``paper`` and ``all`` are
+    the benchmark's selections, not names. The variant is then
     in :data:`VARIANTS` (so the benchmark and the training recipes know it)
     and its id in Gymnasium's registry (``make`` and ``make_vec``) and, with
     PettingZoo ≥ 1.27, in PettingZoo's parallel and AEC registries;
@@ -123,6 +126,9 @@ def register_variant(name: str, config_factory: Callable, *, replace: bool = Fal
     """
     from .core import FormationConfig
 
+    if isinstance(name, str) and name.lower() in RESERVED:
+        raise ValueError(f"{name!r} selects variants in the benchmark (--variants {name.lower()}); choose "
+                         "another name.")
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ValueError(
             f"Variant name must be letters, digits and '_' starting with a letter (it becomes the id "
@@ -144,6 +150,19 @@ def register_variant(name: str, config_factory: Callable, *, replace: bool = Fal
         raise ValueError(
             f"config_factory() must return a FormationConfig, got {type(cfg).__name__}."
         )
+    if cfg.name != name:
+        raise ValueError(f"config_factory() returned a config named {cfg.name!r}, not {name!r}; end it with "
+                         f".replace(name={name!r}).")
+    probe = cfg.max_cycles + 1
+    try:
+        changed = config_factory(max_cycles=probe)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"config_factory(max_cycles={probe}) failed ({exc}); the factory must take "
+                         "**overrides and let them win, e.g. lambda **kw: make_config('Tracking', "
+                         "**{'max_cycles': 3000, **kw}).replace(name=...).") from None
+    if not isinstance(changed, FormationConfig) or changed.max_cycles != probe:
+        raise ValueError(f"config_factory(max_cycles={probe}) did not apply the override; pass **overrides "
+                         "through to make_config or .replace(**overrides).")
     VARIANTS[name] = config_factory
     _register(name, replace=known is not None)
     return env_id(name)

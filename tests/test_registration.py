@@ -181,7 +181,7 @@ def test_register_variant_reaches_every_registry(my_variant):
 def test_register_variant_twice_and_replace(my_variant):
     eid = register_variant(my_variant, _my_factory)
     assert register_variant(my_variant, _my_factory) == eid  # the same factory: nothing happens
-    other = lambda **kw: _my_factory(max_cycles=5, **kw)  # noqa: E731
+    other = lambda **kw: _my_factory(**{"max_cycles": 5, **kw})  # noqa: E731
     with pytest.raises(ValueError, match="already registered.*replace=True"):
         register_variant(my_variant, other)
     register_variant(my_variant, other, replace=True)
@@ -195,6 +195,13 @@ def test_register_variant_twice_and_replace(my_variant):
     ("formation/X-v0", _my_factory, "letters, digits"),
     ("Good", "not callable", "must be a callable"),
     ("Good", lambda **kw: {"max_cycles": 3}, "must return a FormationConfig, got dict"),
+    ("paper", _my_factory, "selects variants in the benchmark"),
+    ("All", _my_factory, "selects variants in the benchmark"),
+    ("Good", lambda: make_config("Tracking").replace(name="Good"), "must take \\*\\*overrides"),
+    ("Good", lambda **kw: make_config("Tracking", **kw), "named 'Tracking', not 'Good'"),
+    ("Good", lambda **kw: make_config("Tracking", max_cycles=3000, **kw).replace(name="Good"),
+     "multiple values"),
+    ("Good", lambda **kw: make_config("Tracking").replace(name="Good"), "did not apply the override"),
 ])
 def test_register_variant_rejects_bad_input(name, factory, match):
     with pytest.raises(ValueError, match=match):
@@ -211,7 +218,8 @@ def test_a_users_own_package_registers_its_variant(tmp_path):
         import formation_env
 
         def wide_tracking(**kw):
-            return formation_env.make_config("Tracking", spawn_half_extent=3.0, **kw)
+            return formation_env.make_config("Tracking", **{"spawn_half_extent": 3.0, **kw}).replace(
+                name="WideTracking")
 
         formation_env.register_variant("WideTracking", wide_tracking)
     """))
@@ -232,7 +240,7 @@ def test_a_users_own_package_registers_its_variant(tmp_path):
                          text=True, timeout=120,
                          env={**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.getcwd()}"})
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok Tracking"
+    assert out.stdout.strip() == "ok WideTracking"
 
 
 def test_the_readme_variant_table_has_a_row_per_registered_variant():
@@ -245,3 +253,14 @@ def test_the_readme_variant_table_has_a_row_per_registered_variant():
         cfg = make_config(name)
         row = (f"| `{env_id(name)}` | {cfg.n_agents} | {cfg.dynamics} | {cfg.max_cycles} | ")
         assert row in readme, f"README's variant table lacks (or misstates) {row!r}"
+
+
+def test_the_documented_variant_factory_takes_the_benchmarks_overrides(my_variant):
+    from formation_env.benchmark import benchmark
+
+    def factory(**kw):  # the README's pattern
+        return make_config("Tracking", **{"max_cycles": 12000, **kw}).replace(name=my_variant)
+
+    register_variant(my_variant, factory)
+    res = benchmark("zero", variants=my_variant, episodes=1, horizon=5, workers=1, progress=False)
+    assert res.settings["max_cycles"][my_variant] == 5

@@ -43,7 +43,7 @@ from .formations import Formation, make_formation, paper_triangle
 from .geometry import Obstacle
 from .observation import OBSERVATION_FIELDS, ObservationLayout
 from .plan import StepResult
-from .rewards import REWARD_TERMS, RewardTerm, RewardWeights, register_reward_term
+from .rewards import REWARD_TERMS, RewardTerm, RewardWeights, register_reward_term, unregister_reward_term
 from .trajectories import Circle, Lemniscate, Line, Sine, StaticGoal, Trajectory, Waypoints
 from .world import FormationWorld
 
@@ -52,7 +52,7 @@ __all__ = [
     "observation", "potentials", "rewards", "sensing", "trajectories", "wrap_angle",
     "atan2", "cos", "sin", "sin_cos",
     "RobotModel", "register_robot_model", "robot_model", "OBSERVATION_FIELDS", "REWARD_TERMS",
-    "RewardTerm", "register_reward_term", "ControllerGains", "FormationConfig", "RewardWeights", "Formation",
+    "RewardTerm", "register_reward_term", "unregister_reward_term", "ControllerGains", "FormationConfig", "RewardWeights", "Formation",
     "make_formation", "paper_triangle", "Obstacle", "Circle", "Lemniscate", "Line", "Sine",
     "StaticGoal", "Trajectory", "Waypoints", "FormationWorld", "ObservationLayout", "StepResult",
 ]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import accel
-from .rewards import REWARD_TERMS, RewardContext, numpy_rewards
+from .rewards import REWARD_TERMS, RewardContext, numpy_rewards, registered_term
 
 
 class SenseRecord:
@@ -151,6 +151,7 @@ class StepPlan:
         self.codes = np.array([t.kernel if a else -1 for t, a in zip(self.terms, active)], np.int64)
         self.numpy_terms = [(k, t) for k, (t, a) in enumerate(zip(self.terms, active))
                             if a and t.kernel < 0]
+        self.has_registered_terms = bool(self.numpy_terms)
         self.pre = np.zeros((len(self.terms), B, N))
         self.alpha = np.ascontiguousarray(cfg.formation.bearings, dtype=float)
         self.compiled = world.model.kernel >= 0 and not world.layout.numpy_only
@@ -314,7 +315,7 @@ class StepPlan:
             ctx = self.context(world, sense, a)
             pre = np.zeros_like(self.pre)
             for k, t in self.numpy_terms:
-                pre[k] = self.weights[k] * t.compute(ctx)
+                pre[k] = self.weights[k] * registered_term(t, ctx)
             kern.finish(
                 table, world.pose, world.command, world.steps, a, sense["goal"],
                 sense["neighbours"], sense["desired"], sense["others"], sense["nearest"],

@@ -135,15 +135,65 @@ def reward_names() -> tuple[str, ...]:
     return tuple(t.name for t in REWARD_TERMS)
 
 
+BUILT_IN_TERMS = tuple(t.name for t in REWARD_TERMS)
+
+
 def register_reward_term(term: RewardTerm) -> None:
-    """Append a (numpy) term to the table; worlds built afterwards compute and report it."""
+    """Append a (numpy) term to the table; worlds built afterwards compute and report it.
+
+    Its ``compute(ctx)`` gets read-only views of the step's state and must return finite
+    values of shape (B, N); anything else raises a ``ValueError`` naming the term, and
+    the world is left as it was before the step.
+    """
     if not isinstance(term, RewardTerm):
         raise ValueError(f"register_reward_term takes a RewardTerm, got {type(term).__name__}.")
+    if term.name.startswith("_") or hasattr(RewardWeights, term.name):
+        raise ValueError(f"A reward term cannot be named {term.name!r}: it starts with '_' or is a name of "
+                         "RewardWeights itself (e.g. replace); choose another identifier.")
     if term.name in reward_names():
         raise ValueError(f"A reward term named {term.name!r} exists already.")
     if term.kernel != -1:
         raise ValueError("A registered term is computed by its `compute` (kernel = -1).")
     REWARD_TERMS.append(term)
+
+
+def unregister_reward_term(name: str) -> None:
+    """Remove a registered term (worlds built afterwards no longer have it); built-in terms stay."""
+    if name in BUILT_IN_TERMS:
+        raise ValueError(f"{name!r} is a built-in reward term; set its weight to 0 instead.")
+    for k, t in enumerate(REWARD_TERMS):
+        if t.name == name:
+            del REWARD_TERMS[k]
+            return
+    raise ValueError(f"No registered reward term {name!r}; the terms are {list(reward_names())}.")
+
+
+def _read_only(x):
+    if isinstance(x, np.ndarray):
+        v = x.view()
+        v.flags.writeable = False
+        return v
+    if isinstance(x, dict):
+        return {k: _read_only(v) for k, v in x.items()}
+    return x
+
+
+def read_only_context(ctx: RewardContext) -> RewardContext:
+    """``ctx`` with read-only views of its arrays (what a registered term sees)."""
+    return RewardContext(ctx.config, _read_only(ctx.pose), _read_only(ctx.command), _read_only(ctx.action),
+                         _read_only(ctx.sense), ctx.has_goal)
+
+
+def registered_term(t: RewardTerm, ctx: RewardContext) -> np.ndarray:
+    """A registered term's unweighted value, checked: finite, of shape (B, N) exactly."""
+    want = ctx.pose.shape[:2]
+    v = np.asarray(t.compute(read_only_context(ctx)), dtype=float)
+    if v.shape != want:
+        raise ValueError(f"Reward term {t.name!r} returned shape {v.shape}; it must return one value per "
+                         f"env and robot, shape (B, N) = {want}.")
+    if not np.isfinite(v).all():
+        raise ValueError(f"Reward term {t.name!r} returned NaN or infinite values; a term must be finite.")
+    return v
 
 
 def reward_table() -> str:
@@ -233,7 +283,8 @@ def numpy_rewards(ctx: RewardContext, weights: RewardWeights,
         if precomputed is not None and t.name in precomputed:
             terms[t.name] = precomputed[t.name]
         elif t.active(ctx.config):
-            terms[t.name] = getattr(weights, t.name) * t.compute(ctx)
+            value = t.compute(ctx) if t.name in BUILT_IN_TERMS else registered_term(t, ctx)
+            terms[t.name] = getattr(weights, t.name) * value
         else:
             terms[t.name] = getattr(weights, t.name) * np.zeros(ctx.pose.shape[:2])
     values = iter(terms.values())

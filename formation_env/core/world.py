@@ -296,7 +296,23 @@ class FormationWorld:
         the world unchanged.
         """
         plan = self.plan
-        return StepResult(*plan.step(self, self._check_action(action)), plan.names)
+        return StepResult(*self._step(self._check_action(action)), plan.names)
+
+    def _step(self, a: np.ndarray):
+        """``plan.step``; with a registered reward term (user code, which may raise after the
+        dynamics ran), the state and the generator are restored when the step raises."""
+        plan = self.plan
+        if not plan.has_registered_terms:
+            return plan.step(self, a)
+        saved = (self.pose.copy(), self.command.copy(), self.steps.copy(), self.cycles.copy(),
+                 self.rng.bit_generator.state)
+        try:
+            return plan.step(self, a)
+        except BaseException:
+            self.pose[...], self.command[...], self.steps[...], self.cycles[...] = saved[:4]
+            self.rng.bit_generator.state = saved[4]
+            self._cache = self._ready_obs = None
+            raise
 
     def step_arrays(self, a: np.ndarray):
         """:meth:`step` for an adapter that builds the action array itself: ``a`` must be a
@@ -309,7 +325,7 @@ class FormationWorld:
                 and a.flags.c_contiguous):
             raise ValueError(f"step_arrays takes a C-contiguous float64 array of shape "
                              f"{self._action_shape}; use step() for other actions (it converts them).")
-        return self.plan.step(self, a)
+        return self._step(a)
 
     def _check_action(self, action) -> np.ndarray:
         a = action if type(action) is np.ndarray else np.asarray(action)
