@@ -43,7 +43,13 @@ from .formations import Formation, make_formation, paper_triangle
 from .geometry import Obstacle
 from .observation import OBSERVATION_FIELDS, ObservationLayout
 from .plan import StepResult
-from .rewards import REWARD_TERMS, RewardTerm, RewardWeights, register_reward_term, unregister_reward_term
+from .rewards import (
+               REWARD_TERMS,
+               RewardTerm,
+               RewardWeights,
+               register_reward_term,
+               unregister_reward_term,
+)
 from .trajectories import Circle, Lemniscate, Line, Sine, StaticGoal, Trajectory, Waypoints
 from .world import FormationWorld
 
