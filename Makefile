@@ -26,13 +26,13 @@ export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export MPLBACKEND := Agg
 
-.PHONY: run test test-compat test-integrations test-portable lint install bench clean
+.PHONY: run test test-compat test-integrations test-portable lint install bench clean docs browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	# The CPU build of torch first, or pip pulls a multi-GB CUDA build for stable-baselines3.
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet $(CPU_TORCH) -e ".[train,dev,report]"
+	$(BIN)/pip install --quiet $(CPU_TORCH) -e ".[train,dev,report,docs]"
 	touch $(STAMP)
 
 $(COMPAT_STAMP): pyproject.toml
@@ -55,7 +55,7 @@ run: $(STAMP)
 # ruff, the suite on the newest versions, the oldest supported ones, the MARL libraries.
 # The compat and integration venvs are built in the background while the main suite runs
 # (their log: .venvs-build.log); a failed build fails the target after the suite.
-test: lint $(STAMP)
+test: lint $(STAMP) browser
 	@$(MAKE) --no-print-directory -j2 $(COMPAT_STAMP) $(INTEG_STAMP) > .venvs-build.log 2>&1 & builder=$$!; \
 	$(BIN)/python -m pytest -q -n auto; suite=$$?; \
 	wait $$builder; built=$$?; \
@@ -67,6 +67,17 @@ test: lint $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# The documentation site: the generated variant pages must be current, then MkDocs --strict
+# (a broken link, a missing page or a bad reference fails).
+docs: $(STAMP)
+	$(BIN)/python docs/gen/pages.py --check
+	$(BIN)/mkdocs build --strict --quiet
+
+# Debian's headless Chromium and its driver for tests/test_docs_site.py (no browser download).
+browser:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; }
 
 # The stored numbers again, with this host's instruction sets out of the picture: numpy's
 # SIMD dispatch above its baseline switched off, numba compiled for a generic x86-64 CPU,
@@ -94,4 +105,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/throughput.py
 
 clean:
-	rm -rf $(VENV) $(COMPAT_VENV) $(INTEG_VENV) results
+	rm -rf $(VENV) $(COMPAT_VENV) $(INTEG_VENV) results site

@@ -1,4 +1,4 @@
-"""Transfer across N (issue 14 §5): trained runs scored at their training N and at N = 200.
+"""Transfer across N: trained runs scored at their training N and at N = 200.
 
 A run of ``training/configs/residual_ds_swarm_transfer.yaml`` trains on
 LargeSwarm's scene at ``n_agents: 24`` (its sidecar records the settings). This

@@ -119,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_count(1), default=50, help="leaderboard: held-out episodes per entry")
     p.add_argument("--workers", type=_count(1), default=None, help="leaderboard: processes")
     p.add_argument("--out", default="results/zoo", help="leaderboard: output directory")
-    p.add_argument("--readme", default=None, help="leaderboard: write the table between the README's markers")
+    p.add_argument("--readme", default=None, help="leaderboard: write the table between the markers of this Markdown file (docs/zoo.md)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--debug", **debug)
     return parser

@@ -40,7 +40,7 @@ PAPER_EXPERIMENTS = [e for e in EXPERIMENTS if not e.startswith("x")]
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 LAST_WINDOW = 5.0  # [s] the window of "steady state" figures
 
-# Targets of the reproduction (issue 3), scaled with the horizon in tests.
+# Targets of the reproduction, scaled with the horizon in tests.
 TARGETS = {
     "final_distance_error": 0.05,  # [m] every experiment
     "orientation_error_deg": 2.0,  # [deg] mean over the last 5 s, where θ_ref is set

@@ -231,7 +231,7 @@ def large_swarm(n_agents: int = 200, **kw) -> FormationConfig:
     ``n_agents`` rebuilds the same scene for another team size (the disc, its
     spawn square and arena scaled with it; the observation, 8 nearest robots
     and the graph slots, keeps its size), e.g. ``n_agents=24`` to train a
-    policy that is then evaluated at the variant's 200 (issue 14 §5).
+    policy that is then evaluated at the variant's 200.
     """
     return _scale_scene("LargeSwarm", _swarm_size("LargeSwarm", n_agents), 1.0, 6000).replace(**kw)
 

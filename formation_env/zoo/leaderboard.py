@@ -13,7 +13,7 @@ was selected on (from the largest ``selected_on`` end of the entry's seeds,
 | base alone | for a residual entry whose base is not the paper's controller (its sidecars' ``baseline`` arguments, e.g. ``k_sep``): that base without the learned residual, scored on the same episodes at the same settings, and entry / base; "—" for entries over the paper's controller |
 
 Nothing is retrained; the numbers depend only on the shipped files and the
-split. ``formation-env zoo leaderboard --readme README.md`` writes the table
+split. ``formation-env zoo leaderboard --readme docs/zoo.md`` writes the table
 between the ``<!-- zoo-leaderboard:start -->`` and ``<!-- zoo-leaderboard:end -->``
 markers of the README.
 """

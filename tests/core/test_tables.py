@@ -21,7 +21,7 @@ from formation_env.core import (
 from formation_env.core.dynamics import ROBOT_MODELS, Unicycle, register_robot_model
 from formation_env.registration import make_config
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+ENVIRONMENT_PAGE = Path(__file__).resolve().parents[2] / "docs" / "environment.md"
 
 
 @pytest.fixture
@@ -105,10 +105,10 @@ def test_observation_size_and_formula_come_from_the_field_table():
     assert FormationWorld(cfg, 1).obs_dim == ObservationLayout.from_config(cfg).size
 
 
-def test_readme_carries_the_generated_tables():
-    text = README.read_text()
-    assert ObservationLayout(6, 4).table() in text, "README observation table is stale"
-    assert rewards.reward_table() in text, "README reward table is stale"
+def test_the_environment_page_carries_the_generated_tables():
+    text = ENVIRONMENT_PAGE.read_text()
+    assert ObservationLayout(6, 4).table() in text, "docs/environment.md observation table is stale"
+    assert rewards.reward_table() in text, "docs/environment.md reward table is stale"
     assert ObservationLayout(6, 4).size_formula() in text
 
 

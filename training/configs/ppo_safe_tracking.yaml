@@ -27,5 +27,5 @@ eval_freq: 250000
 eval_episodes: 10
 checkpoint_freq: 500000
 best_metric: agent_collisions
-# Issue 11 targets: final distance error <= 2x and leader tracking error <= 1.2x the baseline's.
+# Targets: final distance error <= 2x and leader tracking error <= 1.2x the baseline's.
 best_constraints: {final_distance_error: 2.0, final_tracking_error: 1.2}

@@ -1,6 +1,6 @@
 # Residual PPO with the deep-sets extractor on Fig. 5 (OrientedAggregation) at 0.1 s decisions, 250
 # decisions (the paper's 25 s). The learned correction starts at zero (the paper's controller) and is
-# selected on the lowest final distance error; the issue-11 target is a learned policy within 2x of the
+# selected on the lowest final distance error; the target is a learned policy within 2x of the
 # baseline's final distance error at the same settings.
 variant: OrientedAggregation
 algo: ppo

@@ -1,4 +1,4 @@
-# Issue 14 §5: a residual PPO policy with the deep-sets extractor (extractor: formation, the same
+# Transfer across N: a residual PPO policy with the deep-sets extractor (extractor: formation, the same
 # weights for any N) trained on LargeSwarm's scene at N = 24 (env_overrides n_agents: 24: the disc on
 # its Delaunay graph, neighbours 8, scattered start, slow line, all scaled to 24 robots) and evaluated
 # at N = 200 without retraining (benchmarks/transfer.py). The base controller is swarm_policy

@@ -26,5 +26,5 @@ checkpoint_freq: 500000
 env_overrides: {substeps: 5, max_cycles: 240, rewards: {formation: 5.0, collision: 50.0, agent_clearance: 5.0}}
 eval_overrides: {substeps: 5, max_cycles: 1200}
 best_metric: agent_collisions
-# Issue 11 targets: final distance error <= 2x and leader tracking error <= 1.2x the baseline's.
+# Targets: final distance error <= 2x and leader tracking error <= 1.2x the baseline's.
 best_constraints: {final_distance_error: 2.0, final_tracking_error: 1.2}
