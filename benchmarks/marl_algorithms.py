@@ -13,7 +13,7 @@ frames/s, the CPU share the run got (child CPU time / wall) and the host's load 
 | setting | value (the SB3 recipes ``ppo_oriented_aggregation.yaml`` / ``mappo_oriented_aggregation.yaml`` where BenchMARL has the knob) |
 |---|---|
 | env | OrientedAggregation, ``substeps`` 10 (0.1 s decisions), ``max_cycles`` 250 (25 s) |
-| batch | 32 envs x 64 steps = 2048 frames per update; minibatches of 512 frames (3072 robot samples), 20 per update (5 epochs) |
+| batch | 32 envs x 64 steps = 2048 frames per update; minibatches of 512 frames (3072 robot samples); 20 passes over the batch per update (BenchMARL's minibatch_iters: 20 epochs, 80 optimizer steps) |
 | PPO | lr 3e-4, gamma 0.98, GAE lambda 0.95, clip 0.2, entropy 0 |
 | networks | actor and critic MLP 128 x 128, tanh; one actor shared by the robots; initial std 0.6 (``biased_softplus_0.6``, the recipe's ``log_std_init`` -0.5) |
 | MAPPO / IPPO | BenchMARL's: MAPPO's critic reads the world's ``state()``, IPPO's each robot's observation |

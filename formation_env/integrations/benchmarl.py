@@ -15,11 +15,11 @@ or, with small CPU settings and a one-line summary (the last line, JSON)::
     python -m formation_env.integrations.benchmarl --algorithm mappo --variant OrientedAggregation --frames 60000
     python -m formation_env.integrations.benchmarl --algorithm ippo  --variant OrientedAggregation --frames 60000
 
-The env is TorchRL's ``PettingZooWrapper`` over the variant's ParallelEnv with
-``return_state=True`` (MAPPO's critic sees ``state()``), continuous actions, rendered as
-``rgb_array``. Task config keys: ``max_cycles`` and any other config override of the variant,
-and ``render_mode`` (default ``"rgb_array"``; ``None`` skips drawing the scene at every reset
-when the experiment does not render).
+The env is :class:`~formation_env.integrations.torchrl_env.FormationTorchEnv`, BenchMARL's
+``n_envs_per_worker`` worlds batched in one (MAPPO's critic sees its ``state``), continuous
+actions. Task config keys: ``max_cycles`` and any other config override of the variant;
+``env: pettingzoo`` for TorchRL's ``PettingZooWrapper`` over the ParallelEnv instead, with
+``render_mode`` (default ``"rgb_array"``).
 Install order keeping the CPU torch: see the README section "MARL libraries".
 
 **Export.** :func:`export_actor` (``--export DIR``) writes the trained actor as plain files
@@ -41,6 +41,7 @@ require("benchmarl", "benchmarl")
 
 from benchmarl.environments.common import Task  # noqa: E402
 from benchmarl.environments.pettingzoo.common import PettingZooClass  # noqa: E402
+from torchrl.data import Composite  # noqa: E402
 
 from ..registration import make_parallel  # noqa: E402
 from ..variants import VARIANTS  # noqa: E402
@@ -55,19 +56,67 @@ def task_variant(task_name: str) -> str:
 
 
 class FormationTaskClass(PettingZooClass):
-    """The BenchMARL task class: PettingZoo's spec handling, our env, continuous actions."""
+    """The BenchMARL task class: our env, continuous actions, the global state for the critic.
 
-    def get_env_fun(self, num_envs, continuous_actions, seed, device):
-        from torchrl.envs import PettingZooWrapper
+    The env is :class:`~formation_env.integrations.torchrl_env.FormationTorchEnv`: the
+    ``num_envs`` BenchMARL asks for (``on_policy_n_envs_per_worker``) are rows of one batched
+    world, as VMAS's tasks do, so BenchMARL steps them in one call instead of a ``SerialEnv``.
+    The task key ``env: pettingzoo`` gives TorchRL's ``PettingZooWrapper`` over the ParallelEnv
+    instead (one world per env, stepped in turn; kept to measure the difference).
+    """
 
-        if not continuous_actions:
-            raise ValueError("formation tasks have continuous actions only; set prefer_continuous_actions=True.")
+    def _settings(self):
         overrides = copy.deepcopy(self.config)
         render_mode = overrides.pop("render_mode", "rgb_array")
+        kind = overrides.pop("env", "batched")
+        if kind not in ("batched", "pettingzoo"):
+            raise ValueError(f"task key env must be 'batched' or 'pettingzoo', got {kind!r}.")
+        return overrides, render_mode, kind
+
+    def get_env_fun(self, num_envs, continuous_actions, seed, device):
+        if not continuous_actions:
+            raise ValueError("formation tasks have continuous actions only; set prefer_continuous_actions=True.")
+        overrides, render_mode, kind = self._settings()
         variant = task_variant(self.name)
-        return lambda: PettingZooWrapper(make_parallel(variant, render_mode=render_mode, **overrides),
-                                         return_state=True, categorical_actions=True, seed=seed,
-                                         device=device)
+        if kind == "pettingzoo":
+            from torchrl.envs import PettingZooWrapper
+
+            return lambda: PettingZooWrapper(make_parallel(variant, render_mode=render_mode, **overrides),
+                                             return_state=True, categorical_actions=True, seed=seed,
+                                             device=device)
+        from .torchrl_env import FormationTorchEnv
+
+        return lambda: FormationTorchEnv(variant, num_envs=num_envs, seed=seed, device=device, **overrides)
+
+    def _batched(self, env) -> bool:
+        return env.batch_size != ()
+
+    def observation_spec(self, env):
+        if not self._batched(env):
+            return super().observation_spec(env)
+        spec = env.full_observation_spec_unbatched.clone()
+        del spec["state"]
+        return spec
+
+    def state_spec(self, env):
+        if not self._batched(env):
+            return super().state_spec(env)
+        return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
+
+    def info_spec(self, env):
+        return None if self._batched(env) else super().info_spec(env)
+
+    def action_mask_spec(self, env):
+        return None if self._batched(env) else super().action_mask_spec(env)
+
+    def action_spec(self, env):
+        return env.full_action_spec_unbatched if self._batched(env) else super().action_spec(env)
+
+    def group_map(self, env):
+        return env.group_map
+
+    def has_render(self, env) -> bool:
+        return not self._batched(env)
 
     def supports_continuous_actions(self) -> bool:
         return True
@@ -226,7 +275,7 @@ def build(algorithm: str = "mappo", variant: str = "Tracking", frames: int = 600
           max_cycles: int = 100, n_envs: int = 4, out: str | None = None, overrides: dict | None = None,
           frames_per_batch: int | None = None, minibatch: int = 400, minibatch_iters: int = 4,
           lr: float = 3e-4, gamma: float = 0.99, lmbda: float = 0.9, num_cells=(256, 256),
-          scale_mapping: str | None = None, share_params: bool = True):
+          scale_mapping: str | None = None, share_params: bool = True, env: str = "batched"):
     """(a BenchMARL ``Experiment`` of MAPPO or IPPO on CPU, {"overrides", "hyperparameters"}), not run yet.
 
     | argument | meaning |
@@ -234,10 +283,11 @@ def build(algorithm: str = "mappo", variant: str = "Tracking", frames: int = 600
     | frames | env steps (frames: one step of the world, every robot acting) in all |
     | max_cycles, overrides | the episode length (decisions) and other config overrides (``{"substeps": 10}``) |
     | n_envs, frames_per_batch | envs stepped in turn, frames per PPO update (default ``max_cycles·n_envs``) |
-    | minibatch, minibatch_iters | frames per minibatch, minibatches per update (epochs = iters·minibatch / batch) |
+    | minibatch, minibatch_iters | frames per minibatch; passes over the whole batch per update (BenchMARL sweeps the batch in ceil(batch / minibatch) minibatches each pass: epochs = minibatch_iters, optimizer steps = minibatch_iters · ceil(batch / minibatch)) |
     | lr, gamma, lmbda | Adam step, discount, GAE λ |
     | num_cells, scale_mapping | the MLPs' hidden sizes (actor and critic); the std mapping (BenchMARL's default ``biased_softplus_1.0``) |
     | share_params | one actor for every robot (BenchMARL's ``share_policy_params``), else one per robot |
+    | env | ``batched`` (:class:`~formation_env.integrations.torchrl_env.FormationTorchEnv`, the n_envs in one world) or ``pettingzoo`` (a ``SerialEnv`` of TorchRL ``PettingZooWrapper`` envs) |
     | out | BenchMARL's save folder (its CSV logs) |
     """
     import torch
@@ -258,7 +308,10 @@ def build(algorithm: str = "mappo", variant: str = "Tracking", frames: int = 600
     per_batch = int(frames_per_batch) if frames_per_batch else int(max_cycles) * int(n_envs)
     if per_batch < 1 or per_batch % int(n_envs):
         raise ValueError(f"frames_per_batch ({per_batch}) must be a positive multiple of n_envs ({n_envs}).")
-    task = FormationTask[variant_name(variant).upper()].get_task({**env_overrides, "render_mode": None})
+    if env not in ("batched", "pettingzoo"):
+        raise ValueError(f"env must be 'batched' or 'pettingzoo', got {env!r}.")
+    task = FormationTask[variant_name(variant).upper()].get_task({**env_overrides, "render_mode": None,
+                                                                  "env": env})
     exp = ExperimentConfig.get_from_yaml()
     exp.sampling_device = exp.train_device = exp.buffer_device = "cpu"
     exp.max_n_frames = max(int(frames), per_batch)
