@@ -28,7 +28,7 @@ def test_n_agents_rebuilds_the_scene_scaled_and_keeps_the_observation_size():
     assert make_config("LargeSwarm", n_agents=24, substeps=5).decision_dt == pytest.approx(0.05)
 
 
-@pytest.mark.parametrize("bad", [8, 0, -3, 24.0, True, "24", 10_001])
+@pytest.mark.parametrize("bad", [8, 0, -3, 24.0, True, "24", 5001, 10_000])
 def test_bad_n_agents_is_refused_with_the_range(bad):
-    with pytest.raises(ValueError, match=r"LargeSwarm n_agents must be an integer in \[9, 10000\]"):
+    with pytest.raises(ValueError, match=r"LargeSwarm n_agents must be an integer in \[9, 5000\].*1.4 GiB"):
         make_config("LargeSwarm", n_agents=bad)

@@ -66,6 +66,11 @@ def folder(rest: str) -> Path:
     return root
 
 
+NETWORK_KEYS = ("sizes", "activation", "share_params", "n_agents")
+ACTION_KEYS = ("distribution", "low", "high")
+FLOAT32_MAX = 3.4028234663852886e38  # the actions are float32: a larger bound is infinite there
+
+
 def read_meta(root: Path) -> dict:
     """``actor.json`` of an export folder, validated (see the module table)."""
     path = root / META
@@ -83,10 +88,17 @@ def read_meta(root: Path) -> dict:
     net, act = meta.get("network"), meta.get("actions")
     if not isinstance(net, dict) or not isinstance(act, dict):
         raise _fail(path, "needs the objects 'network' and 'actions'.")
+    for name, given, valid in (("network", net, NETWORK_KEYS), ("actions", act, ACTION_KEYS)):
+        extra = set(given) - set(valid)
+        if extra:
+            raise _fail(path, f"{name} has unknown key(s) {sorted(extra)}; valid keys are {list(valid)}.")
     sizes = net.get("sizes")
     if (not isinstance(sizes, list) or len(sizes) < 2
             or not all(isinstance(s, int) and not isinstance(s, bool) and s > 0 for s in sizes)):
         raise _fail(path, f"network.sizes must be a list of >= 2 positive integers, got {sizes!r}.")
+    if sizes[-1] % 2:
+        raise _fail(path, f"network.sizes must end with 2 x the action components (a location and a scale "
+                          f"each), an even number; it ends with {sizes[-1]}.")
     from ..benchmark.sb3 import ACTIVATIONS
 
     if net.get("activation") not in ACTIVATIONS:
@@ -99,8 +111,10 @@ def read_meta(root: Path) -> dict:
     for key in ("low", "high"):
         v = act.get(key)
         if (not isinstance(v, list) or len(v) != dim
-                or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in v)):
-            raise _fail(path, f"actions.{key} must be {dim} finite numbers, got {v!r}.")
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                           and abs(x) <= FLOAT32_MAX for x in v)):
+            raise _fail(path, f"actions.{key} must be {dim} numbers (network.sizes ends with 2 x {dim}), "
+                              f"finite in float32 (|x| <= {FLOAT32_MAX:.3g}), not booleans; got {v!r}.")
     if not all(h > lo for lo, h in zip(act["low"], act["high"])):
         raise _fail(path, "actions.high must be above actions.low in every component.")
     settings = meta.get("settings")

@@ -52,7 +52,8 @@ def benchmarl_actions(exp, td):
 
 def rollout(exp, steps=40, seed=5):
     env = exp.task.get_env_fun(num_envs=1, continuous_actions=True, seed=seed, device="cpu")()
-    return env.rollout(steps, break_when_any_done=False)
+    td = env.rollout(steps, break_when_any_done=False)
+    return td[0] if env.batch_size else td  # the batched env: its one world
 
 
 def test_export_holds_weights_only_and_every_setting(run):
@@ -171,6 +172,11 @@ def test_bad_exports_are_refused_naming_the_problem_and_run_no_code(shared, tmp_
         (json.dumps({**meta, "network": {**meta["network"], "sizes": [42, 0, 4]}}), "network.sizes must be"),
         (json.dumps({**meta, "actions": {**meta["actions"], "low": [1.0, 1.0]}}), "high must be above"),
         (json.dumps({**meta, "settings": {**meta["settings"], "overrides": 3}}), "settings.overrides must be"),
+        (json.dumps({**meta, "actions": {**meta["actions"], "low": [-1e39, -1.0]}}), "finite in float32"),
+        (json.dumps({**meta, "actions": {**meta["actions"], "low": [False, -1.0]}}), "not booleans"),
+        (json.dumps({**meta, "network": {**meta["network"], "dropout": 0.1}}), r"network has unknown key\(s\) \['dropout'\]"),
+        (json.dumps({**meta, "actions": {**meta["actions"], "clip": 1}}), r"actions has unknown key\(s\) \['clip'\]"),
+        (json.dumps({**meta, "network": {**meta["network"], "sizes": [42, 16, 3]}}), "must end with 2 x the action"),
     ]:
         (bad / fmt.META).write_text(text)
         expect(f"benchmarl:{bad}", match)
