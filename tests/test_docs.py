@@ -56,3 +56,16 @@ def test_the_narration_check_sees_what_it_must():
     for text in ("as in issue 14 §5", "the issue-11 targets", "(the fifth session)", "one sitting"):
         assert NARRATION.search(text), text
     assert not NARRATION.search("each Ray node runs in a session of its own (setsid)")
+
+
+def test_the_docs_quote_the_stored_reference_table():
+    table = (ROOT / "benchmarks" / "reference_scores.md").read_text().strip()
+    assert table in (ROOT / "docs" / "benchmarking.md").read_text()
+
+
+def test_the_docs_quote_the_stored_reproduction_table():
+    table = (ROOT / "docs" / "reproduction" / "scores.md").read_text().strip()
+    page = (ROOT / "docs" / "reproduction.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    missing = [r for r in rows if r not in page]
+    assert missing == [], "docs/reproduction.md quotes an older scores.md"
