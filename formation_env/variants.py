@@ -80,11 +80,6 @@ TRACKING_PATH = tracking_scene(0.0)["trajectory"]
 OBSTACLE_PATH = obstacle_scene(0.0)["trajectory"]
 
 
-def paper_obstacle() -> Obstacle:
-    """The Π-shaped obstacle of Fig. 7a (our placement: bar at y = 2.1 m, legs down to y = 0.5 m)."""
-    return obstacle_scene(0.0)["obstacles"][0]
-
-
 def aggregation(**kw) -> FormationConfig:
     """Fig. 4a: material points gather into the triangle under J_δ (k_δ = 1)."""
     base = FormationConfig(

@@ -14,7 +14,8 @@ except ImportError:  # pragma: no cover - the train extra is optional
 
 
 # Variants of hundreds of robots: the tests that run every variant run these only with
-# `-m slow` (tests/core/test_graphs.py covers them, and their graph mode, in a few seconds).
+# `-m slow` (tests/core/test_formations.py and tests/core/test_metrics.py cover their graph mode
+# in a few seconds).
 LARGE_VARIANTS = ("LargeSwarm", "HugeSwarm")
 
 

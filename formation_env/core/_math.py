@@ -13,10 +13,6 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     return np.where(w == -np.pi, np.pi, w)
 
 
-def as_batch(x: np.ndarray, ndim: int) -> np.ndarray:
-    """Prepend a batch axis to ``x`` if it has ``ndim - 1`` dimensions."""
-    x = np.asarray(x)
-    return x[None] if x.ndim == ndim - 1 else x
 
 
 # ------------------------------------------------- host-independent sin, cos, atan2

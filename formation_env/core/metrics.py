@@ -36,13 +36,6 @@ def distance_error(p: np.ndarray, distances: np.ndarray, edges: np.ndarray | Non
     return np.sqrt(np.mean((d - delta) ** 2, axis=-1))
 
 
-def per_agent_distance_error(p: np.ndarray, distances: np.ndarray) -> np.ndarray:
-    """(B, N) mean over j ≠ i of |‖p_i − p_j‖ − δ_ij| [m]."""
-    n = p.shape[-2]
-    err = np.abs(pairwise_distances(p) - distances)
-    return err.sum(-1) / (n - 1)
-
-
 def _procrustes(p: np.ndarray, coords: np.ndarray):
     """Best rotation angle (B,) and RMS residual (B,) mapping ``coords`` onto ``p``."""
     pc = p - p.mean(-2, keepdims=True)

@@ -271,18 +271,11 @@ def _rebuild_weights(values: dict) -> RewardWeights:
     return RewardWeights(**values)
 
 
-def numpy_rewards(ctx: RewardContext, weights: RewardWeights,
-                  precomputed: dict | None = None) -> tuple[np.ndarray, dict]:
-    """The reference: weighted terms (dict of (B, N)) and their sum in table order.
-
-    ``precomputed`` maps term names to weighted values already known (the compiled path
-    passes the kernel's terms); the others are computed here.
-    """
+def numpy_rewards(ctx: RewardContext, weights: RewardWeights) -> tuple[np.ndarray, dict]:
+    """The reference: weighted terms (dict of (B, N)) and their sum in table order."""
     terms = {}
     for t in REWARD_TERMS:
-        if precomputed is not None and t.name in precomputed:
-            terms[t.name] = precomputed[t.name]
-        elif t.active(ctx.config):
+        if t.active(ctx.config):
             value = t.compute(ctx) if t.name in BUILT_IN_TERMS else registered_term(t, ctx)
             terms[t.name] = getattr(weights, t.name) * value
         else:

@@ -14,7 +14,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 import formation_env
 from formation_env import ENV_IDS
 
-from .conftest import every_env_id
+from ..conftest import every_env_id
 
 # Short episodes keep the checkers fast; they still cover a truncation.
 SHORT = {"max_cycles": 60}
