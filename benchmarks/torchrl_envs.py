@@ -64,13 +64,25 @@ def vmas_env(n_envs, agents):
 
 
 def mappo_rate(kind: str, n_envs: int, frames: int, variant: str, agents: int) -> float:
+    """BenchMARL MAPPO frames/s end to end (its logs go to a temporary folder, removed after)."""
+    import shutil
+    import tempfile
+
+    out = tempfile.mkdtemp(prefix="torchrl_envs_")
+    try:
+        return _mappo_rate(kind, n_envs, frames, variant, agents, out)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def _mappo_rate(kind: str, n_envs: int, frames: int, variant: str, agents: int, out: str) -> float:
     from formation_env.integrations.benchmarl import build
 
     if kind == "vmas":
         from benchmarl.environments import VmasTask
 
         experiment, _ = build("mappo", variant, frames=frames, max_cycles=100, n_envs=n_envs,
-                              minibatch=n_envs * 100, minibatch_iters=1)
+                              minibatch=n_envs * 100, minibatch_iters=1, out=out)
         task = VmasTask.NAVIGATION.get_from_yaml()
         task.config.update({"max_steps": 100, "n_agents": agents})
         from benchmarl.experiment import Experiment
@@ -81,7 +93,7 @@ def mappo_rate(kind: str, n_envs: int, frames: int, variant: str, agents: int) -
                                 config=experiment.config)
     else:
         experiment, _ = build("mappo", variant, frames=frames, max_cycles=100, n_envs=n_envs,
-                              minibatch=n_envs * 100, minibatch_iters=1,
+                              minibatch=n_envs * 100, minibatch_iters=1, out=out,
                               env="pettingzoo" if kind == "wrapper" else "batched")
     t = time.perf_counter()
     experiment.run()
