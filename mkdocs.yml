@@ -8,6 +8,7 @@ exclude_docs: |
   gen/
 not_in_nav: |
   reproduction/scores.md
+  zoo/*_*.md
 theme:
   name: material
   features:
@@ -40,7 +41,9 @@ nav:
   - The baseline controller: baseline.md
   - Benchmarking: benchmarking.md
   - Training: training.md
-  - Model zoo and leaderboard: zoo.md
+  - Model zoo:
+      - Leaderboard: zoo.md
+      - Entries: zoo/index.md
   - MARL libraries and Ray: marl.md
   - Swarms: swarms.md
   - Performance: performance.md

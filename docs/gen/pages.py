@@ -11,6 +11,7 @@ end, main settings and version history. Nothing here is written by hand.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -137,10 +138,54 @@ def gallery() -> str:
     return "\n".join(lines) + "\n"
 
 
+ZOO = ROOT / "docs" / "zoo"
+
+
+def entry_page(entry) -> str:
+    import yaml
+
+    recipe = yaml.safe_load((entry.folder(entry.seeds[0]) / "recipe.yaml").read_text()) or {}
+    side = json.loads((entry.folder(entry.seeds[0]) / "model.json").read_text())
+    lines = [f"# {entry.variant} / {entry.name}", "", f"`{entry.spec}`: {len(entry.seeds)} training seeds, "
+             f"{'residual over ' + ('its base ' + json.dumps(side.get('baseline') or {}) if side.get('baseline') else 'the paper' + chr(39) + 's controller') if side.get('residual') else 'trained from scratch'}.",
+             "", f"Selected on `{recipe.get('best_metric', 'final_distance_error')}`"
+             + (f" with constraints {json.dumps(recipe.get('best_constraints'))}" if recipe.get("best_constraints") else "")
+             + f" at the settings `{json.dumps(side['settings']['overrides'])}` on split episodes "
+             f"{side['settings'].get('selected_on')}; the [leaderboard](../zoo.md) scores it on the episodes after those.", ""]
+    if (ZOO / f"{entry.variant}_{entry.name}.png").is_file():
+        lines += [f"![learning curves]({entry.variant}_{entry.name}.png)", "",
+                  "(`python -m formation_env.zoo.curves " + entry.spec + "` draws it.)", ""]
+    lines += ["| seed | agent-steps trained | selected at | wall time [min] |", "|---|---|---|---|"]
+    for seed, t in zip(entry.seeds, entry.training()):
+        best = (t.get("best") or {}).get("timesteps")
+        wall = t.get("final_wall_time_s")
+        evals = t.get("evaluations") or []
+        trained = evals[-1]["timesteps"] if evals else t.get("timesteps", "—")
+        lines.append(f"| {seed} | {trained} | {best if best is not None else '—'} | "
+                     f"{'—' if wall is None else f'{wall / 60:.1f}'} |")
+    lines += ["", "The recipe: `" + entry.folder(entry.seeds[0]).relative_to(ROOT).as_posix() + "/recipe.yaml`."]
+    return "\n".join(lines) + "\n"
+
+
+def zoo_pages() -> dict[Path, str]:
+    from formation_env import zoo
+
+    zoo_entries = zoo.entries() if zoo.root() == zoo.SHIPPED else []
+    out = {}
+    index = ["# Zoo entries", "", "Every shipped entry, with its seeds and (where drawn) its learning curves.", "",
+             "| entry | seeds |", "|---|---|"]
+    for e in zoo_entries:
+        out[ZOO / f"{e.variant}_{e.name}.md"] = entry_page(e)
+        index.append(f"| [{e.spec}]({e.variant}_{e.name}.md) | {len(e.seeds)} |")
+    out[ZOO / "index.md"] = "\n".join(index) + "\n"
+    return out
+
+
 def pages() -> dict[Path, str]:
     out = {OUT / "index.md": gallery()}
     for name in VARIANTS:
         out[OUT / f"{name}.md"] = variant_page(name)
+    out.update(zoo_pages())
     return out
 
 

@@ -182,3 +182,18 @@ def test_a_readme_write_that_fails_leaves_the_readme_whole(tmp_path, monkeypatch
     monkeypatch.undo()
     assert readme.read_text() == text
     assert [p.name for p in tmp_path.iterdir()] == ["README.md"]
+
+
+def test_learning_curves_of_an_entry(run, tmp_path, monkeypatch):
+    root = tmp_path / "zoo"
+    zoo.add(run, "entry", dest=root)
+    monkeypatch.setenv("FORMATION_ENV_ZOO", str(root))
+    from formation_env.zoo.curves import plot_entry, reference_lines
+
+    [entry] = zoo.entries()
+    lines = reference_lines(entry, "final_distance_error")
+    assert set(lines) == {"paper's controller"} and all(v > 0 for v in lines.values())  # residual over the paper's
+    png = plot_entry("zoo:Tracking/entry", tmp_path / "curves")
+    import imageio.v3 as iio
+
+    assert png.name == "Tracking_entry.png" and iio.imread(png).shape[0] > 100
