@@ -2,23 +2,21 @@
 # its Kanayama law falls into a limit cycle once the formation has formed (after about 10 s the followers'
 # omega flips sign at every decision, mean omega^2 about 26 (rad/s)^2 while the fleet cruises at 0.25 m/s),
 # so its control effort is mostly turning back and forth. The residual is rewarded for the turn rate it saves
-# (effort_cost on omega x0.2, 10x the other recipes') and pays for its own size (residual_cost 0.05),
+# (effort_cost on omega x0.4, 20x the other recipes': here the chatter comes and goes with the obstacle) and pays for its own size (residual_cost 0.05),
 # while the leader's tracking term (x5), the formation term (x20) and the safety terms of residual_sep_tracking.yaml
-# keep what the base does well (with the obstacle clearance term x10 of residual_detour_blocked_path.yaml); 40 s training episodes (800 decisions) hold the limit cycle.
+# keep what the base does well, with the obstacle clearance term x10 of residual_detour_blocked_path.yaml;
+# full 60 s training episodes (1200 decisions) hold every stretch of the limit cycle.
 # Selected on the lowest control effort among evaluations whose final distance error and mean tracking
 # error stay within 1.1x the base's and whose contacts stay at the base's (0), on split episodes 0-9;
 # the leaderboard scores it on 10-59.
-# Design figure: 8 M agent-steps, about 9 min on one core (15 k agent-steps/s end to end with torch on
-# 1 thread, 64 worlds, 5 epochs of 8192-row minibatches, evaluations included); 30 min on 2 cores
-# would give about 36 M.
 variant: ObstacleTracking
 algo: ppo
 residual: true
 residual_scale: 0.5
-effort_cost: [0.0, 0.2]
+effort_cost: [0.0, 0.4]
 residual_cost: 0.05
 extractor: formation
-total_timesteps: 8000000
+total_timesteps: 6000000
 n_envs: 64
 net_arch: [64, 64]
 learning_rate: 0.0003
@@ -30,7 +28,7 @@ algo_kwargs: {n_steps: 128, batch_size: 8192, n_epochs: 5, gae_lambda: 0.95, cli
 eval_freq: 1000000
 eval_episodes: 10
 checkpoint_freq: 1000000
-env_overrides: {substeps: 5, max_cycles: 800, rewards: {formation: 20.0, tracking: 5.0, collision: 50.0, clearance: 10.0, agent_clearance: 5.0}}
+env_overrides: {substeps: 5, max_cycles: 1200, rewards: {formation: 20.0, tracking: 5.0, collision: 50.0, clearance: 10.0, agent_clearance: 5.0}}
 eval_overrides: {substeps: 5, max_cycles: 1200}
 best_metric: control_effort
 best_constraints: {final_distance_error: 1.1, mean_tracking_error: 1.1, agent_collisions: 1.0, obstacle_collisions: 1.0}

@@ -8,9 +8,6 @@
 # Selected on the lowest control effort among evaluations whose final distance error and mean tracking
 # error stay within 1.1x the base's and whose contacts stay at the base's (0), on split episodes 0-9;
 # the leaderboard scores it on 10-59.
-# Design figure: 8 M agent-steps, about 9 min on one core (15 k agent-steps/s end to end with torch on
-# 1 thread, 64 worlds, 5 epochs of 8192-row minibatches, evaluations included); 30 min on 2 cores
-# would give about 36 M.
 variant: Tracking
 algo: ppo
 residual: true
