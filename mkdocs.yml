@@ -8,7 +8,7 @@ exclude_docs: |
   gen/
 not_in_nav: |
   reproduction/scores.md
-  zoo/*_*.md
+  entries/*_*.md
 theme:
   name: material
   features:
@@ -43,7 +43,7 @@ nav:
   - Training: training.md
   - Model zoo:
       - Leaderboard: zoo.md
-      - Entries: zoo/index.md
+      - Entries: entries/index.md
   - MARL libraries and Ray: marl.md
   - Swarms: swarms.md
   - Performance: performance.md

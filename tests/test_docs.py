@@ -69,3 +69,11 @@ def test_the_docs_quote_the_stored_reproduction_table():
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
     missing = [r for r in rows if r not in page]
     assert missing == [], "docs/reproduction.md quotes an older scores.md"
+
+
+def test_no_two_pages_share_a_url():
+    """``x.md`` and ``x/index.md`` both become ``x/``: MkDocs keeps one of them silently."""
+    docs = ROOT / "docs"
+    clashes = [str(p.relative_to(docs)) for p in docs.rglob("*.md")
+               if p.name != "index.md" and (p.with_suffix("") / "index.md").is_file()]
+    assert clashes == []

@@ -138,7 +138,7 @@ def gallery() -> str:
     return "\n".join(lines) + "\n"
 
 
-ZOO = ROOT / "docs" / "zoo"
+ZOO = ROOT / "docs" / "entries"
 
 
 def entry_page(entry) -> str:

@@ -1,6 +1,6 @@
 """Learning curves of a zoo entry: its selection metric against agent-steps and wall time.
 
-    python -m formation_env.zoo.curves zoo:Tracking/residual_smooth --out docs/zoo
+    python -m formation_env.zoo.curves zoo:Tracking/residual_smooth --out docs/entries
 
 One PNG per entry (``<Variant>_<entry>.png``): every seed's evaluations (the episodes the
 run selected on, at the model's settings) with the paper's controller and the entry's base
@@ -93,7 +93,7 @@ def plot_entry(spec: str, out_dir) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("entries", nargs="+", help="zoo:<Variant>/<entry>")
-    ap.add_argument("--out", default="docs/zoo")
+    ap.add_argument("--out", default="docs/entries")
     args = ap.parse_args(argv)
     for spec in args.entries:
         print(plot_entry(spec, args.out))
