@@ -67,6 +67,17 @@ def browser():
     drv.quit()
 
 
+def _load(browser, url: str, images: bool = False):
+    """Open ``url`` and wait (up to 20 s) until it has loaded, with its images if asked."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    browser.get(url)
+    script = ("return document.readyState === 'complete' && "
+              + ("document.images.length > 0 && [...document.images].every(i => i.complete)" if images
+                 else "true"))
+    WebDriverWait(browser, 20).until(lambda d: d.execute_script(script))
+
+
 def _status(url: str) -> int:
     try:
         with urllib.request.urlopen(url, timeout=10) as r:
@@ -77,8 +88,7 @@ def _status(url: str) -> int:
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p or "start")
 def test_a_page_has_no_broken_link_or_image(site, browser, page):
-    browser.get(site + page)
-    browser.execute_script("return document.readyState")
+    _load(browser, site + page)
     SHOTS.mkdir(parents=True, exist_ok=True)
     browser.save_screenshot(str(SHOTS / f"{(page.strip('/') or 'start').replace('/', '_')}.png"))
     hrefs = browser.execute_script("return [...document.querySelectorAll('a[href]')].map(a => a.href)")
@@ -94,14 +104,14 @@ def test_a_page_has_no_broken_link_or_image(site, browser, page):
 
 
 def test_the_leaderboard_table_and_a_variant_picture_are_there(site, browser):
-    browser.get(site + "zoo/")
+    _load(browser, site + "zoo/")
     headers = browser.execute_script(
         "return [...document.querySelectorAll('table th')].map(t => t.textContent.trim())")
     assert "P(entry better)" in headers, headers
     cells = browser.execute_script("return [...document.querySelectorAll('table td')].map(t => t.textContent)")
     assert "success (mean)" in cells
-    browser.get(site + "variants/Tracking/")
+    _load(browser, site + "variants/Tracking/", images=True)
     widths = browser.execute_script("return [...document.images].map(i => i.naturalWidth)")
     assert widths and min(widths) > 0
-    browser.get(site + "api/")
+    _load(browser, site + "api/")
     assert "FormationWorld" in browser.execute_script("return document.body.innerText")

@@ -33,13 +33,18 @@ def mine():
     yield name
     import gymnasium
 
-    from formation_env.registration import ENV_IDS
+    from formation_env.registration import ENV_IDS, pettingzoo_has_registry
     from formation_env.variants import env_id
 
     VARIANTS.pop(name, None)
     if env_id(name) in ENV_IDS:
         ENV_IDS.remove(env_id(name))
     gymnasium.registry.pop(env_id(name), None)
+    if pettingzoo_has_registry():
+        import pettingzoo
+
+        pettingzoo.parallel_registry.pop(env_id(name), None)
+        pettingzoo.aec_registry.pop(env_id(name), None)
 
 
 def test_a_variant_redefined_under_its_name_does_not_resume(tmp_path, mine):
