@@ -28,8 +28,9 @@ OUT = ROOT / "docs" / "variants"
 # What changed when, per variant (the id's version history). Every id is at v0: its
 # trajectory, layout and metrics changed in place (no id was bumped), as dated here.
 HISTORY_ALL = [
-    "2026-12-24: sin, cos and atan2 computed the same way on every host (the numbers of "
-    "each split episode changed in the last bits; the reference scores were regenerated).",
+    "2026-12-24: sin, cos and atan2 computed the same way on every host (each split episode's "
+    "numbers changed, mostly in the last digits, more where a contact came or went: NarrowGap's "
+    "baseline success 0.02 → 0; the reference scores were regenerated).",
 ]
 HISTORY = {
     "HugeSwarm": ["2026-12-15: horizon 120 s → 180 s (18000 decisions)."],
