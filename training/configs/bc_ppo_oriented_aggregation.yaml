@@ -1,4 +1,5 @@
 # PPO on Fig. 5a after a behaviour-cloning warm start from the baseline's actions.
+# Design figure (30 min): 79 M agent-steps in 30 min on one core (43.6 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 2 M.
 variant: OrientedAggregation
 algo: ppo
 total_timesteps: 2000000

@@ -1,5 +1,6 @@
 # MAPPO (critic: central) twin of ppo_oriented_aggregation.yaml: the same recipe, the critic also reads the world's
 # state and the robot's index; the exported actor acts from observations alone.
+# Design figure (30 min): 53 M agent-steps in 30 min on one core (29.2 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 6 M.
 variant: OrientedAggregation
 algo: ppo
 critic: central

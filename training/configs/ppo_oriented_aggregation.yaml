@@ -2,6 +2,7 @@
 # Decisions every 0.1 s (substeps 10), 250 decisions = the paper's 25 s horizon.
 # Evaluated at the same 0.1 s settings (eval_overrides) on the benchmark's split episodes;
 # the baseline is scored at the same settings.
+# Design figure (30 min): 55 M agent-steps in 30 min on one core (30.7 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 6 M.
 variant: OrientedAggregation
 algo: ppo
 total_timesteps: 6000000

@@ -5,6 +5,7 @@
 # episodes 10-19: success 10/10 at these settings, where the paper's and the separated controller have 0).
 # Rewards as residual_sep_narrow_gap.yaml; 1 M env-steps. Selected on the fewest wall contacts, ties (every evaluation
 # has none) broken by the lowest final distance error: without the tie-break every seed kept its first evaluation.
+# Design figure (30 min): 19 M agent-steps in 30 min on one core (10.5 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 1 M.
 variant: BlockedPath
 algo: ppo
 residual: true

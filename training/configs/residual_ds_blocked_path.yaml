@@ -5,6 +5,7 @@
 # halve it, and a trial at 0.5 never stopped short of the wall: 6 contacts, as the baseline).
 # Selected on the fewest obstacle_collisions on split episodes 0-9 (no ratio constraint: the baseline's errors are
 # those of a fleet in contact, not a bar to meet).
+# Design figure (30 min): 18 M agent-steps in 30 min on one core (9.9 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 2 M.
 variant: BlockedPath
 algo: ppo
 residual: true

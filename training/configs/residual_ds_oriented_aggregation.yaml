@@ -2,6 +2,7 @@
 # decisions (the paper's 25 s). The learned correction starts at zero (the paper's controller) and is
 # selected on the lowest final distance error; the target is a learned policy within 2x of the
 # baseline's final distance error at the same settings.
+# Design figure (30 min): 31 M agent-steps in 30 min on one core (17.0 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 1 M.
 variant: OrientedAggregation
 algo: ppo
 residual: true

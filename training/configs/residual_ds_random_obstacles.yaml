@@ -3,6 +3,7 @@
 # collision x50, clearance x10 (obstacles, a hinge from 0.2 m before contact), agent_clearance x5.
 # Selected on the fewest obstacle_collisions on split episodes 0-9 (no ratio constraint: the baseline's errors are
 # those of a fleet in contact, not a bar to meet).
+# Design figure (30 min): 18 M agent-steps in 30 min on one core (9.8 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 2 M.
 variant: RandomObstacles
 algo: ppo
 residual: true

@@ -10,6 +10,7 @@
 # agent_clearance x5 (a hinge from 0.2 m before contact); formation x20, residual_scale 0.25, lr 1e-4
 # (with formation x5, residual_scale 0.5 and lr 3e-4 the final distance error grew to 4-7.5x the base's
 # in 1-5 M env-steps, seed 0, and no evaluation was admissible).
+# Design figure (30 min): 33 M agent-steps in 30 min on one core (18.6 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 5 M.
 variant: LargeSwarm
 algo: ppo
 residual: true

@@ -5,6 +5,7 @@
 # episodes 0-9, and the leaderboard scores it on 10-59.
 # Safety-aware reward: collision x50 (per contact per decision) and agent_clearance x5 (a hinge from
 # 0.2 m before contact), formation x5.
+# Design figure (30 min): 19 M agent-steps in 30 min on one core (10.6 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 2 M.
 variant: Tracking
 algo: ppo
 residual: true

@@ -4,6 +4,7 @@
 # training and in evaluation (so the benchmark scores it at those settings), 3 M env-steps.
 # The baseline's robots touch in transients (success 0.28 on Tracking); the first trial of this
 # recipe (Tracking, seed 0) reached success 0.8 on split episodes 0-9 at 2 M env-steps.
+# Design figure (30 min): 18 M agent-steps in 30 min on one core (10.1 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 3 M.
 variant: OrientedObstacleTracking
 algo: ppo
 residual: true

@@ -1,5 +1,6 @@
 # Residual PPO on Fig. 7a (ObstacleTracking): the learned action is added to the paper's
 # controller's (learned part initialised at zero). Decisions every 0.05 s, 60 s horizon.
+# Design figure (30 min): 84 M agent-steps in 30 min on one core (46.9 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 3 M.
 variant: ObstacleTracking
 algo: ppo
 residual: true

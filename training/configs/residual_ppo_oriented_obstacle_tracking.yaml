@@ -1,4 +1,5 @@
 # Residual PPO on Fig. 7b (OrientedObstacleTracking, theta_ref = -pi/2).
+# Design figure (30 min): 68 M agent-steps in 30 min on one core (38.0 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 3 M.
 variant: OrientedObstacleTracking
 algo: ppo
 residual: true

@@ -8,6 +8,7 @@
 # -w_formation x the mean abs distance error [m] per decision; success needs an episode without a
 # single contact onset. (A clearance term, a penalty before contact, is not in the reward table yet.)
 # Not trained yet: no measured result, wall time or env-steps for this recipe.
+# Design figure (30 min): 73 M agent-steps in 30 min on one core (40.6 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 3 M.
 variant: BlockedPath
 algo: ppo
 residual: true

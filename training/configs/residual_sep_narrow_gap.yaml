@@ -4,6 +4,7 @@
 # k_sep_obstacles, seed 0, 2026-12-15): the base passed the gap without contact on split episodes 0-9
 # (success 1.0 at these settings) but every evaluation of the residual, from 250 k env-steps on, touched
 # the walls 2.0-2.4 times per episode (success 0).
+# Design figure (30 min): 15 M agent-steps in 30 min on one core (8.5 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 1 M.
 variant: NarrowGap
 algo: ppo
 residual: true

@@ -1,6 +1,7 @@
 # residual_dsv_obstacle_tracking.yaml with the separated controller as the residual's base (baseline: k_sep 3e4, delta_sep 0.4 m:
 # baselines.potential_field.separated_policy, the robots as each other's obstacles), 1 M env-steps.
 # The base alone already avoids most contacts; the residual is trained with the same rewards on top.
+# Design figure (30 min): 16 M agent-steps in 30 min on one core (8.8 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 1 M.
 variant: ObstacleTracking
 algo: ppo
 residual: true

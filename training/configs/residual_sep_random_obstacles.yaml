@@ -1,6 +1,7 @@
 # residual_ds_random_obstacles.yaml over the separated controller with the short-range obstacle term too
 # (baseline: k_sep 3e4 on the other robots and k_sep_obstacles 3e4 on the obstacle points, delta_sep 0.4 m),
 # 1 M env-steps. The base alone already avoids most contacts; the residual is trained with the same rewards on top.
+# Design figure (30 min): 18 M agent-steps in 30 min on one core (10.0 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 1 M.
 variant: RandomObstacles
 algo: ppo
 residual: true

@@ -1,4 +1,5 @@
 # SAC from scratch on Fig. 5a, with a behaviour-cloning warm start from the baseline.
+# Design figure (30 min): 8 M agent-steps in 30 min on one core (4.7 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 1 M.
 variant: OrientedAggregation
 algo: sac
 total_timesteps: 1000000
