@@ -326,6 +326,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
             if row.spec is ref_spec:
                 ref_of.setdefault((key, v), row.label)
     # Fail fast, in this process, on a bad spec, bad settings or a model that does not fit a variant.
+    configs = {}
     for row in rows:
         for v in names:
             try:
@@ -333,6 +334,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"Policy {row.label!r} on {v}: its settings "
                                  f"{overrides[(row.label, v)]!r} do not make a config ({exc}).") from None
+            configs[(row.label, v)] = cfg
             load_policy(row.spec if isinstance(row.spec, str) else copy.deepcopy(row.spec), cfg, seed=0,
                         trust_pickle=trust_pickle)
     infos = {row.label: {v: row_info(row, v, overrides[(row.label, v)], start, episodes,
@@ -344,7 +346,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
            "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
            "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
            "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
-           "configs": {f"{lab}/{v}": config_digest(make_config(v, **o)) for (lab, v), o in overrides.items()}}
+           "configs": {f"{lab}/{v}": config_digest(cfg) for (lab, v), cfg in configs.items()}}
     # The output directory only now, once everything above was checked: a refused run creates none.
     out_dir = check_out_dir(out) if out is not None else None
     with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext():  # one run per folder

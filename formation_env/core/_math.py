@@ -13,8 +13,6 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     return np.where(w == -np.pi, np.pi, w)
 
 
-
-
 # ------------------------------------------------- host-independent sin, cos, atan2
 # The C library's sin, cos and atan2 and numpy's SIMD loops give results that depend on
 # the CPU: numpy's arctan2 runs other code on AVX-512 hosts than on AVX2 hosts, and

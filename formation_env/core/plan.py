@@ -151,7 +151,6 @@ class StepPlan:
         self.codes = np.array([t.kernel if a else -1 for t, a in zip(self.terms, active)], np.int64)
         self.numpy_terms = [(k, t) for k, (t, a) in enumerate(zip(self.terms, active))
                             if a and t.kernel < 0]
-        self.has_registered_terms = bool(self.numpy_terms)
         self.pre = np.zeros((len(self.terms), B, N))
         self.alpha = np.ascontiguousarray(cfg.formation.bearings, dtype=float)
         self.compiled = world.model.kernel >= 0 and not world.layout.numpy_only

@@ -302,7 +302,7 @@ class FormationWorld:
         """``plan.step``; with a registered reward term (user code, which may raise after the
         dynamics ran), the state and the generator are restored when the step raises."""
         plan = self.plan
-        if not plan.has_registered_terms:
+        if not plan.numpy_terms:  # only the built-in terms: nothing here can raise after the dynamics
             return plan.step(self, a)
         saved = (self.pose.copy(), self.command.copy(), self.steps.copy(), self.cycles.copy(),
                  self.rng.bit_generator.state)

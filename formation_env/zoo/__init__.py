@@ -144,14 +144,15 @@ def label(spec: str) -> str:
     return ".".join(parts[1:])
 
 
-def _read_json(path: Path, what: str = "object"):
+def _read_json(path: Path) -> dict:
+    """A JSON object from ``path`` (ValueError naming the file otherwise)."""
     try:
         value = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: cannot be read ({exc}).") from None
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}).") from None
-    if what == "object" and not isinstance(value, dict):
+    if not isinstance(value, dict):
         raise ValueError(f"{path}: must hold a JSON object {{...}}, got {type(value).__name__}.")
     return value
 

@@ -163,23 +163,32 @@ def test_new_recipe_options_are_validated():
         Recipe(variant="Tracking", best_constraints={"final_distance_error": 0})
 
 
-def test_residual_scale_and_effort_cost_shape_the_training_env():
+def _plain_and_shaped(variant: str, n_envs: int, seed: int, **shaping):
+    """The same residual training env twice, reset: as it is and through ``ResidualShaping(**shaping)``."""
     from baselines import PotentialFieldPolicy
     from formation_env.vector import FormationVecEnv
     from training.shaping import ResidualShaping
 
-    over = {"substeps": 5, "max_cycles": 40}
-    base = {"base_policy": PotentialFieldPolicy}
-    plain = FormationVecEnv("ObstacleTracking", 2, seed=3, **base, **over)
-    shaped = ResidualShaping(FormationVecEnv("ObstacleTracking", 2, seed=3, **base, **over),
-                             residual_scale=0.25, effort_cost=0.5)
+    kw = {"base_policy": PotentialFieldPolicy, "substeps": 5, "max_cycles": 40}
+    plain = FormationVecEnv(variant, n_envs, seed=seed, **kw)
+    shaped = ResidualShaping(FormationVecEnv(variant, n_envs, seed=seed, **kw), **shaping)
     plain.reset(), shaped.reset()
+    return plain, shaped
+
+
+def _step_both(plain, shaped, plain_action, shaped_action):
+    """One step of each; their rewards."""
+    plain.step_async(plain_action)
+    r_plain = plain.step_wait()[1]
+    shaped.step_async(shaped_action)
+    return r_plain, shaped.step_wait()[1]
+
+
+def test_residual_scale_and_effort_cost_shape_the_training_env():
+    plain, shaped = _plain_and_shaped("ObstacleTracking", 2, 3, residual_scale=0.25, effort_cost=0.5)
     a = np.random.default_rng(0).uniform(-1, 1, (12, 2)).astype(np.float32)
     for _ in range(3):
-        plain.step_async(0.25 * a)
-        _, r_plain, _, _ = plain.step_wait()
-        shaped.step_async(a)
-        _, r_shaped, _, _ = shaped.step_wait()
+        r_plain, r_shaped = _step_both(plain, shaped, 0.25 * a, a)
         # the same world: scaled action, reward lowered by exactly 0.5 * (v² + ω²) * 0.05 s per robot
         np.testing.assert_array_equal(plain.world.pose, shaped.venv.world.pose)
         cmd = plain.world.command.reshape(-1, 2)
@@ -189,22 +198,10 @@ def test_residual_scale_and_effort_cost_shape_the_training_env():
 
 
 def test_residual_cost_charges_the_learned_action_before_its_scale():
-    from baselines import PotentialFieldPolicy
-    from formation_env.vector import FormationVecEnv
-    from training.shaping import ResidualShaping
-
-    over = {"substeps": 5, "max_cycles": 40}
-    base = {"base_policy": PotentialFieldPolicy}
-    plain = FormationVecEnv("Tracking", 1, seed=4, **base, **over)
-    shaped = ResidualShaping(FormationVecEnv("Tracking", 1, seed=4, **base, **over),
-                             residual_scale=0.5, residual_cost=0.3)
-    plain.reset(), shaped.reset()
+    plain, shaped = _plain_and_shaped("Tracking", 1, 4, residual_scale=0.5, residual_cost=0.3)
     a = np.random.default_rng(2).uniform(-1.5, 1.5, (6, 2)).astype(np.float32)
     for _ in range(3):
-        plain.step_async(0.5 * np.clip(a, -1, 1))
-        _, r_plain, _, _ = plain.step_wait()
-        shaped.step_async(a)
-        _, r_shaped, _, _ = shaped.step_wait()
+        r_plain, r_shaped = _step_both(plain, shaped, 0.5 * np.clip(a, -1, 1), a)
         np.testing.assert_array_equal(plain.world.pose, shaped.venv.world.pose)
         cost = 0.3 * (np.clip(a.astype(np.float64), -1, 1) ** 2).sum(-1)
         np.testing.assert_allclose(r_shaped, r_plain - cost, rtol=1e-5, atol=1e-6)
@@ -216,22 +213,10 @@ def test_residual_cost_charges_the_learned_action_before_its_scale():
 
 
 def test_effort_cost_pair_weighs_v_and_omega_separately():
-    from baselines import PotentialFieldPolicy
-    from formation_env.vector import FormationVecEnv
-    from training.shaping import ResidualShaping
-
-    over = {"substeps": 5, "max_cycles": 40}
-    base = {"base_policy": PotentialFieldPolicy}
-    plain = FormationVecEnv("ObstacleTracking", 1, seed=4, **base, **over)
-    shaped = ResidualShaping(FormationVecEnv("ObstacleTracking", 1, seed=4, **base, **over),
-                             effort_cost=[0.0, 0.2])
-    plain.reset(), shaped.reset()
+    plain, shaped = _plain_and_shaped("ObstacleTracking", 1, 4, effort_cost=[0.0, 0.2])
     zero = np.zeros((6, 2), np.float32)
     for _ in range(3):
-        plain.step_async(zero)
-        _, r_plain, _, _ = plain.step_wait()
-        shaped.step_async(zero)
-        _, r_shaped, _, _ = shaped.step_wait()
+        r_plain, r_shaped = _step_both(plain, shaped, zero, zero)
         w = plain.world.command.reshape(-1, 2)[:, 1]
         np.testing.assert_allclose(r_shaped, r_plain - 0.2 * w ** 2 * 0.05, rtol=1e-5, atol=1e-6)
     r = Recipe(variant="Tracking", effort_cost=[0.0, 0.01])
