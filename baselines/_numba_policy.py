@@ -20,26 +20,11 @@ path's :func:`formation_env.core._math.sin_cos` bit for bit. The einsum reductio
 which the loops here repeat, so both paths give bit-identical actions and
 carts (``tests/baselines/test_numba_policy.py``).
 
-Indices (``at``) and scalars (``par``) are packed by the caller; the task
-read from the observation by :func:`begin` comes as ``task`` (B, 4) per env:
-leader index, θ_ref [rad], orient (J_α applies, 0/1) and leader_shape (the
-leader follows J_δ, no goal; 0/1).
-
-| ``at`` | start of | | ``par`` | value |
-|---|---|---|---|---|
-| 0 | position | | 0-5 | k_delta, k_alpha, k_g, k_o_leader, k_o_follower, delta_io |
-| 1 | others | | 6-8 | k1, k2, k3 |
-| 2 | desired_distances | | 9 | v_max [m/s] |
-| 3 | neighbours (−1: all pairs) | | 10 | saturation gain |
-| 4 | bearing | | 11 | dt [s] |
-| 5 | obstacles | | 12, 13 | v_limit [m/s], ω_limit [rad/s] |
-| 6 | goal | | 14 | fixed θ_ref [rad] (θ_ref mode 2) |
-| 7 | time | | 15-19 | the config's θ_ref: cos, sin (float64), cos, sin (float32), θ_ref (NaN: unset) |
-| 8 | M, observed agents per agent (a count) | | | |
-| 9, 10 | is_leader, theta_ref | | | |
-| 11 | θ_ref mode: 0 observed, 1 not controlled, 2 fixed (``par[14]``) | | | |
-| 12 | leader_uses_shape: −1 from the observed goal, 0 False, 1 True | | | |
-| 13 | valid (−1: absent): a slot whose flag is 0 does not pull | | | |
+Indices (``at``) and scalars (``par``) are packed by the caller by name, in the
+slots of :data:`formation_env.core.kernel_layout.POLICY_AT` and ``POLICY_PAR`` (read
+here as ``at[A.position]``, ``par[P.k_delta]``, …); the task read from the observation
+by :func:`begin` comes as ``task`` (B, 4) per env: leader index, θ_ref [rad], orient
+(J_α applies, 0/1) and leader_shape (the leader follows J_δ, no goal; 0/1).
 """
 
 from __future__ import annotations
@@ -50,6 +35,10 @@ import numpy as np
 from numba import njit
 
 from formation_env.core.accel import kernels
+from formation_env.core.kernel_layout import DIGEST as _DIGEST
+from formation_env.core.kernel_layout import POLICY_AT, POLICY_PAR
+
+A, P = POLICY_AT.at, POLICY_PAR.at  # the packed arrays' slots, by name
 
 _wrap = kernels().wrap_angle  # the core's numba angle wrap (numpy's wrap_angle bit for bit)
 _sin_cos = kernels().sin_cos  # formation_env.core._math.sin_cos bit for bit
@@ -64,9 +53,9 @@ def begin(obs, theta, carts, init, use_robots, at, par):
 
     First the task, as ``PotentialFieldPolicy.task``, packed in ``task``
     (B, 4): leader index, θ_ref [rad], orient (0/1), leader_shape (0/1); from
-    ``at[11]`` (θ_ref mode 0: observed, with ``par[15:20]`` = cos, sin of
+    ``at``'s ``theta_mode`` (0: observed, with ``par``'s ``theta_hints`` = cos, sin of
     the config's θ_ref in float64 and in float32, and θ_ref, NaN if unset;
-    1: not controlled; 2: ``par[14]``) and ``at[12]`` (−1: goal from the
+    1: not controlled; 2: ``par``'s ``theta_fixed``) and ``shape_mode`` (−1: goal from the
     observation, 0/1: ``leader_uses_shape``). ``ok`` is False (and nothing
     else is done) when an env's ``is_leader`` marks other than one robot.
     An observed θ_ref pair that is no rounding of the config's gets θ_ref
@@ -79,10 +68,12 @@ def begin(obs, theta, carts, init, use_robots, at, par):
     is <= 0 (a new episode).
     """
     B, N = obs.shape[0], obs.shape[1]
-    a_pos, a_goal, a_time, a_lead, a_theta = at[0], at[6], at[7], at[9], at[10]
-    theta_mode, shape_mode = at[11], at[12]
-    k_alpha, fixed = par[1], par[14]
-    c64, s64, c32, s32, hint = par[15], par[16], par[17], par[18], par[19]
+    a_pos, a_goal, a_time, a_lead, a_theta = (at[A.position], at[A.goal], at[A.time], at[A.is_leader],
+                                              at[A.theta_ref])
+    theta_mode, shape_mode = at[A.theta_mode], at[A.shape_mode]
+    k_alpha, fixed = par[P.k_alpha], par[P.theta_fixed]
+    h = P.theta_hints
+    c64, s64, c32, s32, hint = par[h], par[h + 1], par[h + 2], par[h + 3], par[h + 4]
     has_hint = not math.isnan(hint)
     task = np.zeros((B, 4))
     pose = np.empty((B, N, 3))
@@ -145,17 +136,21 @@ def gradient(obs, pose, carts, use_robots, others, to_leader, theta_i1, task, sl
     """∇J (B, N, 2) of every agent's total potential, as ``PotentialFieldPolicy.gradients``.
 
     ``others`` (N, N−1) are the all-pairs neighbour indices (ignored when
-    ``at[3] >= 0``: the observed ``neighbours`` field is used); ``theta_i1``
+    ``at``'s ``neighbours`` ≥ 0: the observed ``neighbours`` field is used); ``theta_i1``
     (B, N) is ``arctan2`` of ``to_leader`` (read only where ``orient``). ``shape``
     (B, N, 2): the already weighted shape term (``shape_term="displacement"``, computed
     on numpy) used instead of J_δ; (0, 0, 0): J_δ.
     """
     B, N = obs.shape[0], obs.shape[1]
-    a_pos, a_des, a_ids, a_bear, a_obs, a_goal = at[0], at[2], at[3], at[4], at[5], at[6]
-    M = at[8]
-    a_valid = at[13]
+    a_pos, a_des, a_ids, a_bear, a_obs, a_goal = (at[A.position], at[A.desired_distances],
+                                                  at[A.neighbours], at[A.bearing], at[A.obstacles],
+                                                  at[A.goal])
+    M = at[A.observed_agents]
+    a_valid = at[A.valid]
     given = shape.shape[0] > 0
-    k_delta, k_alpha, k_g, k_ol, k_of, delta_io = par[0], par[1], par[2], par[3], par[4], par[5]
+    k_delta, k_alpha, k_g, k_ol, k_of, delta_io = (par[P.k_delta], par[P.k_alpha], par[P.k_g],
+                                                   par[P.k_o_leader], par[P.k_o_follower],
+                                                   par[P.delta_io])
     d2 = delta_io * delta_io
     pts = pose if use_robots else carts
     grad = np.empty((B, N, 2))
@@ -243,7 +238,8 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
     """
     B, N = grad.shape[0], grad.shape[1]
     k1, k2, k3, v_max, gain, dt, v_limit, w_limit = (
-        par[6], par[7], par[8], par[9], par[10], par[11], par[12], par[13])
+        par[P.k1], par[P.k2], par[P.k3], par[P.v_max], par[P.saturation_gain], par[P.dt],
+        par[P.v_limit], par[P.omega_limit])
     action = np.empty((B, N, 2), np.float32)
     new = np.empty((B, N, 3))
     v_r = np.empty((B, N))
@@ -311,14 +307,14 @@ def finish(grad, theta_r, carts, pose, include, normalize, feedforward, holonomi
 @njit(cache=_CACHE)
 def _slot_agent(obs, at, others, b, i, m):
     """The agent index observed in slot m of robot i (the ``neighbours`` field, else all others)."""
-    if at[3] < 0:
+    if at[A.neighbours] < 0:
         return others[i, m]
-    return int(np.rint(np.float64(obs[b, i, at[3] + m])))
+    return int(np.rint(np.float64(obs[b, i, at[A.neighbours] + m])))
 
 
 @njit(cache=_CACHE)
 def _slot_valid(obs, at, b, i, m):
-    return at[13] < 0 or np.float64(obs[b, i, at[13] + m]) > 0.5
+    return at[A.valid] < 0 or np.float64(obs[b, i, at[A.valid] + m]) > 0.5
 
 
 @njit(cache=_CACHE)
@@ -328,7 +324,7 @@ def displacement(obs, pts, at, coords, others, co, si, k_delta):
     (B,) cos/sin of each env's θ_ref (numpy's), summed over the slots in order as
     ``PotentialFieldPolicy._displacement_gradient`` (numpy's ``sum(-2)``) does."""
     B, N = pts.shape[0], pts.shape[1]
-    M = at[8]
+    M = at[A.observed_agents]
     out = np.empty((B, N, 2))
     for b in range(B):
         c, s = co[b], si[b]
@@ -358,7 +354,7 @@ def local_tops(grad, obs, at, include, others):
     """(B, N) eq. 21's maximum of ‖g‖ over each robot and its valid observed neighbours
     (``PotentialFieldPolicy._local_tops``; robots not ``include``d count 0, NaN propagates)."""
     B, N = grad.shape[0], grad.shape[1]
-    M = at[8]
+    M = at[A.observed_agents]
     ref = np.empty(N)
     tops = np.empty((B, N))
     for b in range(B):
@@ -376,3 +372,9 @@ def local_tops(grad, obs, at, include, others):
                     t = v
             tops[b, i] = np.nan if nan else t
     return tops
+
+
+@njit(cache=_CACHE)
+def layout_digest():
+    """``kernel_layout.DIGEST`` as it was when this module was compiled (see ``check_compiled``)."""
+    return _DIGEST

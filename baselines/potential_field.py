@@ -137,6 +137,7 @@ from formation_env.core import (
     sin,
     wrap_angle,
 )
+from formation_env.core.kernel_layout import POLICY_AT, POLICY_PAR, check_compiled
 
 from ._base import BatchPolicy, _as_config
 
@@ -151,6 +152,7 @@ def _policy_kernels():
     if _kernels is None:
         from . import _numba_policy
 
+        check_compiled(_numba_policy)  # a disk cache of another layout is compiled again
         _kernels = _numba_policy
     return _kernels
 
@@ -532,16 +534,16 @@ class PotentialFieldPolicy(BatchPolicy):
         modes = (mode, -1 if self.leader_uses_shape is None else int(self.leader_uses_shape))
         at = self._at.get(modes)
         if at is None:  # the layout's indices and the modes (attributes may change after __init__)
-            at = self._at[modes] = np.array(
-                [sl["position"].start, sl["others"].start, sl["desired_distances"].start,
-                 sl["neighbours"].start if "neighbours" in sl else -1,
-                 sl["bearing"].start, sl["obstacles"].start, sl["goal"].start, sl["time"].start,
-                 lay.observed_agents, sl["is_leader"].start, sl["theta_ref"].start, *modes,
-                 sl["valid"].start if "valid" in sl else -1],
-                np.int64)
-        par = np.array([g.k_delta, g.k_alpha, g.k_g, g.k_o_leader, g.k_o_follower, g.delta_io,
-                        g.k1, g.k2, g.k3, g.v_max, self.saturation_gain, self.dt,
-                        cfg.v_limit, cfg.omega_limit, fixed, *self._hints], np.float64)
+            fields = ("position", "others", "desired_distances", "neighbours", "bearing", "obstacles",
+                      "goal", "time", "is_leader", "theta_ref", "valid")
+            at = self._at[modes] = POLICY_AT.pack(
+                observed_agents=lay.observed_agents, theta_mode=modes[0], shape_mode=modes[1],
+                **{f: sl[f].start if f in sl else -1 for f in fields})
+        par = POLICY_PAR.pack(
+            float, k_delta=g.k_delta, k_alpha=g.k_alpha, k_g=g.k_g, k_o_leader=g.k_o_leader,
+            k_o_follower=g.k_o_follower, delta_io=g.delta_io, k1=g.k1, k2=g.k2, k3=g.k3,
+            v_max=g.v_max, saturation_gain=self.saturation_gain, dt=self.dt, v_limit=cfg.v_limit,
+            omega_limit=cfg.omega_limit, theta_fixed=fixed, theta_hints=self._hints)
         ok, pose, to_leader, task, any_orient, any_need = kern.begin(
             obs_arr, theta, carts, init, use_robots, at, par)
         if not ok:  # (the carts are untouched)

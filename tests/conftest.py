@@ -49,3 +49,14 @@ def restore_switch():
     before = accel.numba_enabled()
     yield
     accel.use_numba(before)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _restore_reward_terms():
+    """A test module that registers reward terms (e.g. a recipe weighing the clearance terms)
+    leaves the table as it found it, so later modules on the same worker see the built-in one."""
+    from formation_env.core import rewards
+
+    before = list(rewards.REWARD_TERMS)
+    yield
+    rewards.REWARD_TERMS[:] = before

@@ -20,6 +20,7 @@ Nothing in this package imports Gymnasium or PettingZoo. Arrays are batched
 | ``validation`` | the checks of user-given numbers, flags and pairs |
 | ``world`` | :class:`FormationWorld`: the state and the step plan |
 | ``accel`` | the numba switch; ``_numba_kernels`` the compiled twins of the numpy references |
+| ``kernel_layout`` | the named slots of what the compiled kernels and their callers exchange |
 """
 
 from . import (
@@ -29,6 +30,7 @@ from . import (
                episodes,
                formations,
                geometry,
+               kernel_layout,
                metrics,
                observation,
                potentials,
@@ -54,7 +56,7 @@ from .trajectories import Circle, Lemniscate, Line, Sine, StaticGoal, Trajectory
 from .world import FormationWorld
 
 __all__ = [
-    "accel", "control", "dynamics", "episodes", "formations", "geometry", "metrics",
+    "accel", "kernel_layout", "control", "dynamics", "episodes", "formations", "geometry", "metrics",
     "observation", "potentials", "rewards", "sensing", "trajectories", "wrap_angle",
     "atan2", "cos", "sin", "sin_cos",
     "RobotModel", "register_robot_model", "robot_model", "OBSERVATION_FIELDS", "REWARD_TERMS",

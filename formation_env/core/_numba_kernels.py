@@ -21,6 +21,14 @@ from numba.experimental import structref
 from numpy.lib.stride_tricks import as_strided
 
 from . import _math as _m
+from .kernel_layout import DIGEST as _DIGEST
+from .kernel_layout import OBSERVE, REWARD_CODES, ROBOT_MODELS, SENSE, STEP_FLOATS, STEP_INTS
+
+# The slots of the packed arrays, by name (kernel_layout, the one table of them).
+F, I, SEN, OBS, RC, MODEL = (STEP_FLOATS.at, STEP_INTS.at, SENSE.at, OBSERVE.at, REWARD_CODES.at,
+                           ROBOT_MODELS.at)
+_SENSE_COUNT = len(SENSE.fields)
+_SENSE_DIMS = SENSE.dims
 
 _CACHE = __name__ == "formation_env.core._numba_kernels"
 _SMALL_TURN = 1e-6  # as in dynamics.py
@@ -359,16 +367,6 @@ def holonomic_substep(pose, a, v_limit, dt, frozen, z, actuator_noise, command, 
                 outside[b] = True
 
 
-# Indices of the float and int constants of ``advance`` / ``fused_step`` (plan.py packs them).
-(F_V_LIMIT, F_OMEGA_LIMIT, F_DT, F_OFFSET, F_RADIUS, F_SENSING, F_ACT_NOISE, F_SENSOR_NOISE,
- F_THETA_REF) = range(9)
-(I_SUBSTEPS, I_MODEL, I_SLOTS, I_NEIGHBOURS, I_OBSTACLES, I_HAS_GOAL, I_GOAL_GIVEN, I_ANCHORED,
- I_OBSERVE, I_TERMINATE, I_MAX_CYCLES, I_GRAPH, I_SENSE) = range(13)
-# ic[I_SENSE:I_SENSE + 8]: where dist, nearest, … begin in fused_step's flat sensing buffer
-# (plan.sense_buffer, the one table of that layout). Then L, the observed nearby robots, and
-# (fused_step's ic only) the observation's field starts (ObservationLayout.kernel_starts):
-I_NEARBY = I_SENSE + 8
-I_OBS_AT = I_NEARBY + 1
 
 
 @njit(cache=_CACHE, inline="always")  # see fused_step
@@ -380,7 +378,7 @@ def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, n
     into ``goal`` (B, 2) and the new poses into ``pose``; ``ok`` is
     False (and nothing is changed) when an action is NaN or infinite. ``noise`` (substeps, ...) holds the actuator
     draws of every integration step (the model's ``noise_shape``). The goal is the
-    table's row at the new step, or with ``ic[I_GOAL_GIVEN]`` row b for env b.
+    table's row at the new step, or with ``ic[I.goal_given]`` row b for env b.
     """
     B, N = pose.shape[0], pose.shape[1]
     outside = np.zeros(B, np.bool_)
@@ -395,35 +393,35 @@ def advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, n
                 elif v > 1.0:
                     v = 1.0
                 a[b, i, k] = v
-    substeps, model, any_anchored = ic[I_SUBSTEPS], ic[I_MODEL], ic[I_ANCHORED] != 0
-    act_noise = fc[F_ACT_NOISE]
+    substeps, model, any_anchored = ic[I.substeps], ic[I.model], ic[I.anchored] != 0
+    act_noise = fc[F.actuator_noise]
     frozen = np.empty((B, N), np.bool_)
-    zero = np.zeros((B, N) if model == 0 else (0, 0))  # noise-free draws of the model
-    zero2 = np.zeros((B, N, 2) if model != 0 else (0, 0, 0))
+    zero = np.zeros((B, N) if model == MODEL.unicycle else (0, 0))  # noise-free draws of the model
+    zero2 = np.zeros((B, N, 2) if model != MODEL.unicycle else (0, 0, 0))
     lo, hi = arena[0], arena[1]
     for s in range(substeps):
         for b in range(B):
             for i in range(N):
                 frozen[b, i] = fail_step[b, i] <= steps[b] or (any_anchored and anchored[i])
-        if model == 0:
+        if model == MODEL.unicycle:
             if act_noise > 0.0:
-                unicycle_substep(pose, a, fc[F_V_LIMIT], fc[F_OMEGA_LIMIT], fc[F_DT], fc[F_OFFSET],
+                unicycle_substep(pose, a, fc[F.v_limit], fc[F.omega_limit], fc[F.dt], fc[F.offset],
                                  frozen, noise[s, 0], noise[s, 1], act_noise, command, lo, hi,
                                  outside)
             else:
-                unicycle_substep(pose, a, fc[F_V_LIMIT], fc[F_OMEGA_LIMIT], fc[F_DT], fc[F_OFFSET],
+                unicycle_substep(pose, a, fc[F.v_limit], fc[F.omega_limit], fc[F.dt], fc[F.offset],
                                  frozen, zero, zero, 0.0, command, lo, hi, outside)
         else:
             if act_noise > 0.0:
-                holonomic_substep(pose, a, fc[F_V_LIMIT], fc[F_DT], frozen, noise[s], act_noise,
+                holonomic_substep(pose, a, fc[F.v_limit], fc[F.dt], frozen, noise[s], act_noise,
                                   command, lo, hi, outside)
             else:
-                holonomic_substep(pose, a, fc[F_V_LIMIT], fc[F_DT], frozen, zero2, 0.0, command,
+                holonomic_substep(pose, a, fc[F.v_limit], fc[F.dt], frozen, zero2, 0.0, command,
                                   lo, hi, outside)
         for b in range(B):
             steps[b] += 1
     last = goal_table.shape[0] - 1
-    given = ic[I_GOAL_GIVEN] != 0
+    given = ic[I.goal_given] != 0
     for b in range(B):
         cycles[b] += 1
         k = b if given else min(steps[b], last)
@@ -439,9 +437,9 @@ def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, code
     terms in table order.
 
     ``codes[t]`` names what term t is (``rewards.REWARD_TERMS[t].kernel``), computed here
-    as the numpy reference does: 0 formation, 1 tracking, 2 collision, 3 effort,
-    4 orientation from θ_ref and ``alpha`` (N,) α_i1 (``_math.atan2``); −1: the already weighted values ``pre[t]`` (B, N), computed
-    on numpy.
+    as the numpy reference does (the codes of ``kernel_layout.REWARD_CODES``): formation,
+    tracking, collision, effort, and orientation from θ_ref and ``alpha`` (N,) α_i1
+    (``_math.atan2``); −1: the already weighted values ``pre[t]`` (B, N), computed on numpy.
     """
     B, N = pose.shape[0], pose.shape[1]
     T = codes.shape[0]
@@ -452,20 +450,20 @@ def rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, code
             for t in range(T):
                 c = codes[t]
                 w = weights[t]
-                if c == 0:
+                if c == RC.formation:
                     v = w * -ferr[b, i]
-                elif c == 1:
+                elif c == RC.tracking:
                     r = 0.0
                     if has_goal and i == 0:
                         dx, dy = lx - goal[b, 0], ly - goal[b, 1]
                         r = -math.sqrt(dx * dx + dy * dy)
                     v = w * r
-                elif c == 2:
+                elif c == RC.collision:
                     v = w * -float(ahits[b, i] + ohits[b, i])
-                elif c == 3:
+                elif c == RC.effort:
                     a0, a1 = a[b, i, 0], a[b, i, 1]
                     v = w * -(a0 * a0 + a1 * a1)
-                elif c == 4:
+                elif c == RC.orientation:
                     r = 0.0
                     if i > 0:
                         th = atan2(ly - pose[b, i, 1], lx - pose[b, i, 0])
@@ -483,16 +481,15 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
             slots, sensing_range, bounds, at, noise, sigma, drop, nearby):
     """Fill the float32 observations ``obs`` (B, N, D) like ``observation.numpy_observe``.
 
-    ``at`` holds the start index of the fields: position, heading, command, others,
-    leader, desired_distances, neighbours (−1 when absent: the full mode, where the
-    template holds δ_ij), obstacles, goal, time. With ``sigma`` > 0, ``noise`` holds the
+    ``at`` holds the start index of the fields of ``kernel_layout.OBSERVE`` (−1 when
+    absent; ``neighbours`` is absent in the full mode, where the template holds δ_ij). With ``sigma`` > 0, ``noise`` holds the
     standard normals of the noisy fields, drawn field after field over the whole batch:
     position (B, N, 2), others (B, N, 2M), leader (B, N, 2), goal (B, N, 2), obstacles
     (B, N, K, 2). ``drop`` (B, N, M) bool, or (0, 0, 0): the slots whose observation
-    dropped out (``others`` (0, 0) after the noise, ``valid`` at ``at[10]`` set to 0).
-    ``at[11]``: the observed robots' velocities relative to the agent's (``velocities``).
-    ``nearby`` (B, N, L) int64: the L nearest other robots, whose offsets go to ``at[12]``
-    and (with ``at[13]`` ≥ 0) relative velocities to ``at[13]``; (0, 0, 0) without them.
+    dropped out (``others`` (0, 0) after the noise, ``valid`` set to 0).
+    ``velocities``: the observed robots' velocities relative to the agent's.
+    ``nearby`` (B, N, L) int64: the L nearest other robots, whose offsets go to the ``nearby``
+    field and (when present) relative velocities to ``nearby_velocities``; (0, 0, 0) without them.
     Each row is assembled in float64, rounded to float32 and clipped to the (float32)
     ``bounds`` (2, D): numpy's order.
     """
@@ -503,8 +500,10 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     used = np.zeros(max(O, 1), np.bool_)
     row = np.empty(D)
     a_pos, a_head, a_cmd, a_oth, a_lead, a_des, a_ids, a_obs, a_goal, a_time = (
-        at[0], at[1], at[2], at[3], at[4], at[5], at[6], at[7], at[8], at[9])
-    a_valid, a_vel, a_near, a_nvel = at[10], at[11], at[12], at[13]
+        at[OBS.position], at[OBS.heading], at[OBS.command], at[OBS.others], at[OBS.leader],
+        at[OBS.desired_distances], at[OBS.neighbours], at[OBS.obstacles], at[OBS.goal], at[OBS.time])
+    a_valid, a_vel, a_near, a_nvel = (at[OBS.valid], at[OBS.velocities], at[OBS.nearby],
+                                      at[OBS.nearby_velocities])
     L = nearby.shape[2] if a_near >= 0 else 0
     dropping = drop.shape[0] > 0
     write_neighbours = a_ids >= 0
@@ -894,15 +893,36 @@ def nearest_neighbours_into(pose, k, coords, nbr, desired):
                 desired[b, i, m] = math.sqrt(dx * dx + dy * dy)
 
 
+@njit(cache=_CACHE, inline="always")  # see fused_step
+def _sense_fits(ends, B, N, M, O):
+    """Whether the SENSE fields, ending at ``ends`` in the buffer, have their dims' sizes."""
+    lo = 0
+    for f in range(_SENSE_COUNT):
+        n = 1
+        for d in range(4):
+            c = _SENSE_DIMS[f, d]
+            n *= B if c == -1 else (N if c == -2 else (M if c == -3 else (O if c == -4 else c)))
+        if ends[f] - lo != n:
+            return False
+        lo = ends[f]
+    return True
+
+
+@njit(cache=_CACHE, inline="always")  # see fused_step
+def _field(fbuf, ends, k):
+    """The flat part of ``fbuf`` that holds SENSE field ``k``."""
+    return fbuf[ends[k - 1] if k > 0 else 0:ends[k]]
+
+
 @njit(cache=_CACHE)
 def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_table, parts, part_mask,
                appear_step, obs_noise, obs_drop, codes, flags, rec, hits, fbuf, ibuf, obs, anchored,
                fc, ic, arena, nbr, desired, coords, weights, pre, alpha, obs_tb, near, degree):
-    """A whole step in one call: :func:`advance`, the neighbour search (``ic[I_NEIGHBOURS]``
-    = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I_OBSERVE]``, :func:`observe`
+    """A whole step in one call: :func:`advance`, the neighbour search (``ic[I.neighbours]``
+    = k > 0), :func:`sense`, :func:`rewards_into` and, with ``ic[I.observe]``, :func:`observe`
     (with the sensor noise's standard normals ``obs_noise`` and the dropouts ``obs_drop``)
     — the same arithmetic as calling them one after the other. With a formation graph
-    (``ic[I_GRAPH]``) ``nbr``/``desired`` stay the graph's slots, and with k > 0 the contacts
+    (``ic[I.graph]``) ``nbr``/``desired`` stay the graph's slots, and with k > 0 the contacts
     among the k nearest come from :func:`overlap_counts` (the same counts, no search).
 
     With ``codes`` of length 0 the rewards and the observation are skipped (the caller
@@ -917,7 +937,7 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     | flags | (3, B) bool | left the arena, terminated, truncated |
     | rec | (1 + T, B, N) | reward sum, then the weighted terms (:func:`rewards_into`) |
     | hits | (2, B, N) int64 | agent_hits, obstacle_hits |
-    | fbuf, ibuf | flat float64, int64 | the rest of the sensing (``plan.sense_buffer``; its starts in ``ic[I_SENSE:]``) |
+    | fbuf, ibuf | flat float64, int64 | the rest of the sensing (``plan.sense_buffer``; its starts in ``ic[I.sense_ends:]``) |
     | obs | (B, N, D) float32 | the next observation (written only with ``codes``) |
 
     The stages it calls are inlined (numba's ``inline="always"``): a call of a compiled
@@ -929,37 +949,36 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
     arguments from ``anchored`` on are the world's constants (``StepPlan.consts``, one
     tuple); those before change between steps. Each array argument costs about 60 ns to
     pass, so two pairs travel as one: ``ic`` ends with the observation's field starts
-    (from ``ic[I_OBS_AT]``), and ``obs_tb`` (N + 2, D) float32 is the observation template
+    (from ``ic[I.obs_at]``), and ``obs_tb`` (N + 2, D) float32 is the observation template
     (N rows) followed by its bounds (2 rows).
     """
     B, N = pose.shape[0], pose.shape[1]
-    obs_template, obs_bounds, obs_at = obs_tb[:N], obs_tb[N:], ic[I_OBS_AT:]
-    k = ic[I_NEIGHBOURS]
-    computed = k > 0 and ic[I_GRAPH] == 0
+    obs_template, obs_bounds, obs_at = obs_tb[:N], obs_tb[N:], ic[I.obs_at:]
+    k = ic[I.neighbours]
+    computed = k > 0 and ic[I.graph] == 0
     M = k if computed else nbr.shape[2]
-    O = parts.shape[1] if ic[I_OBSTACLES] != 0 else 0
-    o0, o1, o2, o3, o4, o5, o6, o7 = (ic[I_SENSE], ic[I_SENSE + 1], ic[I_SENSE + 2],
-                                      ic[I_SENSE + 3], ic[I_SENSE + 4], ic[I_SENSE + 5],
-                                      ic[I_SENSE + 6], ic[I_SENSE + 7])
+    O = parts.shape[1] if ic[I.obstacles] != 0 else 0
+    ends = ic[I.sense_ends:I.sense_ends + _SENSE_COUNT]  # where each SENSE field ends in fbuf
     # C-ordered views of the flat buffer, by their strides [bytes] (numba's reshape calls a
     # C helper, about 30 ns each); as_strided checks no size, so the layout is checked here
-    # (a state array replaced with other shapes, not through set_state, would not fit it).
-    if (o0 != B * N * M * 2 or o1 - o0 != B * N * M or o2 - o1 != B * N * O * 2
-            or o3 - o2 != B * N * O or o4 - o3 != B * N or o5 - o4 != B * N or o6 - o5 != B * 2
-            or o7 - o6 != B * N * 2 or fbuf.shape[0] < o7 or flags.shape[1] != B
-            or rec.shape[1] != B or rec.shape[2] != N or hits.shape[1] != B
+    # against SENSE's dims (a state array replaced with other shapes, not through
+    # set_state, would not fit it).
+    if (not _sense_fits(ends, B, N, M, O) or fbuf.shape[0] < ends[_SENSE_COUNT - 1]
+            or flags.shape[1] != B or rec.shape[1] != B or rec.shape[2] != N or hits.shape[1] != B
             or hits.shape[2] != N or obs.shape[0] != B or obs.shape[1] != N
             or action.shape[0] != B or action.shape[1] != N):
         raise ValueError("The world's state arrays do not fit its step plan's layout (a state "
                          "array replaced with another shape?); change them with set_state().")
-    others = as_strided(fbuf[:o0], shape=(B, N, M, 2), strides=(16 * N * M, 16 * M, 16, 8))
-    dist = as_strided(fbuf[o0:o1], shape=(B, N, M), strides=(8 * N * M, 8 * M, 8))
-    nearest = as_strided(fbuf[o1:o2], shape=(B, N, O, 2), strides=(16 * N * O, 16 * O, 16, 8))
-    od = as_strided(fbuf[o2:o3], shape=(B, N, O), strides=(8 * N * O, 8 * O, 8))
-    clearance = as_strided(fbuf[o3:o4], shape=(B, N), strides=(8 * N, 8))
-    ferr = as_strided(fbuf[o4:o5], shape=(B, N), strides=(8 * N, 8))
-    goal = as_strided(fbuf[o5:o6], shape=(B, 2), strides=(16, 8))
-    a = as_strided(fbuf[o6:o7], shape=(B, N, 2), strides=(16 * N, 16, 8))
+    others = as_strided(_field(fbuf, ends, SEN.others), shape=(B, N, M, 2),
+                        strides=(16 * N * M, 16 * M, 16, 8))
+    dist = as_strided(_field(fbuf, ends, SEN.dist), shape=(B, N, M), strides=(8 * N * M, 8 * M, 8))
+    nearest = as_strided(_field(fbuf, ends, SEN.nearest), shape=(B, N, O, 2),
+                         strides=(16 * N * O, 16 * O, 16, 8))
+    od = as_strided(_field(fbuf, ends, SEN.obstacle_dist), shape=(B, N, O), strides=(8 * N * O, 8 * O, 8))
+    clearance = as_strided(_field(fbuf, ends, SEN.clearance), shape=(B, N), strides=(8 * N, 8))
+    ferr = as_strided(_field(fbuf, ends, SEN.formation_error), shape=(B, N), strides=(8 * N, 8))
+    goal = as_strided(_field(fbuf, ends, SEN.goal), shape=(B, 2), strides=(16, 8))
+    a = as_strided(_field(fbuf, ends, SEN.action), shape=(B, N, 2), strides=(16 * N, 16, 8))
     ok, outside = advance(pose, action, command, steps, cycles, fail_step, anchored, fc, ic, noise,
                           arena, goal_table, a, goal)
     if not ok:
@@ -970,29 +989,29 @@ def fused_step(pose, action, command, steps, cycles, fail_step, noise, goal_tabl
             active[b, o] = appear_step[b, o] <= steps[b]
     if computed:
         nbr = ibuf.reshape((B, N, M))
-        desired = fbuf[o7:].reshape((B, N, M))
+        desired = fbuf[ends[_SENSE_COUNT - 1]:].reshape((B, N, M))
         nearest_neighbours_into(pose, k, coords, nbr, desired)
     elif k > 0:  # a graph's slots are observed; contacts among the k nearest: counted below
         near = near[:, :, :0]
     ahits, ohits = hits[0], hits[1]
-    sense_into(pose, nbr, desired, parts, part_mask, active, fc[F_RADIUS], near, degree,
+    sense_into(pose, nbr, desired, parts, part_mask, active, fc[F.robot_radius], near, degree,
                others, dist, nearest, od, ohits, ahits, clearance, ferr)
     if k > 0 and not computed:  # sense_into counted among the graph's slots: the k nearest's
-        overlap_counts(pose, 2.0 * fc[F_RADIUS], k, ahits)
+        overlap_counts(pose, 2.0 * fc[F.robot_radius], k, ahits)
     for b in range(B):
         hit = False
-        if ic[I_TERMINATE] != 0:
+        if ic[I.terminate] != 0:
             for i in range(N):
                 if ahits[b, i] + ohits[b, i] > 0:
                     hit = True
         flags[0, b] = outside[b]
         flags[1, b] = outside[b] or hit
-        flags[2, b] = cycles[b] >= ic[I_MAX_CYCLES] and not flags[1, b]
+        flags[2, b] = cycles[b] >= ic[I.max_cycles] and not flags[1, b]
     if codes.shape[0] > 0:
         finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits,
                ahits, ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds,
                obs_at, obs_noise, obs_drop, obs,
-               nearby_of(pose, ic[I_NEARBY], coords, nbr))
+               nearby_of(pose, ic[I.nearby], coords, nbr))
     return ok
 
 
@@ -1064,18 +1083,24 @@ def nearby_of(pose, L, coords, none):
 def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od, ohits, ahits,
            ferr, fc, ic, weights, codes, pre, alpha, obs_template, obs_bounds, obs_at, obs_noise,
            obs_drop, obs, nearby):
-    """The end of a step: :func:`rewards_into` ``rec`` and, with ``ic[I_OBSERVE]``,
+    """The end of a step: :func:`rewards_into` ``rec`` and, with ``ic[I.observe]``,
     :func:`observe` into ``obs`` (B, N, D) (sensor noise from ``obs_noise``, dropouts
     ``obs_drop``, the nearby robots ``nearby``: :func:`nearby_of`; read only when the
     observation has a ``nearby`` field)."""
     B = pose.shape[0]
-    has_goal = ic[I_HAS_GOAL] != 0
+    has_goal = ic[I.has_goal] != 0
     rewards_into(rec, pose, a, ferr, ahits, ohits, goal, has_goal, weights, codes, pre,
-                 fc[F_THETA_REF], alpha)
-    if ic[I_OBSERVE] != 0:
+                 fc[F.theta_ref], alpha)
+    if ic[I.observe] != 0:
         tsec = np.empty(B)
         for b in range(B):
-            tsec[b] = steps[b] * fc[F_DT]
+            tsec[b] = steps[b] * fc[F.dt]
         observe(obs, obs_template, pose, command, others, nbr, desired, goal, has_goal, tsec,
-                nearest, od, ic[I_SLOTS], fc[F_SENSING], obs_bounds, obs_at, obs_noise,
-                fc[F_SENSOR_NOISE], obs_drop, nearby)
+                nearest, od, ic[I.obstacle_slots], fc[F.sensing_range], obs_bounds, obs_at, obs_noise,
+                fc[F.sensor_noise], obs_drop, nearby)
+
+
+@njit(cache=_CACHE)
+def layout_digest():
+    """``kernel_layout.DIGEST`` as it was when this module was compiled (see ``check_compiled``)."""
+    return _DIGEST

@@ -73,6 +73,8 @@ def kernels():
     global _kernels
     if _kernels is None:
         from . import _numba_kernels
+        from .kernel_layout import check_compiled
 
+        check_compiled(_numba_kernels)  # a disk cache of another layout is compiled again
         _kernels = _numba_kernels
     return _kernels

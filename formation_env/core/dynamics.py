@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._math import sin_cos, wrap_angle
+from .kernel_layout import ROBOT_MODELS as _MODEL_CODES
 
 # Below this |ω·Δt| [rad] the arc is integrated with a series expansion.
 _SMALL_TURN = 1e-6
@@ -87,7 +88,7 @@ class RobotModel:
     | member | meaning |
     |---|---|
     | name | the config's ``dynamics`` value |
-    | kernel | the robot's number in the compiled substep kernel (−1: numpy only) |
+    | kernel | the robot's code in the compiled substep kernel (``kernel_layout.ROBOT_MODELS``; −1: numpy only) |
     | control | which of the paper's laws drives it: ``"kanayama"`` (v, ω) or ``"velocity"`` (vx, vy) |
     | noise_shape(B, N) | standard normals drawn per integration step for ``actuator_noise`` |
     | advance(pose, a, cfg, frozen, z) | one integration step → (pose, command) |
@@ -116,7 +117,7 @@ class RobotModel:
 class Unicycle(RobotModel):
     """Eq. 15: (v, ω) = (a₀·v_limit, a₁·omega_limit), noise multiplies each."""
 
-    name, kernel = "unicycle", 0
+    name, kernel = "unicycle", _MODEL_CODES.at.unicycle
 
     def noise_shape(self, B, N):
         return (2, B, N)  # v then ω
@@ -138,7 +139,7 @@ class Unicycle(RobotModel):
 class Holonomic(RobotModel):
     """Material points: velocity (a₀, a₁)·v_limit, speed capped at v_limit, θ unchanged."""
 
-    name, kernel, control = "holonomic", 1, "velocity"
+    name, kernel, control = "holonomic", _MODEL_CODES.at.holonomic, "velocity"
 
     def noise_shape(self, B, N):
         return (B, N, 2)

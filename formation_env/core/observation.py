@@ -4,7 +4,7 @@
 order. The table drives :class:`ObservationLayout` (slices, size, the
 documentation table and the size formula), the declared bounds, the constant
 template, the numpy reference :func:`numpy_observe` and the start indices the
-compiled ``observe`` kernel writes at (``kernel`` numbers the fields it knows).
+compiled ``observe`` kernel writes at (``kernel``: its slot in ``kernel_layout.OBSERVE``).
 
 | field of an entry | meaning |
 |---|---|
@@ -16,7 +16,7 @@ compiled ``observe`` kernel writes at (``kernel`` numbers the fields it knows).
 | const | ``const(cfg) -> (N, size)`` the value for the whole episode (template), or None |
 | fill | numpy reference ``fill(ctx) -> (B, N, size)``, or None (template, or nothing to write) |
 | noise | rank of the field's sensor-noise draw (``sensor_noise`` > 0), or None |
-| kernel | index of the field in the compiled kernel's start array, or -1 |
+| kernel | the field's slot in ``kernel_layout.OBSERVE`` (the compiled kernel writes it), or -1 |
 | present | ``present(layout)``: whether the field exists in this layout |
 """
 
@@ -30,6 +30,9 @@ import numpy as np
 
 from ._math import sin_cos
 from .dynamics import robot_model
+from .kernel_layout import OBSERVE
+
+_K = OBSERVE.at  # the compiled observe's fields, by name
 
 
 def _always(layout) -> bool:
@@ -234,42 +237,42 @@ OBSERVATION_FIELDS: list[ObsField] = [
     ObsField("position", (2, 0, 0), lambda lay: "own x, y (world frame)", "m",
              lambda cfg: (np.asarray(cfg.arena_center, float) - _pos_bound(cfg),
                           np.asarray(cfg.arena_center, float) + _pos_bound(cfg)),
-             fill=lambda ctx: ctx.pose[..., :2], noise=0, kernel=0),
+             fill=lambda ctx: ctx.pose[..., :2], noise=0, kernel=_K.position),
     ObsField("heading", (2, 0, 0), lambda lay: "own cos θ, sin θ", "1", lambda cfg: (-1.0, 1.0),
-             fill=_heading, kernel=1),
+             fill=_heading, kernel=_K.heading),
     ObsField("command", (2, 0, 0),
              lambda lay: "last applied (v, ω) for unicycles, (vx, vy) for points", "m/s, rad/s",
-             _command_bounds, fill=lambda ctx: ctx.command, kernel=2),
+             _command_bounds, fill=lambda ctx: ctx.command, kernel=_K.command),
     ObsField("others", (0, 2, 0), lambda lay: f"p_j − p_i for {_who(lay)}", "m",
              lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)),
              fill=lambda ctx: ctx.sense["others"].reshape(ctx.pose.shape[:2] + (-1,)), noise=1,
-             kernel=3),
+             kernel=_K.others),
     ObsField("leader", (2, 0, 0), lambda lay: "p_leader − p_i (zero for the leader)", "m",
              lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)),
-             fill=lambda ctx: ctx.pose[:, :1, :2] - ctx.pose[..., :2], noise=2, kernel=4),
+             fill=lambda ctx: ctx.pose[:, :1, :2] - ctx.pose[..., :2], noise=2, kernel=_K.leader),
     ObsField("desired_distances", (0, 1, 0), lambda lay: f"δ_ij for {_who(lay)}", "m",
              lambda cfg: (0.0, float(cfg.formation.distances.max())), const=_desired_const,
-             fill=_desired_fill, kernel=5),
+             fill=_desired_fill, kernel=_K.desired_distances),
     ObsField("neighbours", (0, 1, 0), lambda lay: "index j of each of those agents (as a float)",
              "1", lambda cfg: (0.0, float(cfg.n_agents - 1)),
-             fill=lambda ctx: ctx.sense["neighbours"], kernel=6, present=_neighbour_mode),
+             fill=lambda ctx: ctx.sense["neighbours"], kernel=_K.neighbours, present=_neighbour_mode),
     ObsField("valid", (0, 1, 0),
              lambda lay: "1 where that slot holds an observed agent, 0 for padding or a dropout "
                          "(then its others entry is (0, 0))", "1",
-             lambda cfg: (0.0, 1.0), const=_valid_const, kernel=10, present=_has_validity),
+             lambda cfg: (0.0, 1.0), const=_valid_const, kernel=_K.valid, present=_has_validity),
     ObsField("velocities", (0, 2, 0),
              lambda lay: f"v_j − v_i for {_who(lay)}: world-frame velocities from the last applied "
                          "commands ((0, 0) for padding or a dropout)", "m/s",
-             lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_velocities, kernel=11,
+             lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_velocities, kernel=_K.velocities,
              present=_has_velocities),
     ObsField("nearby", (0, 0, 0),
              lambda lay: f"p_j − p_i for each of the {lay.nearby} nearest other robots, nearest "
                          "first (exact: no sensor noise or dropout)", "m",
-             lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)), fill=_nearby, kernel=12,
+             lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)), fill=_nearby, kernel=_K.nearby,
              present=_has_nearby, per_nearby=2),
     ObsField("nearby_velocities", (0, 0, 0),
              lambda lay: "v_j − v_i for those nearby robots (as velocities)", "m/s",
-             lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_nearby_velocities, kernel=13,
+             lambda cfg: (-2 * cfg.v_limit, 2 * cfg.v_limit), fill=_nearby_velocities, kernel=_K.nearby_velocities,
              present=_has_nearby_velocities, per_nearby=2),
     ObsField("bearing", (1, 0, 0), lambda lay: "α_i1, desired bearing to the leader (0 for the leader)",
              "rad", lambda cfg: (-np.pi, np.pi), const=lambda cfg: cfg.formation.bearings[:, None]),
@@ -281,16 +284,15 @@ OBSERVATION_FIELDS: list[ObsField] = [
              "m, m, 1",
              lambda cfg: (np.tile([-(cfg.sensing_range + 1.0)] * 2 + [0.0], cfg.obstacle_slots),
                           np.tile([cfg.sensing_range + 1.0] * 2 + [1.0], cfg.obstacle_slots)),
-             fill=_obstacle_slots, noise=4, kernel=7),
+             fill=_obstacle_slots, noise=4, kernel=_K.obstacles),
     ObsField("goal", (2, 0, 0), lambda lay: "p_goal − p_i (zero when there is no goal)", "m",
              lambda cfg: (-2 * _pos_bound(cfg) - 1e3, 2 * _pos_bound(cfg) + 1e3), fill=_goal,
-             noise=3, kernel=8),
+             noise=3, kernel=_K.goal),
     ObsField("time", (1, 0, 0), lambda lay: "time since reset", "s",
              lambda cfg: (0.0, cfg.max_cycles * cfg.decision_dt + 1.0),
              fill=lambda ctx: ctx.tsec[:, None, None] * np.ones(ctx.pose.shape[:2] + (1,)),
-             kernel=9),
+             kernel=_K.time),
 ]
-_N_KERNEL_FIELDS = 14
 # How a field's noise is applied: value + σ·z unless a field says otherwise.
 _NOISE_RULES = {"obstacles": _obstacle_noise}
 
@@ -378,12 +380,9 @@ class ObservationLayout:
 
     @functools.cached_property
     def kernel_starts(self) -> np.ndarray:
-        """(14,) int64 start of each field the compiled kernel writes (−1: absent)."""
-        at = np.full(_N_KERNEL_FIELDS, -1, np.int64)
-        for f in self.entries:
-            if f.kernel >= 0:
-                at[f.kernel] = self.slices[f.name].start
-        return at
+        """int64 start of each field the compiled kernel writes (``kernel_layout.OBSERVE``; −1: absent)."""
+        starts = {f.name: self.slices[f.name].start for f in self.entries if f.kernel >= 0}
+        return OBSERVE.pack(**{name: starts.get(name, -1) for name in OBSERVE.names})
 
     @functools.cached_property
     def numpy_only(self) -> tuple[ObsField, ...]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import accel
+from .kernel_layout import SENSE, STEP_FLOATS, STEP_INTS
 from .rewards import REWARD_TERMS, RewardContext, numpy_rewards, registered_term
 
 
@@ -91,21 +92,16 @@ class StepResult:
 
 
 def sense_buffer(B: int, N: int, M: int, O: int, computed: bool) -> tuple[tuple, np.ndarray]:
-    """The layout of a compiled step's flat float64 sensing buffer, the one table that the
-    kernel (which writes it) and :func:`sense_views` (which reads it) both use.
+    """The layout of a compiled step's flat float64 sensing buffer for these sizes
+    (:data:`~formation_env.core.kernel_layout.SENSE`, the one table that the kernel, which
+    writes it, and :func:`sense_views`, which reads it, both use).
 
     Returns ``(names and shapes, starts)``: the quantities one after the other (C order),
     and ``starts`` (len + 1,) int64, where each begins and the buffer's length. The last,
     ``desired``, is there only when the step searched the neighbours (``computed``); the
     searched neighbours themselves go into the int64 buffer, (B, N, M).
     """
-    fields = [("others", (B, N, M, 2)), ("dist", (B, N, M)), ("nearest", (B, N, O, 2)),
-              ("obstacle_dist", (B, N, O)), ("clearance", (B, N)), ("formation_error", (B, N)),
-              ("goal", (B, 2)), ("action", (B, N, 2))]
-    if computed:
-        fields.append(("desired", (B, N, M)))
-    starts = np.cumsum([0] + [int(np.prod(shape)) for _, shape in fields], dtype=np.int64)
-    return tuple(fields), starts
+    return SENSE.buffer(B, N, M, O, computed)
 
 
 def sense_views(fbuf, ibuf, hits, layout):
@@ -166,9 +162,11 @@ class StepPlan:
         # Observed slots per robot: k in the neighbour mode, else the world's slot table.
         self.slots = (cfg.neighbours if cfg.neighbours is not None and not world.graph
                       else world._nbr_all.shape[2])
-        self.fc = np.array([cfg.v_limit, cfg.omega_limit, cfg.dt, cfg.offset, cfg.robot_radius,
-                            cfg.sensing_range, cfg.actuator_noise, cfg.sensor_noise,
-                            0.0 if cfg.theta_ref is None else cfg.theta_ref], float)
+        self.fc = STEP_FLOATS.pack(
+            float, v_limit=cfg.v_limit, omega_limit=cfg.omega_limit, dt=cfg.dt, offset=cfg.offset,
+            robot_radius=cfg.robot_radius, sensing_range=cfg.sensing_range,
+            actuator_noise=cfg.actuator_noise, sensor_noise=cfg.sensor_noise,
+            theta_ref=0.0 if cfg.theta_ref is None else cfg.theta_ref)
         c = np.asarray(cfg.arena_center, float)
         self.arena = np.ascontiguousarray([c - cfg.arena_half_size, c + cfg.arena_half_size])
         self.substeps = cfg.substeps
@@ -182,20 +180,21 @@ class StepPlan:
         """Refresh what a reset may change: the goal table and whether obstacles exist."""
         cfg, goal = world.config, world._goal
         has_goal = goal is not None
-        self.goal_given = has_goal and not goal.complete  # the kernel's I_GOAL_GIVEN
+        self.goal_given = has_goal and not goal.complete  # ic's goal_given
         B, N = world.batch_size, world.n_agents
         computed = cfg.neighbours is not None and not world.graph  # the step searches them
         fields, starts = sense_buffer(B, N, self.slots, world.parts.shape[1] if world.n_obstacles
                                       else 0, computed)
-        # Then the sensing buffer's starts from dist on (the kernel's I_SENSE, …).
-        self.ic = np.array([
-            cfg.substeps, world.model.kernel, cfg.obstacle_slots, cfg.neighbours or 0,
-            int(bool(world.n_obstacles)), int(has_goal), int(self.goal_given),
-            int(bool(cfg.anchored)), 1, int(cfg.terminate_on_collision),
-            cfg.max_cycles, int(world.graph), *starts[1:9], cfg.observe_nearby,
-            *world.layout.kernel_starts], np.int64)  # then the kernel's I_OBS_AT
+        self.ic = STEP_INTS.pack(
+            substeps=cfg.substeps, model=world.model.kernel, obstacle_slots=cfg.obstacle_slots,
+            neighbours=cfg.neighbours or 0, obstacles=int(bool(world.n_obstacles)),
+            has_goal=int(has_goal), goal_given=int(self.goal_given), anchored=int(bool(cfg.anchored)),
+            observe=1, terminate=int(cfg.terminate_on_collision), max_cycles=cfg.max_cycles,
+            graph=int(world.graph), sense_ends=starts[1:len(SENSE.fields) + 1],
+            nearby=cfg.observe_nearby, obs_at=world.layout.kernel_starts)
+        self.i_goal_given = STEP_INTS.index("goal_given")
         self.goal_rows = goal.table if has_goal else np.zeros((1, 2))
-        self.late = None  # ic[6] as last written by a step (None: as set here)
+        self.late = None  # ic's goal_given as last written by a step (None: as set here)
         # What a compiled step reads of the world besides its state, in the kernel's order.
         self.consts = (world._anchored, self.fc, self.ic, self.arena, world._nbr_all,
                        world._desired_all, world._coords, self.weights, self.pre, self.alpha,
@@ -212,7 +211,7 @@ class StepPlan:
 
     def fast(self) -> bool:
         """Whether a call runs compiled: numba is on (``accel``) and this plan allows it."""
-        return accel._enabled and self.compiled
+        return accel.numba_enabled() and self.compiled
 
     # ------------------------------------------------------------ stages
     @staticmethod
@@ -229,7 +228,7 @@ class StepPlan:
         (3, B) bool: left the arena, terminated, truncated; ``contacts`` (2, B, N) int:
         agent_hits, obstacle_hits; ``sense`` a :class:`SenseRecord` (also the world's cache)."""
         quick = self.quick
-        if quick is not None and accel._enabled:
+        if quick is not None and accel.numba_enabled():
             out = quick(world, a)
             if out is not None:
                 return out
@@ -278,7 +277,7 @@ class StepPlan:
             steps = world.steps
             late = (int(steps[0]) if B == 1 else int(steps.max())) + self.substeps >= len(goal_rows)
             if late is not self.late:
-                self.ic[6] = int(late)  # the kernel's I_GOAL_GIVEN: row b is env b's goal
+                self.ic[self.i_goal_given] = int(late)  # row b of the goals is env b's
                 self.late = late
             if late:
                 goal_rows = world._goal.at(steps + self.substeps)

@@ -30,7 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._math import atan2, wrap_angle
+from .kernel_layout import REWARD_CODES
 from .validation import MAX_WEIGHT, check_number
+
+_R = REWARD_CODES.at
 
 
 @dataclass(frozen=True)
@@ -115,19 +118,20 @@ class RewardTerm:
             raise ValueError(f"RewardTerm.compute must be callable, got {self.compute!r}.")
 
 
-#: The built-in terms, in the order of the weighted sum. ``kernel`` numbers the terms
-#: the compiled kernel computes itself (``_numba_kernels.rewards_into``).
+#: The built-in terms, in the order of the weighted sum. ``kernel`` is the code of a term
+#: the compiled kernel computes itself (``kernel_layout.REWARD_CODES``, read by
+#: ``_numba_kernels.rewards_into``).
 REWARD_TERMS: list[RewardTerm] = [
     # formation: j over all others, or over agent i's graph neighbours (Formation.with_graph)
-    RewardTerm("formation", "−mean_j abs(‖p_i − p_j‖ − δ_ij)", "m", "all", 1.0, _formation, 0),
+    RewardTerm("formation", "−mean_j abs(‖p_i − p_j‖ − δ_ij)", "m", "all", 1.0, _formation, _R.formation),
     RewardTerm("orientation", "−abs(e_i), e_i the bearing error", "rad",
-               "followers, when θ_ref is set", 0.5, _orientation, 4,
+               "followers, when θ_ref is set", 0.5, _orientation, _R.orientation,
                active=lambda cfg: cfg.theta_ref is not None),
     RewardTerm("tracking", "−‖p_leader − p_goal‖", "m", "leader, when there is a goal", 1.0,
-               _tracking, 1),
+               _tracking, _R.tracking),
     RewardTerm("collision", "−(robots overlapped + obstacles touched) now", "count", "all", 10.0,
-               _collision, 2),
-    RewardTerm("effort", "−‖a‖² of the normalised action", "1", "all", 0.01, _effort, 3),
+               _collision, _R.collision),
+    RewardTerm("effort", "−‖a‖² of the normalised action", "1", "all", 0.01, _effort, _R.effort),
 ]
 
 
