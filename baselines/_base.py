@@ -12,6 +12,11 @@ class BatchPolicy:
     None) tells the policy which task it acts in.
     """
 
+    #: True when row b's actions depend only on row b's observations and on the policy's state
+    #: for row b (no shared random draws), so the benchmark may run episodes as the rows of one
+    #: batch (:mod:`formation_env.benchmark.batch`); otherwise it runs one copy per row.
+    batch_rows = False
+
     def __init__(self, config=None):
         self.config = _as_config(config)
 

@@ -215,6 +215,8 @@ def _cube(x: np.ndarray) -> np.ndarray:
 class PotentialFieldPolicy(BatchPolicy):
     """The paper's potential-field + Kanayama controller (see module docs)."""
 
+    batch_rows = True  # deterministic; its carts are kept per row
+
     def __init__(
         self,
         config,

@@ -10,6 +10,8 @@ from ._base import BatchPolicy
 class ZeroPolicy(BatchPolicy):
     """Always the zero action (robots stand still)."""
 
+    batch_rows = True  # each row's action depends on nothing (formation_env.benchmark.batch)
+
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         return np.zeros(obs.shape[:-1] + (2,), np.float32)
 

@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", default=None,
                    help="decisions per episode (int) or a fraction of the variant's (e.g. 0.1)")
     p.add_argument("--workers", type=_count(1), default=None, help="processes (default: os.cpu_count())")
+    p.add_argument("--batch", type=_count(1), default=None,
+                   help="episodes per batched world, at most (default: a policy row and variant's episodes "
+                        "shared between the workers, within a memory budget; 1: one episode at a time)")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local processes, or Ray tasks (needs formation-env[ray]; --workers in flight)")
     p.add_argument("--address", default=None,

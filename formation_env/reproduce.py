@@ -74,32 +74,47 @@ class Rollout:
 
 def run_episode(config, seed: int, policy=None) -> Rollout:
     """Run ``policy`` (default: the paper's controller) for one full episode of ``config``."""
+    return run_episodes(config, [seed], policy)[0]
+
+
+def run_episodes(config, seeds, policy=None) -> list[Rollout]:
+    """:func:`run_episode` of each seed, the episodes stepped as the rows of one world
+    (per-row generators: each row is the episode of its seed alone, bit for bit); ``policy``
+    must act per row (``batch_rows``, as the paper's controller, the default, does)."""
     from baselines import PotentialFieldPolicy
 
     from .core import FormationWorld
 
-    world = FormationWorld(config, 1, seed=seed)
+    seeds = [int(s) for s in seeds]
+    B = len(seeds)
+    world = FormationWorld(config, B, row_seeds=seeds)
     world.reset()
     policy = policy or PotentialFieldPolicy(config)
+    if not getattr(policy, "batch_rows", False) and B > 1:
+        raise ValueError("run_episodes needs a policy whose rows are separate episodes (batch_rows); "
+                         "run one seed at a time with run_episode.")
     policy.reset()
-    T = config.max_cycles
-    times, poses, cmds, goals, clear = [], [], [], [], []
+    T, N = config.max_cycles, config.n_agents
+    times, clear = np.empty((T + 1, B)), np.empty((T + 1, B))
+    poses, cmds, goals = np.empty((T + 1, B, N, 3)), np.empty((T + 1, B, N, 2)), np.empty((T + 1, B, 2))
+    ends, alive = np.full(B, T), np.ones(B, bool)
 
-    def record():
-        times.append(world.time()[0])
-        poses.append(world.pose[0].copy())
-        cmds.append(world.command[0].copy())
-        goals.append(world.goal()[0])
-        clear.append(world.sense()["clearance"][0].min())
+    def record(k):
+        times[k], poses[k], cmds[k], goals[k] = world.time(), world.pose, world.command, world.goal()
+        clear[k] = world.sense()["clearance"].min(-1)
 
-    record()
-    for _ in range(T):
-        res = world.step(policy.act_batch(world.observe()))
-        record()
-        if res.terminated[0]:
+    record(0)
+    for t in range(1, T + 1):
+        action = policy.act_batch(world.observe())
+        res = world.step(np.where(alive[:, None, None], action, 0.0) if not alive.all() else action)
+        record(t)
+        ends[alive & res.terminated] = t
+        alive &= ~res.terminated
+        if not alive.any():
             break
-    return Rollout("", seed, config, np.array(times), np.array(poses), np.array(cmds),
-                   np.array(goals), np.array(clear))
+    return [Rollout("", seeds[b], config, times[:ends[b] + 1, b].copy(), poses[:ends[b] + 1, b].copy(),
+                    cmds[:ends[b] + 1, b].copy(), goals[:ends[b] + 1, b].copy(), clear[:ends[b] + 1, b].copy())
+            for b in range(B)]
 
 
 def error_series(r: Rollout) -> dict[str, np.ndarray]:
@@ -332,8 +347,7 @@ def reproduce(out: str | Path = "results", n_seeds: int | None = None, horizon_s
         cfg = make_config(variant, **overrides)
         if horizon_scale != 1.0:
             cfg = cfg.replace(max_cycles=max(10, int(cfg.max_cycles * horizon_scale)))
-        for k, seed in enumerate(seeds):
-            r = run_episode(cfg, seed)
+        for k, (seed, r) in enumerate(zip(seeds, run_episodes(cfg, seeds))):
             r.experiment = exp
             row = {"experiment": exp, "variant": variant, **summarize(r)}
             row.update({f"target_{k_}": v for k_, v in check_targets(row, exp).items()})

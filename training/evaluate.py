@@ -1,8 +1,8 @@
 """Scoring a model during training with the benchmark's metrics on the variant's evaluation split.
 
 :func:`evaluate` runs a policy (anything with ``reset`` and ``act_batch``)
-on the first ``n_episodes`` episodes of the variant's split with
-:func:`formation_env.benchmark.episode.run_episode` and returns the mean of
+on the first ``n_episodes`` episodes of the variant's split, as the rows of one batched
+world (:func:`formation_env.benchmark.batch.run_episodes`), and returns the mean of
 each metric (``final_distance_error`` [m], ``agent_collisions`` [count],
 ``control_effort`` [(m/s)²·s + (rad/s)²·s], ...; see that module).
 :func:`model_policy` turns an SB3 model into such a policy exactly as the
@@ -48,16 +48,14 @@ def evaluate(policy, config: FormationConfig, n_episodes: int, start: int = 0) -
     comparison can skip them (``start=eval_episodes``) so that the episodes
     that chose ``best_model.zip`` do not also score it.
     """
-    from formation_env.benchmark.episode import run_episode
+    from formation_env.benchmark.batch import run_episodes
     from formation_env.benchmark.splits import make_split
 
     if isinstance(start, bool) or not isinstance(start, int) or start < 0:
         raise ValueError(f"start must be an integer >= 0 (the first split episode), got {start!r}.")
     split = make_split(config.name, start + n_episodes)
-    results = [
-        run_episode(config, policy, int(seed), int(pseed), policy_name="eval", index=start + k)
-        for k, (seed, pseed) in enumerate(zip(split.seeds[start:], split.policy_seeds[start:]))
-    ]
+    results = run_episodes(config, policy, split.seeds[start:], split.policy_seeds[start:], policy_name="eval",
+                           indices=range(start, start + n_episodes))
     out = {}
     for name in REPORTED:
         vals = np.array([r.metrics[name] for r in results], float)

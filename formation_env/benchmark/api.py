@@ -36,7 +36,8 @@ from .._versions import package_versions
 from ..registration import make_config, variant_name
 from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
-from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult, run_episode
+from .batch import Abandoned, chunk_rows, run_episodes
+from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
 from .journal import Journal, OutLock, check_out_dir, config_digest, inside
 from .policies import expand_spec, load_policy, model_file, policy_label, recorded_settings
 from .report import markdown_report, save_trajectory, write_all
@@ -109,18 +110,64 @@ class Task:
 
 
 def run_task(task: Task) -> EpisodeResult:
-    """Run one task (also the worker entry point); saves its trajectory (atomically) if ``traj_path`` is set."""
-    cfg = make_config(task.variant, **task.overrides)
-    spec = task.policy if isinstance(task.policy, str) else copy.deepcopy(task.policy)
-    policy = load_policy(spec, cfg, seed=task.policy_seed, trust_pickle=task.trust_pickle)
-    res = run_episode(cfg, policy, task.seed, task.policy_seed, policy_name=task.label,
-                      index=task.index, shape_tol=task.shape_tol,
-                      orientation_tol=task.orientation_tol)
-    if task.traj_path is not None:
-        save_trajectory(task.traj_path, res, task.overrides)
-    if not task.keep_trajectory:
-        res.trajectory = {}
-    return res
+    """Run one task; saves its trajectory (atomically) if ``traj_path`` is set."""
+    return run_chunk([task])[0]
+
+
+def _same_run(a: Task, b: Task) -> bool:
+    """Whether two tasks can be rows of one batch (same policy row, variant and settings)."""
+    return (a.label == b.label and a.variant == b.variant and a.overrides == b.overrides
+            and a.shape_tol == b.shape_tol and a.orientation_tol == b.orientation_tol
+            and a.trust_pickle == b.trust_pickle and a.policy is b.policy)
+
+
+def run_chunk(tasks: list[Task], should_stop=None) -> list[EpisodeResult]:
+    """Run tasks (also the worker entry point): consecutive tasks of one policy row, variant
+    and settings as the rows of one batched world (:mod:`.batch`), the policy loaded once per
+    run of them; saves each trajectory (atomically) whose ``traj_path`` is set.
+    ``should_stop`` as in :func:`.batch.run_episodes`."""
+    out: list[EpisodeResult] = []
+    k = 0
+    while k < len(tasks):
+        first, j = tasks[k], k + 1
+        while j < len(tasks) and _same_run(first, tasks[j]):
+            j += 1
+        group = tasks[k:j]
+        cfg = make_config(first.variant, **first.overrides)
+        spec = first.policy if isinstance(first.policy, str) else copy.deepcopy(first.policy)
+        policy = load_policy(spec, cfg, seed=first.policy_seed, trust_pickle=first.trust_pickle)
+        results = run_episodes(cfg, policy, [t.seed for t in group], [t.policy_seed for t in group],
+                               policy_name=first.label, indices=[t.index for t in group],
+                               shape_tol=first.shape_tol, orientation_tol=first.orientation_tol,
+                               should_stop=should_stop)
+        for t, res in zip(group, results):
+            if t.traj_path is not None:
+                save_trajectory(t.traj_path, res, t.overrides)
+            if not t.keep_trajectory:
+                res.trajectory = {}
+        out.extend(results)
+        k = j
+    return out
+
+
+def make_chunks(tasks: list[Task], workers: int, batch: int | None = None) -> list[list[Task]]:
+    """Tasks cut into the chunks a worker runs as one batch: each policy row and variant's
+    episodes (consecutive in ``tasks``) in pieces of ``ceil(n / w)``, w = the workers per group
+    (so ``workers`` processes share the rows when there are fewer groups than workers), each
+    within the memory budget of :func:`.batch.chunk_rows` and at most ``batch`` rows."""
+    groups: list[list[Task]] = []
+    for t in tasks:
+        if groups and _same_run(groups[-1][0], t):
+            groups[-1].append(t)
+        else:
+            groups.append([t])
+    per = max(1, workers // max(1, len(groups)))
+    chunks = []
+    for g in groups:
+        size = min(-(-len(g) // per), chunk_rows(make_config(g[0].variant, **g[0].overrides)),
+                   batch or len(g))
+        chunks += [g[i:i + size] for i in range(0, len(g), size)]
+    return chunks
 
 
 def _init_worker() -> None:
@@ -250,7 +297,8 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
               shape_tol: float = SHAPE_TOL, orientation_tol: float = ORIENTATION_TOL,
               keep_trajectories: bool = False, mp_context: str | None = None,
               resume: bool = False, trust_pickle: bool = False, backend: str = "local",
-              address: str | None = None, settings: dict | None = None, start: int = 0) -> BenchmarkResult:
+              address: str | None = None, settings: dict | None = None, start: int = 0,
+              batch: int | None = None) -> BenchmarkResult:
     """Score ``policies`` on the first ``episodes`` episodes of each variant's split.
 
     | argument | meaning |
@@ -262,6 +310,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     | settings | config overrides on top of every row's (``--set``), e.g. ``{"substeps": 5}``; see :mod:`.settings` |
     | horizon | None (the variant's ``max_cycles``), an int (decisions) or a fraction in (0, 1] |
     | workers | processes; default ``os.cpu_count()``; 1 runs in this process |
+    | batch | episodes per batched world, at most (:func:`make_chunks`; None: each policy row and variant's episodes shared between the workers, within :data:`.batch.MEMORY_BUDGET`; 1: one at a time). The numbers do not depend on it |
     | out | directory for tables, JSON, plots, trajectories and the journal (None: nothing written); a fresh run first removes the files a previous benchmark wrote there |
     | render | GIFs of the first ``render`` episodes per policy and variant (needs ``out``) |
     | shape_tol, orientation_tol | success / settling tolerances [m], [rad] |
@@ -278,9 +327,10 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     settings than their model's recorded ones are marked in every output
     (:attr:`BenchmarkResult.warnings`).
 
-    Ctrl-C stops the run cleanly (pool: at once; in-process: after the running
-    episode) and raises :class:`BenchmarkInterrupted`; the finished episodes
-    stay journalled in ``out``. With ``spawn`` a script calling this must guard
+    Episodes run as the rows of batched worlds (:mod:`.batch`; ``batch``), with the
+    numbers of running each alone. Ctrl-C stops the run cleanly (pool: at once;
+    in-process: at the next decision, dropping the running chunk) and raises
+    :class:`BenchmarkInterrupted`; the finished episodes stay journalled in ``out``. With ``spawn`` a script calling this must guard
     it with ``if __name__ == "__main__":``.
     """
     if isinstance(policies, (str, bytes)) or not isinstance(policies, (list, tuple)):
@@ -291,6 +341,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     names = resolve_variants(variants)
     episodes = _check_int("episodes", episodes, 1)
     workers = _check_int("workers", (os.cpu_count() or 1) if workers is None else workers, 1)
+    batch = None if batch is None else _check_int("batch", batch, 1)
     render = _check_int("render", render, 0)
     if render and out is None:
         raise ValueError("render needs an output directory (out=...).")
@@ -375,12 +426,12 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         try:
             todo = [tasks[i] for i in pending]
             if backend == "ray":
-                from .ray_backend import run_tasks_ray
+                from .ray_backend import MAX_BATCH, run_tasks_ray
 
-                fresh = run_tasks_ray(todo, run_task, workers, address, _progress(len(todo), progress),
-                                      on_result=record)
+                fresh = run_tasks_ray(todo, run_chunk, workers, address, _progress(len(todo), progress),
+                                      on_result=record, max_batch=batch or MAX_BATCH)
             else:
-                fresh = run_tasks(todo, workers, progress, mp_context, on_result=record)
+                fresh = run_tasks(todo, workers, progress, mp_context, on_result=record, batch=batch)
         except BenchmarkInterrupted as exc:
             n_done = len(tasks) - len(pending) + exc.done
             where = f"; they are journalled in {str(out_dir)!r}: run the same command with --resume to finish" \
@@ -454,17 +505,19 @@ class _DeferredInterrupt:
 
 
 def run_tasks(tasks: list[Task], workers: int = 1, progress: bool = False, mp_context: str | None = None,
-              on_result=None) -> list[EpisodeResult]:
+              on_result=None, batch: int | None = None) -> list[EpisodeResult]:
     """Run ``tasks`` and return their results in task order.
 
-    ``workers == 1`` runs them in this process, else in a pool of that many
-    processes. ``on_result(result)`` is called in this process, in task order,
-    as each one completes (the journal). Ctrl-C raises
+    The tasks run in chunks (:func:`make_chunks`), each as one batched world
+    (:func:`run_chunk`). ``workers == 1`` runs them in this process, else in a pool
+    of that many processes. ``on_result(result)`` is called in this process, in
+    task order, for each episode as its chunk completes (the journal). Ctrl-C raises
     :class:`BenchmarkInterrupted` with ``done`` results delivered: a pool stops
-    at once, an in-process run after the running episode (a KeyboardInterrupt
-    inside the compiled kernels could not be raised cleanly).
+    at once, an in-process run at the running chunk's next decision, dropping that
+    chunk (a KeyboardInterrupt inside the compiled kernels could not be raised cleanly).
     """
     bar = _progress(len(tasks), progress)
+    chunks = make_chunks(tasks, workers, batch)
     results: list[EpisodeResult] = []
 
     def deliver(r):
@@ -476,13 +529,18 @@ def run_tasks(tasks: list[Task], workers: int = 1, progress: bool = False, mp_co
 
     try:
         with _DeferredInterrupt() as stop:
-            if workers == 1 or len(tasks) <= 1:
-                for t in tasks:
+            if workers == 1 or len(chunks) <= 1:
+                for c in chunks:
                     if stop.hit:
                         break
-                    deliver(run_task(t))
+                    try:  # Ctrl-C drops the running chunk at the next decision
+                        done = run_chunk(c, should_stop=lambda: stop.hit)
+                    except Abandoned:
+                        break
+                    for r in done:
+                        deliver(r)
             else:
-                _run_pool(tasks, workers, mp_context, deliver, stop)
+                _run_pool(chunks, workers, mp_context, deliver, stop)
     finally:
         if bar is not None:
             bar.close()
@@ -492,7 +550,7 @@ def run_tasks(tasks: list[Task], workers: int = 1, progress: bool = False, mp_co
     return results
 
 
-def _run_pool(tasks, workers, mp_context, deliver, stop) -> None:
+def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
     import multiprocessing as mp
 
     if mp_context is None:
@@ -500,10 +558,10 @@ def _run_pool(tasks, workers, mp_context, deliver, stop) -> None:
         forkable = "fork" in mp.get_all_start_methods() and "torch" not in sys.modules
         mp_context = "fork" if forkable else "spawn"
     ctx = mp.get_context(mp_context)
-    pool = ctx.Pool(min(workers, len(tasks)), initializer=_init_worker)
+    pool = ctx.Pool(min(workers, len(chunks)), initializer=_init_worker)
     try:
-        it = pool.imap(run_task, tasks, chunksize=1)
-        for _ in range(len(tasks)):
+        it = pool.imap(run_chunk, chunks, chunksize=1)
+        for _ in range(len(chunks)):
             while True:
                 if stop.hit:
                     return
@@ -512,7 +570,8 @@ def _run_pool(tasks, workers, mp_context, deliver, stop) -> None:
                     break
                 except mp.TimeoutError:
                     continue
-            deliver(r)
+            for e in r:
+                deliver(e)
         pool.close()
     finally:
         pool.terminate()

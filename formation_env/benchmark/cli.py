@@ -37,7 +37,8 @@ def cli_main(args) -> int:
                        horizon=parse_horizon(args.horizon), workers=args.workers, out=args.out,
                        render=args.render, progress=not args.no_progress, resume=args.resume,
                        trust_pickle=args.trust_pickle, backend=args.backend, address=args.address,
-                       settings=[parse_set(text) for text in args.set], start=args.start)
+                       settings=[parse_set(text) for text in args.set], start=args.start,
+                       batch=args.batch)
     print(result.markdown())
     for policy, variant, warning in result.warnings:
         print(f"warning: {policy} on {variant}: {warning}", file=sys.stderr)

@@ -38,8 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import FormationConfig, FormationWorld, metrics
-from .policies import reset_policy
+from ..core import FormationConfig
 
 SHAPE_TOL = 0.1  # [m] shape error for "in formation" (a tenth of the paper triangle's 1 m side)
 ORIENTATION_TOL = float(np.deg2rad(5.0))  # [rad]
@@ -99,111 +98,15 @@ def run_episode(config: FormationConfig, policy, seed: int, policy_seed: int | N
     """Run ``policy`` for one episode of ``config`` drawn with ``seed`` and score it.
 
     ``options`` are passed to ``world.reset`` (e.g. ``initial_poses``); the
-    benchmark's splits use none.
+    benchmark's splits use none. :func:`~formation_env.benchmark.batch.run_episodes`
+    with one seed: a batch of one row.
 
     ``trajectory`` holds (float32 unless noted): ``pose`` (T+1, N, 3),
     ``command`` (T, N, 2), ``reward`` (T,) team reward, ``goal`` (T+1, 2),
     and the episode's obstacles ``parts`` (O, S, 5) float64, ``part_mask``
     (O, S), ``appear_step`` (O,), ``fail_step`` (N,) int64.
     """
-    world = FormationWorld(config, 1, seed=seed)
-    world.reset(options=options)
-    reset_policy(policy, policy_seed)
-    T, N = config.max_cycles, config.n_agents
-    # Recorded as the episode goes (not preallocated for the horizon: memory follows the steps taken).
-    poses, goals, commands, rewards, obst_contact, clearance = [], [], [], [], [], []
-    n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
+    from .batch import run_episodes
 
-    def record():
-        poses.append(world.pose[0].copy())
-        goals.append(world.goal()[0].copy())
-        if n_obst:
-            d = world.sense()["obstacle_dist"][0]
-            obst_contact.append(d < config.robot_radius)
-            clearance.append(d.min())
-
-    record()
-    left = False
-    invalid = 0
-    t = 0
-    obs = world.observe()
-    while t < T:
-        action = np.asarray(policy.act_batch(obs), dtype=float)
-        if action.shape != (1, N, 2):
-            raise ValueError(f"Policy {policy_name!r} returned actions of shape {action.shape}; "
-                             f"expected (1, {N}, 2).")
-        bad = ~np.isfinite(action[0]).all(-1)
-        if bad.any():
-            invalid = int(bad.sum())
-            break
-        res = world.step(action)
-        commands.append(world.command[0].copy())
-        rewards.append(res.rewards[0].sum())
-        t += 1
-        record()
-        if res.terminated[0]:
-            left = bool(res.left_arena[0])
-            break
-        obs = world.observe()
-    poses, goals = np.array(poses, float), np.array(goals, float)
-    commands = np.array(commands, float).reshape(t, N, 2)
-    rewards = np.array(rewards, float).reshape(t)
-    obst_contact = np.array(obst_contact, bool).reshape(t + 1, N, n_obst)
-    clearance = np.array(clearance, float)
-
-    p = poses[..., :2]
-    f = config.formation
-    dist_err = metrics.distance_error(p, f.distances, f.edges)
-    shape_err = metrics.shape_error(p, f.coords)
-    # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too.
-    fit_err = shape_err if config.theta_ref is not None else metrics.shape_error_up_to_reflection(p, f.coords)
-    nan = np.full(len(p), np.nan)
-    orient_err = metrics.orientation_error(p, f.coords, config.theta_ref) if config.theta_ref is not None else nan
-    track_err = metrics.tracking_error(p, goals) if config.trajectory is not None else nan
-    agent_coll = metrics.contact_onsets(p, config.robot_radius)
-    obst_coll = metrics.count_onsets(obst_contact)
-    in_formation = fit_err[-1] <= shape_tol
-    if config.theta_ref is not None:
-        in_formation = in_formation and orient_err[-1] <= orientation_tol
-    ddt = config.decision_dt
-    effort = float(metrics.control_effort(commands[..., 0], commands[..., 1]).sum() * ddt) if t else 0.0
-    m = {
-        "success": float(in_formation and not left and not invalid and agent_coll == 0 and obst_coll == 0),
-        "final_distance_error": float(dist_err[-1]),
-        "mean_distance_error": float(dist_err.mean()),
-        "final_shape_error": float(shape_err[-1]),
-        "mean_shape_error": float(shape_err.mean()),
-        "final_orientation_error": float(orient_err[-1]),
-        "mean_orientation_error": float(orient_err.mean()),
-        "final_tracking_error": float(track_err[-1]),
-        "mean_tracking_error": float(track_err.mean()),
-        "settling_time": metrics.settling_time(fit_err, shape_tol, ddt),
-        "agent_collisions": float(agent_coll),
-        "obstacle_collisions": float(obst_coll),
-        "min_interagent_distance": float(metrics.min_interagent_distance(p).min()),
-        "min_clearance": float(clearance.min()) if n_obst else float("nan"),
-        "path_length": float(metrics.path_length(p).mean()),
-        "control_effort": effort,
-        "return": float(rewards.sum()),
-        "left_arena": float(left),
-        "invalid_actions": float(invalid),
-        "duration": float(t * ddt),
-    }
-    stride = max(1, -(-T // CURVE_POINTS))
-    curves = {}
-    for name, series in zip(CURVES, (dist_err, shape_err, orient_err, track_err)):
-        c = np.full(-(-(T + 1) // stride), np.nan, np.float32)
-        s = series[::stride]
-        c[: len(s)] = s
-        curves[name] = c
-    trajectory = {
-        "pose": poses.astype(np.float32),
-        "command": commands.astype(np.float32),
-        "reward": rewards.astype(np.float32),
-        "goal": goals.astype(np.float32),
-        "parts": world.parts[0].copy(),
-        "part_mask": world.part_mask[0].copy(),
-        "appear_step": world.appear_step[0].copy(),
-        "fail_step": world.fail_step[0].copy(),
-    }
-    return EpisodeResult(policy_name, config.name, int(index), int(seed), m, curves, stride, trajectory)
+    return run_episodes(config, policy, [seed], [policy_seed], policy_name=policy_name, indices=[index],
+                        shape_tol=shape_tol, orientation_tol=orientation_tol, options=options)[0]

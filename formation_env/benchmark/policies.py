@@ -226,6 +226,8 @@ class ResidualPolicy:
         if isinstance(scale, bool) or not isinstance(scale, (int, float, np.number)) or not np.isfinite(scale):
             raise ValueError(f"residual_scale must be a finite number, got {scale!r}.")
         self.residual, self.base, self.scale, self.name = residual, base, float(scale), name
+        # Rows are separate episodes (formation_env.benchmark.batch) when both parts act per row.
+        self.batch_rows = bool(getattr(base, "batch_rows", False) and getattr(residual, "batch_rows", False))
 
     def reset(self, seed: int | None = None) -> None:
         reset_policy(self.base, seed)

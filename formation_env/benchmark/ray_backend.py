@@ -1,10 +1,11 @@
 """The benchmark's Ray backend: episodes spread over a Ray cluster (``--backend ray [--address A]``).
 
-Each episode task (:class:`~formation_env.benchmark.api.Task`) runs
-:func:`~formation_env.benchmark.api.run_task`, exactly what a local worker runs, so the numbers
-are bit-identical to a serial run. A Ray task runs a short batch of consecutive episodes (up to
-``MAX_BATCH``, single episodes towards the end: :func:`batch_size`), which saves a scheduling
-round trip per episode (about 70 ms on a node other than the driver's, measured). At most
+A Ray task runs a chunk of consecutive episode tasks (:class:`~formation_env.benchmark.api.Task`;
+up to ``MAX_BATCH``, single episodes towards the end: :func:`batch_size`) through
+:func:`~formation_env.benchmark.api.run_chunk`, exactly what a local worker runs (the chunk's
+episodes as rows of one batched world), so the numbers are bit-identical to a serial run; a
+chunk also saves a scheduling round trip per episode (about 70 ms on a node other than the
+driver's, measured). At most
 ``workers`` Ray tasks are in flight; results are handed back in task order.
 
 | event | what happens |
@@ -36,7 +37,7 @@ BACKENDS = ("local", "ray")
 EXTRA_HINT = "pip install 'formation-env[ray]'"
 CONNECT_TIMEOUT = 15.0  # [s]
 MAX_ATTEMPTS = 3
-MAX_BATCH = 4  # episodes per Ray task, at most
+MAX_BATCH = 25  # episodes per Ray task, at most
 
 
 class BackendError(ValueError):
@@ -118,20 +119,22 @@ def batch_size(remaining: int, workers: int, max_batch: int = MAX_BATCH) -> int:
     return max(1, min(int(max_batch), remaining // (2 * workers)))
 
 
-def _run_batch(run_task, tasks: list) -> tuple:
-    """What one Ray task runs: (this worker's niceness, ``[run_task(t) for t in tasks]``)."""
+def _run_batch(run_chunk, tasks: list) -> tuple:
+    """What one Ray task runs: (this worker's niceness, ``run_chunk(tasks)``: the episodes as
+    rows of batched worlds, one result per task)."""
     import os
 
-    return os.nice(0), [run_task(t) for t in tasks]
+    return os.nice(0), list(run_chunk(tasks))
 
 
-def run_tasks_ray(tasks: list, run_task, workers: int = 2, address: str | None = None,
+def run_tasks_ray(tasks: list, run_chunk, workers: int = 2, address: str | None = None,
                   progress=None, on_result=None, max_attempts: int = MAX_ATTEMPTS,
                   connect_timeout: float = CONNECT_TIMEOUT, max_batch: int = MAX_BATCH) -> list:
-    """Run ``run_task(task)`` for ``tasks`` on Ray; the results in task order (``on_result``
-    called in that order).
+    """Run ``tasks`` on Ray in chunks, ``run_chunk(list of tasks)`` each; the results in task
+    order (``on_result`` called in that order).
 
-    ``run_task`` is what a local worker runs (``api.run_task``); ``progress`` a progress bar
+    ``run_chunk`` is what a local worker runs (``api.run_chunk``: consecutive episodes of one
+    policy row and variant as the rows of one batched world); ``progress`` a progress bar
     with ``update()``/``close()`` or None. ``workers``: Ray tasks in flight at once (each takes
     one CPU of the cluster). A Ray task runs a batch of consecutive episodes (see
     :func:`batch_size`; ``max_batch=1``: one episode per task), which saves the scheduling round
@@ -161,7 +164,7 @@ def run_tasks_ray(tasks: list, run_task, workers: int = 2, address: str | None =
                 batch = [queue.pop() for _ in range(batch_size(len(queue), workers, max_batch))]
                 for i in batch:
                     attempts[i] += 1
-                in_flight[remote.remote(run_task, [tasks[i] for i in batch])] = batch
+                in_flight[remote.remote(run_chunk, [tasks[i] for i in batch])] = batch
                 batches += 1
             done, _ = ray.wait(list(in_flight), num_returns=1)
             for ref in done:

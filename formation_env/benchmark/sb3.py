@@ -396,6 +396,8 @@ class SB3Policy:
     Deterministic actions; ``model`` needs ``predict``, ``observation_space`` and ``action_space``.
     """
 
+    batch_rows = True  # deterministic, per robot (formation_env.benchmark.batch)
+
     def __init__(self, model, config: FormationConfig, name: str = "sb3"):
         check_model_spaces(model, config, name)
         self.model = model

@@ -90,6 +90,7 @@ class RobotModel:
     | name | the config's ``dynamics`` value |
     | kernel | the robot's code in the compiled substep kernel (``kernel_layout.ROBOT_MODELS``; −1: numpy only) |
     | control | which of the paper's laws drives it: ``"kanayama"`` (v, ω) or ``"velocity"`` (vx, vy) |
+    | noise_batch_axis | the axis of ``noise_shape(B, N)`` that counts the envs (per-row generators draw each env's part) |
     | noise_shape(B, N) | standard normals drawn per integration step for ``actuator_noise`` |
     | advance(pose, a, cfg, frozen, z) | one integration step → (pose, command) |
     | command_bounds(cfg) | (lo, hi) of the observed command |
@@ -103,6 +104,7 @@ class RobotModel:
     name: str = ""
     kernel: int = -1
     control: str = "kanayama"
+    noise_batch_axis: int = 0  # the axis of noise_shape(B, N) that is B
 
     def noise_shape(self, B: int, N: int) -> tuple[int, ...]:
         raise NotImplementedError
@@ -117,7 +119,7 @@ class RobotModel:
 class Unicycle(RobotModel):
     """Eq. 15: (v, ω) = (a₀·v_limit, a₁·omega_limit), noise multiplies each."""
 
-    name, kernel = "unicycle", _MODEL_CODES.at.unicycle
+    name, kernel, noise_batch_axis = "unicycle", _MODEL_CODES.at.unicycle, 1
 
     def noise_shape(self, B, N):
         return (2, B, N)  # v then ω

@@ -236,3 +236,66 @@ def write_obstacle_rows(parts, mask, appear, ids, rows) -> None:
     pad_appear = np.full((len(ids), appear.shape[1]), NEVER, np.int64)
     pad_appear[:, :r_appear.shape[1]] = r_appear
     parts[ids], mask[ids], appear[ids] = pad_parts, pad_mask, pad_appear
+
+
+class RowGenerators:
+    """One ``numpy.random.Generator`` per row of a world, so that row b draws exactly what a
+    batch-of-one world seeded with ``seeds[b]`` draws (resets and in-episode noise alike).
+
+    The world's draws that span the batch (``standard_normal``, ``random``: the batch on
+    axis 0; :func:`draw_normal` for another axis) take each row's part from that row's
+    generator, in the batch-of-one world's order. ``rows[b]`` is row b's generator;
+    :meth:`subset` the generators of some rows (the same objects). ``bit_generator.state``
+    reads and restores all of them at once (a step that raises is undone with it).
+    """
+
+    def __init__(self, seeds=None, rows=None):
+        self.rows = [np.random.default_rng(s) for s in seeds] if rows is None else list(rows)
+        self.bit_generator = _RowStates(self.rows)
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def subset(self, ids) -> RowGenerators:
+        return RowGenerators(rows=[self.rows[int(b)] for b in ids])
+
+    def _batched(self, draw, shape, axis: int) -> np.ndarray:
+        shape = (shape,) if np.isscalar(shape) else tuple(shape)
+        if shape[axis] != len(self.rows):
+            raise ValueError(f"A draw over {shape[axis]} rows from the generators of {len(self.rows)} rows.")
+        one = shape[:axis] + (1,) + shape[axis + 1:]
+        return np.concatenate([draw(g, one) for g in self.rows], axis=axis)
+
+    def standard_normal(self, shape, axis: int = 0) -> np.ndarray:
+        return self._batched(lambda g, s: g.standard_normal(s), shape, axis)
+
+    def random(self, shape, axis: int = 0) -> np.ndarray:
+        return self._batched(lambda g, s: g.random(s), shape, axis)
+
+
+class _RowStates:
+    """``RowGenerators.bit_generator``: ``state`` is the list of the rows' states."""
+
+    def __init__(self, rows):
+        self._rows = rows
+
+    @property
+    def state(self):
+        return [g.bit_generator.state for g in self._rows]
+
+    @state.setter
+    def state(self, states):
+        for g, s in zip(self._rows, states):
+            g.bit_generator.state = s
+
+
+def draw_normal(rng, shape, axis: int = 0) -> np.ndarray:
+    """``rng.standard_normal(shape)``; for :class:`RowGenerators` with the batch on ``axis``."""
+    if isinstance(rng, RowGenerators):
+        return rng.standard_normal(shape, axis)
+    return rng.standard_normal(shape)
+
+
+def row_generator(rng, b: int):
+    """The generator that row ``b``'s reset draws from: its own, or the world's one."""
+    return rng.rows[b] if isinstance(rng, RowGenerators) else rng

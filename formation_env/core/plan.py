@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import accel
+from .episodes import draw_normal
 from .kernel_layout import SENSE, STEP_FLOATS, STEP_INTS
 from .rewards import REWARD_TERMS, RewardContext, numpy_rewards, registered_term
 
@@ -129,8 +130,9 @@ def step_draws(world, a, noise_shape, sensor, dropout, none):
     if not np.isfinite(a).all():
         raise StepPlan.non_finite()
     rng, B = world.rng, world.batch_size
-    return (rng.standard_normal(noise_shape) if noise_shape is not None else none[0],
-            rng.standard_normal(world._noise_count(B)) if sensor else none[1],
+    return (draw_normal(rng, noise_shape, 1 + world.model.noise_batch_axis)
+            if noise_shape is not None else none[0],
+            world._sensor_draws(B) if sensor else none[1],
             world._dropout(B) if dropout else none[2])
 
 class StepPlan:
@@ -241,7 +243,8 @@ class StepPlan:
         a = np.clip(a, -1.0, 1.0)
         for _ in range(cfg.substeps):
             frozen = world._anchored[None, :] | world.failed()
-            z = world.rng.standard_normal(model.noise_shape(B, N)) if cfg.actuator_noise > 0 else None
+            z = (draw_normal(world.rng, model.noise_shape(B, N), model.noise_batch_axis)
+                 if cfg.actuator_noise > 0 else None)
             world.pose, world.command[...] = model.advance(world.pose, a, cfg, frozen, z)
             world.steps += 1
         world.cycles += 1

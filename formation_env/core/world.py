@@ -37,12 +37,14 @@ from .config import FormationConfig
 from .dynamics import robot_model
 from .episodes import (
     NEVER,
+    RowGenerators,
     goal_table,
     grow_obstacles,
     max_parts,
     obstacle_rows,
     parse_options,
     place_random_obstacles,
+    row_generator,
     sample_failure,
     sample_poses,
     write_obstacle_rows,
@@ -76,13 +78,21 @@ class FormationWorld:
     | ``set_state(...)`` | overwrite parts of the state (replays) |
     """
 
-    def __init__(self, config: FormationConfig, batch_size: int = 1, seed: int | None = None):
+    def __init__(self, config: FormationConfig, batch_size: int = 1, seed: int | None = None, *,
+                 row_seeds=None):
         if not isinstance(config, FormationConfig):
             raise ValueError(f"config must be a FormationConfig, got {type(config).__name__}.")
         B = check_int("FormationWorld", "batch_size", batch_size, low=1)
         self.config, self.batch_size = config, B
         self.n_agents = N = config.n_agents
-        self.rng = np.random.default_rng(check_seed(seed))
+        if row_seeds is None:
+            self.rng = np.random.default_rng(check_seed(seed))
+        else:  # each row draws as a batch-of-one world seeded with its seed would
+            row_seeds = [check_seed(s) for s in row_seeds]
+            if seed is not None or len(row_seeds) != B or None in row_seeds:
+                raise ValueError(f"row_seeds takes one seed (an int >= 0) per row, {B} here, and no seed; "
+                                 f"got seed={seed!r} and {len(row_seeds)} row seeds.")
+            self.rng = RowGenerators(row_seeds)
         self.model = robot_model(config.dynamics)
         self.layout = lay = ObservationLayout.from_config(config)
         self.obs_dim, self.state_dim = lay.size, 6 * N + 5
@@ -192,6 +202,9 @@ class FormationWorld:
         seed = check_seed(seed)
         ids = self._env_ids(env_ids)
         opts = parse_options(options, self.config)
+        if seed is not None and isinstance(self.rng, RowGenerators):
+            raise ValueError("This world draws each row from its own generator (row_seeds); "
+                             "reset(seed=...) would replace them: build a new world to reseed.")
         rng = self.rng if seed is None else np.random.default_rng(seed)
         cfg, B, N = self.config, self.batch_size, self.n_agents
         full = len(ids) == B
@@ -214,10 +227,11 @@ class FormationWorld:
         poses = np.empty((len(ids), N, 3))
         fail = np.full((len(ids), N), NEVER, np.int64)
         for k in range(len(ids)):
-            poses[k] = opts["initial_poses"] if "initial_poses" in opts else sample_poses(rng, cfg)
+            r = row_generator(rng, ids[k])
+            poses[k] = opts["initial_poses"] if "initial_poses" in opts else sample_poses(r, cfg)
             if cfg.random_obstacles:
-                place_random_obstacles(rng, cfg, goal, parts[k], mask[k], appear[k], cap)
-            failure = opts["failure"] if "failure" in opts else sample_failure(rng, cfg)
+                place_random_obstacles(r, cfg, goal, parts[k], mask[k], appear[k], cap)
+            failure = opts["failure"] if "failure" in opts else sample_failure(r, cfg)
             if failure is not None:
                 fail[k, failure[0]] = failure[1]
         # Commit: nothing above changed the world.
@@ -407,31 +421,44 @@ class FormationWorld:
             sense = self._compute_sense(ids)
             pose, command, tsec = self.pose[ids], self.command[ids], self.steps[ids] * cfg.dt
         B = pose.shape[0]
+        rng = self.rng if env_ids is None or not isinstance(self.rng, RowGenerators) else self.rng.subset(ids)
         if not self._fast():
-            return self._observe_numpy(sense, pose, command, tsec)
+            return self._observe_numpy(sense, pose, command, tsec, rng)
         sigma = float(cfg.sensor_noise)
-        if sigma > 0:
-            noise = self.rng.standard_normal(self._noise_count(B))
-        else:
-            noise = np.zeros(0)
+        noise = self._sensor_draws(B, rng) if sigma > 0 else np.zeros(0)
         return accel.kernels().observe(
             np.empty((B, self.n_agents, self.obs_dim), np.float32), self._template, pose, command,
             sense["others"], sense["neighbours"], sense["desired"], sense["goal"], self.has_goal,
             tsec, sense["nearest"], sense["obstacle_dist"], cfg.obstacle_slots,
             float(cfg.sensing_range), self._bounds2, self.layout.kernel_starts, noise, sigma,
-            self._dropout(B), accel.kernels().nearby_of(pose, cfg.observe_nearby, self._coords,
-                                                        self.plan.no_nearby))
+            self._dropout(B, rng), accel.kernels().nearby_of(pose, cfg.observe_nearby, self._coords,
+                                                             self.plan.no_nearby))
 
-    def _dropout(self, B: int) -> np.ndarray:
+    def _dropout(self, B: int, rng=None) -> np.ndarray:
         """(B, N, M) bool dropout draws of an observation (:func:`~.observation.dropout_mask`);
         (0, 0, 0) without dropout (nothing drawn)."""
-        drop = dropout_mask(self.rng, self.config, self.layout, B)
+        drop = dropout_mask(self.rng if rng is None else rng, self.config, self.layout, B)
         return np.zeros((0, 0, 0), np.bool_) if drop is None else drop
 
-    def _observe_numpy(self, sense, pose, command, tsec) -> np.ndarray:
+    def _sensor_draws(self, B: int, rng=None) -> np.ndarray:
+        """The flat standard normals of B envs' sensor noise, field after field over the batch
+        (as :func:`~.observation.numpy_observe` draws them); with :class:`RowGenerators` each
+        row's in the order a batch-of-one world draws them."""
+        rng = self.rng if rng is None else rng
+        if not isinstance(rng, RowGenerators):
+            return rng.standard_normal(self._noise_count(B))
+        rows = [g.standard_normal(self._noise_count(1)) for g in rng.rows]
+        parts, lo = [], 0
+        for _, shape in noise_shapes(self.layout, 1):
+            n = int(np.prod(shape))
+            parts.extend(r[lo:lo + n] for r in rows)
+            lo += n
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _observe_numpy(self, sense, pose, command, tsec, rng=None) -> np.ndarray:
         ctx = ObsContext(self.config, self.layout, pose, command, sense, tsec, self.has_goal,
                          self._n_obstacles)
-        return numpy_observe(ctx, self._template, self._bounds, self.rng)
+        return numpy_observe(ctx, self._template, self._bounds, self.rng if rng is None else rng)
 
     def _noise_count(self, B: int) -> int:
         """How many standard normals the sensor noise of B envs' observations draws."""

@@ -162,6 +162,8 @@ class BenchMARLActor:
     ``settings`` holds the export's recorded settings (the benchmark scores it at them).
     """
 
+    batch_rows = True  # deterministic and stateless (formation_env.benchmark.batch)
+
     def __init__(self, layers: list[tuple], meta: dict, name: str = "benchmarl"):
         import torch
 

@@ -116,6 +116,8 @@ def _module_from_dir(folder: Path, obs_space, act_space, name: str):
 class RLlibPolicy:
     """RLlib RLModules acting for the robots (batch interface of the benchmark)."""
 
+    batch_rows = True  # deterministic and stateless (formation_env.benchmark.batch)
+
     def __init__(self, modules: dict, mapping: list[str], config, name: str = "rllib"):
         self.modules, self.mapping, self.config, self.name = modules, mapping, config, name
 

@@ -28,7 +28,7 @@ def _recipe(entry, seed: str) -> dict:
 
 def reference_lines(entry, metric: str) -> dict[str, float]:
     """The paper's controller and the entry's base on the selection episodes, at the model's settings."""
-    from ..benchmark.episode import run_episode
+    from ..benchmark.batch import run_episodes
     from ..benchmark.policies import load_policy
     from ..benchmark.splits import make_split
     from ..variants import make_config
@@ -45,8 +45,8 @@ def reference_lines(entry, metric: str) -> dict[str, float]:
         policies["base alone"] = lambda: EntryBase(base)(config)
     out = {}
     for name, make in policies.items():
-        vals = [run_episode(config, make(), int(split.seeds[k]), int(split.policy_seeds[k]), index=k).metrics[metric]
-                for k in range(lo, hi)]
+        vals = [e.metrics[metric] for e in run_episodes(config, make(), split.seeds[lo:hi],
+                                                          split.policy_seeds[lo:hi], indices=range(lo, hi))]
         out[name] = float(np.nanmean(vals))
     return out
 

@@ -37,7 +37,7 @@ class SlowRandom:
 def _argv(out, workers):
     return ["benchmark", "--policy", "tests.benchmark.test_interrupt:SlowRandom", "--variants", "Aggregation",
             "--episodes", str(EPISODES), "--horizon", str(HORIZON), "--workers", str(workers), "--out", str(out),
-            "--no-progress"]
+            "--batch", "2", "--no-progress"]  # chunks of 2 episodes: the signal lands between chunks
 
 
 def _interrupt(out: Path, workers: int, sig: int) -> subprocess.CompletedProcess:

@@ -1,0 +1,261 @@
+"""Benchmark episodes stepped as the rows of one batched world.
+
+:func:`run_episodes` resets the episodes of a split (or any seeds) as the rows of one
+:class:`~formation_env.core.FormationWorld` (per-row generators: row b draws exactly
+what a batch-of-one world seeded with its seed draws, at reset and in the episode:
+actuator and sensor noise, dropouts), calls the policy once per decision on the whole
+batch, keeps stepping finished rows with zero actions (their records end where their
+episode ended) until the last row ends, and scores every row with the metrics of
+:mod:`.episode`, computed over all rows' states at once. Each episode's metrics,
+curves and trajectory are those of running it alone, bit for bit
+(``tests/benchmark/test_batch.py``).
+
+| policy | how it acts on a batch |
+|---|---|
+| ``batch_rows = True`` (the baseline family, the zero policy, SB3 models, exported BenchMARL actors) | one ``act_batch`` call per decision on all rows: row b's actions depend only on row b's observations and on the policy's state for row b |
+| anything else (a stochastic policy, a user's callable) | one copy per row (``copy.deepcopy``), each reset with its row's policy seed and called on its row |
+
+Rows are run in chunks that fit :data:`MEMORY_BUDGET` (the recorded states and the
+metrics' temporaries of one row: :func:`row_bytes`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import sys
+
+import numpy as np
+
+from ..core import FormationConfig, FormationWorld, metrics
+from .episode import CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
+from .policies import reset_policy
+
+MEMORY_BUDGET = 512 * 2**20  # [bytes] per chunk of rows
+
+
+class Abandoned(Exception):
+    """``should_stop()`` said so between two decisions: the chunk's episodes are dropped."""
+
+
+def row_bytes(config: FormationConfig) -> int:
+    """About how many bytes one row of a batch needs: its records over the horizon and the
+    per-state temporaries of the metrics (pairwise distances below ``SPARSE_PAIRS_MIN_AGENTS``)."""
+    T, N = config.max_cycles + 1, config.n_agents
+    O = len(config.obstacles) + config.random_obstacles
+    pairs = 3 * N * N * 8 if N < metrics.SPARSE_PAIRS_MIN_AGENTS else 0
+    return T * (N * 3 * 8 * 3 + N * 2 * 8 + 40 + N * O * 2 + pairs)
+
+
+def chunk_rows(config: FormationConfig, budget: int = MEMORY_BUDGET) -> int:
+    """Rows per chunk within ``budget`` (at least 1)."""
+    return max(1, int(budget // max(1, row_bytes(config))))
+
+
+@contextlib.contextmanager
+def _one_torch_thread():
+    """torch (if loaded) on one thread while a batch acts: a forward pass split between
+    threads sums in another order than the same rows alone."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _actor(policy, policy_seeds):
+    """``act(obs (B, N, D)) -> (B, N, 2)`` for the batch (see the module table)."""
+    if getattr(policy, "batch_rows", False):
+        reset_policy(policy, policy_seeds[0])
+        return lambda obs: np.asarray(policy.act_batch(obs), dtype=float)
+    copies = [policy] + [copy.deepcopy(policy) for _ in policy_seeds[1:]]
+    for p, s in zip(copies, policy_seeds):
+        reset_policy(p, s)
+    if len(copies) == 1:
+        return lambda obs: np.asarray(policy.act_batch(obs), dtype=float)
+
+    def act(obs):
+        return np.concatenate([np.asarray(p.act_batch(obs[b:b + 1]), dtype=float)
+                               for b, p in enumerate(copies)])
+
+    return act
+
+
+def run_episodes(config: FormationConfig, policy, seeds, policy_seeds=None, *, policy_name: str = "policy",
+                 indices=None, shape_tol: float = SHAPE_TOL, orientation_tol: float = ORIENTATION_TOL,
+                 options: dict | None = None, budget: int = MEMORY_BUDGET,
+                 should_stop=None) -> list[EpisodeResult]:
+    """Run and score one episode per seed (reset seed ``seeds[k]``, policy seed
+    ``policy_seeds[k]``, split index ``indices[k]``) as rows of batched worlds.
+
+    ``options`` go to every row's reset. Returns the :class:`EpisodeResult` of each seed,
+    in order, as :func:`~.episode.run_episode` gives it for that seed alone.
+    ``should_stop()`` (optional) is asked before each decision; True raises :class:`Abandoned`.
+    """
+    seeds = [int(s) for s in seeds]
+    policy_seeds = [None] * len(seeds) if policy_seeds is None else list(policy_seeds)
+    indices = list(range(len(seeds))) if indices is None else [int(i) for i in indices]
+    if not (len(seeds) == len(policy_seeds) == len(indices)):
+        raise ValueError(f"run_episodes takes as many policy seeds and indices as seeds, got {len(seeds)} "
+                         f"seeds, {len(policy_seeds)} policy seeds and {len(indices)} indices.")
+    n = chunk_rows(config, budget)
+    out: list[EpisodeResult] = []
+    for lo in range(0, len(seeds), n):
+        out.extend(_run_rows(config, policy, seeds[lo:lo + n], policy_seeds[lo:lo + n], indices[lo:lo + n],
+                             policy_name, shape_tol, orientation_tol, options, should_stop))
+    return out
+
+
+def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_tol, orientation_tol,
+              options, should_stop=None) -> list[EpisodeResult]:
+    B, T, N = len(seeds), config.max_cycles, config.n_agents
+    world = FormationWorld(config, B, row_seeds=seeds)
+    world.reset(options=options)
+    act = _actor(policy, policy_seeds)
+    n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
+    pose = np.empty((T + 1, B, N, 3))
+    goal = np.empty((T + 1, B, 2))
+    command = np.empty((T, B, N, 2))
+    reward = np.empty((T, B))
+    contact = np.empty((T + 1, B, N, n_obst), bool)
+    clearance = np.empty((T + 1, B))
+
+    def record(k):
+        pose[k] = world.pose
+        goal[k] = world.goal()
+        if n_obst:
+            d = world.sense()["obstacle_dist"]
+            contact[k] = d < config.robot_radius
+            clearance[k] = d.reshape(B, -1).min(-1)
+
+    record(0)
+    alive = np.ones(B, bool)
+    ends = np.full(B, T)  # decisions each row took
+    left = np.zeros(B, bool)
+    invalid = np.zeros(B, np.int64)
+    t = 0
+    obs = world.observe()
+    with _one_torch_thread():
+        while t < T:
+            if should_stop is not None and should_stop():
+                raise Abandoned
+            action = act(obs)
+            if action.shape != (B, N, 2):
+                raise ValueError(f"Policy {policy_name!r} returned actions of shape {action.shape}; "
+                                 f"expected ({B}, {N}, 2).")
+            bad = ~np.isfinite(action).all(-1)
+            stop = alive & bad.any(-1)
+            if stop.any():  # never stepped with it: the episode ends before that decision
+                invalid[stop] = bad[stop].sum(-1)
+                ends[stop] = t
+                alive &= ~stop
+                if not alive.any():
+                    break
+            if not alive.all():
+                action = np.where(alive[:, None, None], action, 0.0)
+            res = world.step(action)
+            command[t] = world.command
+            reward[t] = res.rewards.sum(-1)
+            t += 1
+            record(t)
+            term = alive & res.terminated
+            if term.any():
+                left[term] = res.left_arena[term]
+                ends[term] = t
+                alive &= ~term
+                if not alive.any():
+                    break
+            obs = world.observe()
+    return _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
+                  clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol)
+
+
+def _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact, clearance,
+           ends, left, invalid, n_obst, shape_tol, orientation_tol) -> list[EpisodeResult]:
+    """Each row's :class:`EpisodeResult`: the per-state errors over every row's states at once,
+    then each row's own over its states 0 … ends[b]."""
+    T, B, N = command.shape[0], len(seeds), config.n_agents
+    S = int(ends.max()) + 1  # states any row has
+    p_all = pose[:S, ..., :2].reshape(S * B, N, 2)
+    f = config.formation
+    per_state = {
+        "dist": metrics.distance_error(p_all, f.distances, f.edges),
+        "shape": metrics.shape_error(p_all, f.coords),
+    }
+    # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too.
+    per_state["fit"] = (per_state["shape"] if config.theta_ref is not None
+                        else metrics.shape_error_up_to_reflection(p_all, f.coords))
+    if config.theta_ref is not None:
+        per_state["orient"] = metrics.orientation_error(p_all, f.coords, config.theta_ref)
+    if config.trajectory is not None:
+        per_state["track"] = metrics.tracking_error(p_all, goal[:S].reshape(S * B, 2))
+    sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
+    if not sparse:
+        overlap = metrics.overlapping_pairs(p_all, config.robot_radius).reshape(S, B, N, N)
+    closest = metrics.min_interagent_distance(p_all).reshape(S, B)
+    per_state = {k: v.reshape(S, B) for k, v in per_state.items()}
+    ddt = config.decision_dt
+    stride = max(1, -(-T // CURVE_POINTS))
+    out = []
+    for b in range(B):
+        t = int(ends[b])
+        row = {k: np.ascontiguousarray(v[:t + 1, b]) for k, v in per_state.items()}
+        nan = np.full(t + 1, np.nan)
+        dist_err, shape_err, fit_err = row["dist"], row["shape"], row["fit"]
+        orient_err, track_err = row.get("orient", nan), row.get("track", nan)
+        p = np.ascontiguousarray(pose[:t + 1, b, :, :2])
+        cmd = np.ascontiguousarray(command[:t, b])
+        agent_coll = (metrics.contact_onsets(p, config.robot_radius) if sparse
+                      else metrics.count_onsets(overlap[:t + 1, b]))
+        obst_coll = metrics.count_onsets(contact[:t + 1, b])
+        in_formation = fit_err[-1] <= shape_tol
+        if config.theta_ref is not None:
+            in_formation = in_formation and orient_err[-1] <= orientation_tol
+        effort = float(metrics.control_effort(cmd[..., 0], cmd[..., 1]).sum() * ddt) if t else 0.0
+        lft, inv = bool(left[b]), int(invalid[b])
+        m = {
+            "success": float(in_formation and not lft and not inv and agent_coll == 0 and obst_coll == 0),
+            "final_distance_error": float(dist_err[-1]),
+            "mean_distance_error": float(dist_err.mean()),
+            "final_shape_error": float(shape_err[-1]),
+            "mean_shape_error": float(shape_err.mean()),
+            "final_orientation_error": float(orient_err[-1]),
+            "mean_orientation_error": float(orient_err.mean()),
+            "final_tracking_error": float(track_err[-1]),
+            "mean_tracking_error": float(track_err.mean()),
+            "settling_time": metrics.settling_time(fit_err, shape_tol, ddt),
+            "agent_collisions": float(agent_coll),
+            "obstacle_collisions": float(obst_coll),
+            "min_interagent_distance": float(closest[:t + 1, b].min()),
+            "min_clearance": float(clearance[:t + 1, b].min()) if n_obst else float("nan"),
+            "path_length": float(metrics.path_length(p).mean()),
+            "control_effort": effort,
+            "return": float(np.ascontiguousarray(reward[:t, b]).sum()),
+            "left_arena": float(lft),
+            "invalid_actions": float(inv),
+            "duration": float(t * ddt),
+        }
+        curves = {}
+        for name, series in zip(CURVES, (dist_err, shape_err, orient_err, track_err)):
+            c = np.full(-(-(T + 1) // stride), np.nan, np.float32)
+            s = series[::stride]
+            c[: len(s)] = s
+            curves[name] = c
+        trajectory = {
+            "pose": pose[:t + 1, b].astype(np.float32),
+            "command": command[:t, b].astype(np.float32),
+            "reward": reward[:t, b].astype(np.float32),
+            "goal": goal[:t + 1, b].astype(np.float32),
+            "parts": world.parts[b].copy(),
+            "part_mask": world.part_mask[b].copy(),
+            "appear_step": world.appear_step[b].copy(),
+            "fail_step": world.fail_step[b].copy(),
+        }
+        out.append(EpisodeResult(policy_name, config.name, int(indices[b]), int(seeds[b]), m, curves, stride,
+                                 trajectory))
+    return out

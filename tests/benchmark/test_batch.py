@@ -1,0 +1,113 @@
+"""Episodes as rows of one batched world give each episode's numbers alone, bit for bit."""
+
+import numpy as np
+import pytest
+
+from baselines import PotentialFieldPolicy, RandomPolicy
+from formation_env.benchmark.batch import chunk_rows, row_bytes, run_episodes
+from formation_env.benchmark.policies import load_policy
+from formation_env.benchmark.splits import make_split
+from formation_env.core import accel
+from formation_env.variants import VARIANTS
+
+
+def _same(a, b):
+    assert a.index == b.index and a.seed == b.seed
+    for m in a.metrics:
+        x, y = a.metrics[m], b.metrics[m]
+        assert x == y or (np.isnan(x) and np.isnan(y)), (m, x, y)
+    for k in a.curves:
+        assert np.array_equal(a.curves[k], b.curves[k], equal_nan=True), k
+    for k in a.trajectory:
+        assert np.array_equal(a.trajectory[k], b.trajectory[k]), k
+
+
+def _check(variant, make_policy, episodes=5, **overrides):
+    cfg = VARIANTS[variant](**overrides)
+    split = make_split(variant, episodes)
+    seeds, pseeds = [int(s) for s in split.seeds[:episodes]], [int(s) for s in split.policy_seeds[:episodes]]
+    batch = run_episodes(cfg, make_policy(cfg), seeds, pseeds, indices=range(episodes))
+    for k in range(episodes):
+        alone = run_episodes(cfg, make_policy(cfg), [seeds[k]], [pseeds[k]], indices=[k])[0]
+        _same(alone, batch[k])
+    return batch
+
+
+@pytest.mark.parametrize("numba", [True, False] if accel.numba_available() else [False])
+@pytest.mark.parametrize("variant", ["Tracking", "ObstacleTracking", "LossyComms", "NoisyTracking",
+                                     "FollowerFailure", "RandomObstacles", "OrientedAggregation"])
+def test_the_baseline_batched_gives_each_episode_alone(variant, numba, restore_switch):
+    accel.use_numba(numba)
+    _check(variant, PotentialFieldPolicy, max_cycles=150)
+
+
+def test_a_stochastic_policy_acts_per_row_with_its_own_seed():
+    batch = _check("Aggregation", RandomPolicy, max_cycles=60)
+    assert len({e.metrics["control_effort"] for e in batch}) == len(batch)  # five different episodes
+
+
+class NaNAtRow:
+    """The baseline, but a NaN action for one robot at decision 20 in the episode whose
+    first observed x of robot 0 is the smallest: rows end at different times."""
+
+    def __init__(self, config):
+        self.inner, self.t = PotentialFieldPolicy(config), 0
+
+    def reset(self, seed=None):
+        self.inner.reset(seed=seed)
+        self.t, self.seed = 0, seed
+
+    def act_batch(self, obs):
+        a = self.inner.act_batch(obs)
+        self.t += 1
+        if self.t == 20 and self.seed is not None and self.seed % 2 == 0:
+            a = a.copy()
+            a[:, 1, 0] = np.nan
+        return a
+
+
+def test_rows_of_different_lengths_and_invalid_actions():
+    batch = _check("Tracking", NaNAtRow, episodes=6, max_cycles=80)
+    durations = {e.metrics["duration"] for e in batch}
+    stopped = [e for e in batch if e.metrics["invalid_actions"] > 0]
+    assert stopped and len(stopped) < len(batch) and len(durations) == 2
+
+
+class Straight:
+    """Full speed ahead, no turning: each robot leaves the arena along its start heading."""
+
+    batch_rows = True
+
+    def act_batch(self, obs):
+        a = np.zeros(obs.shape[:-1] + (2,), np.float32)
+        a[..., 0] = 0.3
+        return a
+
+
+def test_rows_that_leave_the_arena_end_there():
+    batch = _check("Aggregation", lambda cfg: Straight(), episodes=4, max_cycles=3000, arena_half_size=4.0)
+    assert any(e.metrics["left_arena"] for e in batch) and len({e.metrics["duration"] for e in batch}) > 1
+
+
+def test_an_sb3_model_batched_gives_each_episode_alone():
+    pytest.importorskip("stable_baselines3")
+    _check("Tracking", lambda cfg: load_policy("zoo:Tracking/residual_smooth/seed0", cfg), episodes=3,
+           max_cycles=200)
+
+
+def test_chunks_bound_the_memory():
+    small, huge = VARIANTS["Tracking"](), VARIANTS["HugeSwarm"]()
+    assert chunk_rows(small) >= 50 and chunk_rows(huge, budget=row_bytes(huge) * 3) == 3
+    assert chunk_rows(huge, budget=1) == 1
+    cfg = VARIANTS["Aggregation"](max_cycles=30)
+    seeds = list(range(7))
+    whole = run_episodes(cfg, PotentialFieldPolicy(cfg), seeds)
+    pieces = run_episodes(cfg, PotentialFieldPolicy(cfg), seeds, budget=row_bytes(cfg) * 3)  # chunks of 3
+    for a, b in zip(whole, pieces):
+        _same(a, b)
+
+
+def test_mismatched_seed_lists_are_refused():
+    cfg = VARIANTS["Aggregation"](max_cycles=5)
+    with pytest.raises(ValueError, match="as many policy seeds and indices as seeds"):
+        run_episodes(cfg, PotentialFieldPolicy(cfg), [1, 2], [3])
