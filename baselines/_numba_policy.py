@@ -13,7 +13,8 @@ floating-point order, one loop over (env, agent) each:
 | :func:`local_tops` | eq. 21's maximum over each robot's neighbourhood (``speed_mode="local"``) | ``_local_tops`` |
 
 The three ``atan2`` of the step (heading, bearing to the leader, cart
-heading) are :func:`formation_env.core._math.atan2` between the kernels;
+heading) are :func:`formation_env.core._math.atan2` between the kernels (its
+compiled twin, ``_numba_kernels.atan2_array``, bit for bit);
 cos and sin inside them are the core's ``sin_cos`` kernel, the numpy
 path's :func:`formation_env.core._math.sin_cos` bit for bit. The einsum reductions of
 :mod:`formation_env.core.potentials` add their terms left to right from 0,

@@ -146,6 +146,11 @@ _NO_SHAPE = np.zeros((0, 0, 0))  # the kernels' "not given" arrays
 _NO_TOPS = np.zeros((0, 0))
 
 
+def _atan2_compiled(y, x) -> np.ndarray:
+    """``atan2(y, x)`` (:func:`formation_env.core.atan2`, bit for bit) in the core's compiled loop."""
+    return accel.kernels().atan2_array(np.ascontiguousarray(y, np.float64), np.ascontiguousarray(x, np.float64))
+
+
 def _policy_kernels():
     """The compiled kernels (imports numba on first call)."""
     global _kernels
@@ -529,7 +534,7 @@ class PotentialFieldPolicy(BatchPolicy):
         else:
             mode, fixed = (1, 0.0) if self.theta_ref is None else (2, float(self.theta_ref))
         head = obs_arr[..., sl["heading"]].astype(np.float64)
-        theta = atan2(head[..., 1], head[..., 0])
+        theta = _atan2_compiled(head[..., 1], head[..., 0])
         init = self.carts is None or self.carts.shape[0] != B
         carts = np.empty((B, N, 3)) if init else self.carts
         use_robots = self.gradient_at != "carts"
@@ -555,7 +560,7 @@ class PotentialFieldPolicy(BatchPolicy):
             rows = np.flatnonzero(np.isnan(task[:, 1]))
             cs = obs_arr[rows, task[rows, 0].astype(np.intp), sl["theta_ref"]].astype(np.float64)
             task[rows, 1] = atan2(cs[:, 1], cs[:, 0])
-        theta_i1 = atan2(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
+        theta_i1 = _atan2_compiled(to_leader[..., 1], to_leader[..., 0]) if any_orient else theta
         shape = _NO_SHAPE
         if self.shape_term == "displacement":  # cos/sin of θ_ref (formation_env.core._math)
             th = task[:, 1]
@@ -573,7 +578,7 @@ class PotentialFieldPolicy(BatchPolicy):
                                         {"leader": task[:, 0].astype(np.intp),
                                          "leader_shape": task[:, 3] > 0.5})
             grad = self._add_separation(grad, obs)
-        theta_r = atan2(-grad[..., 1], -grad[..., 0])
+        theta_r = _atan2_compiled(-grad[..., 1], -grad[..., 0])
         tops = _NO_TOPS
         if self.speed_mode == "local":
             tops = kern.local_tops(grad, obs_arr, at, self._include, self._others)

@@ -125,9 +125,8 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     contact = np.empty((T + 1, B, N, n_obst), bool)
     clearance = np.empty((T + 1, B))
 
-    def record(k):
+    def record(k):  # (the goals follow from the step counts, all rows' the same: after the loop)
         pose[k] = world.pose
-        goal[k] = world.goal()
         if n_obst:
             d = world.sense()["obstacle_dist"]
             contact[k] = d < config.robot_radius
@@ -139,6 +138,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     left = np.zeros(B, bool)
     invalid = np.zeros(B, np.int64)
     t = 0
+    finished = False  # some rows ended (and step with zero actions)
     obs = world.observe()
     with _one_torch_thread():
         while t < T:
@@ -148,31 +148,67 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             if action.shape != (B, N, 2):
                 raise ValueError(f"Policy {policy_name!r} returned actions of shape {action.shape}; "
                                  f"expected ({B}, {N}, 2).")
-            bad = ~np.isfinite(action).all(-1)
-            stop = alive & bad.any(-1)
-            if stop.any():  # never stepped with it: the episode ends before that decision
-                invalid[stop] = bad[stop].sum(-1)
-                ends[stop] = t
-                alive &= ~stop
-                if not alive.any():
-                    break
-            if not alive.all():
+            if not np.isfinite(action).all():
+                bad = ~np.isfinite(action).all(-1)
+                stop = alive & bad.any(-1)
+                if stop.any():  # never stepped with it: the episode ends before that decision
+                    invalid[stop] = bad[stop].sum(-1)
+                    ends[stop] = t
+                    alive &= ~stop
+                    finished = True
+                    if not alive.any():
+                        break
+            if finished:
                 action = np.where(alive[:, None, None], action, 0.0)
             res = world.step(action)
             command[t] = world.command
             reward[t] = res.rewards.sum(-1)
             t += 1
             record(t)
-            term = alive & res.terminated
-            if term.any():
+            if res.terminated.any():
+                term = alive & res.terminated
                 left[term] = res.left_arena[term]
                 ends[term] = t
                 alive &= ~term
                 if not alive.any():
                     break
+            finished = not alive.all()
             obs = world.observe()
+    # Every row's step count is k·substeps at record k (rows that ended step on).
+    goal[:t + 1] = world._goal_at(np.arange(t + 1) * config.substeps)[:, None]
     return _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
                   clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol)
+
+
+def _pair_stats(config, p, sparse: bool):
+    """(distance error (S,), overlapping pairs (S, P) bool or None when ``sparse``, smallest
+    distance (S,)) of the states ``p`` (S, N, 2): the numbers of ``metrics.distance_error``,
+    ``overlapping_pairs`` (its i < j entries) and ``min_interagent_distance``, the distances in
+    one compiled pass when numba is on, else from one distance array."""
+    from ..core import accel, geometry
+
+    f, N = config.formation, config.n_agents
+    two_r = 2.0 * config.robot_radius
+    if accel.numba_enabled() and not sparse:
+        same = f.edges is None
+        e = np.stack(np.triu_indices(N, 1), -1) if same else np.asarray(f.edges)
+        ai, aj = np.triu_indices(N, 1)
+        delta = np.ascontiguousarray(np.asarray(f.distances, float)[e[:, 0], e[:, 1]])
+        # The squares in numpy's memory order of them, which the mean's summation follows.
+        probe = metrics.squared_pair_errors(metrics.pair_distances(p[:2], f.edges), f.distances, f.edges, N)
+        sq = np.empty((e.shape[0], len(p))).T if probe.flags.f_contiguous else np.empty((len(p), e.shape[0]))
+        over, closest = accel.kernels().pair_metrics(
+            p, np.ascontiguousarray(e[:, 0], np.int64), np.ascontiguousarray(e[:, 1], np.int64), delta,
+            ai.astype(np.int64), aj.astype(np.int64), two_r, sq, same)
+        return np.sqrt(np.mean(sq, axis=-1)), over, closest
+    dist = metrics.distance_error(p, f.distances, f.edges)
+    if sparse:
+        return dist, None, metrics.min_interagent_distance(p)
+    d = geometry.pairwise_distances(p)
+    iu = np.triu_indices(N, 1)
+    over = d[:, iu[0], iu[1]] < two_r
+    d[:, np.arange(N), np.arange(N)] = np.inf
+    return dist, over, d.min(axis=(-1, -2))
 
 
 def _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact, clearance,
@@ -183,21 +219,23 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
     S = int(ends.max()) + 1  # states any row has
     p_all = pose[:S, ..., :2].reshape(S * B, N, 2)
     f = config.formation
-    per_state = {
-        "dist": metrics.distance_error(p_all, f.distances, f.edges),
-        "shape": metrics.shape_error(p_all, f.coords),
-    }
-    # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too.
-    per_state["fit"] = (per_state["shape"] if config.theta_ref is not None
-                        else metrics.shape_error_up_to_reflection(p_all, f.coords))
+    sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
+    dist, overlap, closest = _pair_stats(config, p_all, sparse)
+    per_state = {"dist": dist, "shape": metrics.shape_error(p_all, f.coords)}
+    # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too
+    # (metrics.shape_error_up_to_reflection, its first half already computed).
+    if config.theta_ref is not None:
+        per_state["fit"] = per_state["shape"]
+    else:
+        mirrored = np.asarray(f.coords, dtype=float) * np.array([1.0, -1.0])
+        per_state["fit"] = np.minimum(per_state["shape"], metrics.shape_error(p_all, mirrored))
     if config.theta_ref is not None:
         per_state["orient"] = metrics.orientation_error(p_all, f.coords, config.theta_ref)
     if config.trajectory is not None:
         per_state["track"] = metrics.tracking_error(p_all, goal[:S].reshape(S * B, 2))
-    sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
-    if not sparse:
-        overlap = metrics.overlapping_pairs(p_all, config.robot_radius).reshape(S, B, N, N)
-    closest = metrics.min_interagent_distance(p_all).reshape(S, B)
+    if overlap is not None:
+        overlap = overlap.reshape((S, B) + overlap.shape[1:])
+    closest = closest.reshape(S, B)
     per_state = {k: v.reshape(S, B) for k, v in per_state.items()}
     ddt = config.decision_dt
     stride = max(1, -(-T // CURVE_POINTS))

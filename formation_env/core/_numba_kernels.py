@@ -1104,3 +1104,48 @@ def finish(rec, pose, command, steps, a, goal, nbr, desired, others, nearest, od
 def layout_digest():
     """``kernel_layout.DIGEST`` as it was when this module was compiled (see ``check_compiled``)."""
     return _DIGEST
+
+
+@njit(cache=_CACHE)
+def atan2_array(y, x):
+    """:func:`formation_env.core._math.atan2` of two arrays of one shape, bit for bit."""
+    out = np.empty(y.shape)
+    fy, fx, fo = y.reshape(-1), x.reshape(-1), out.reshape(-1)
+    for k in range(fo.shape[0]):
+        fo[k] = atan2(fy[k], fx[k])
+    return out
+
+
+@njit(cache=_CACHE)
+def pair_metrics(p, ei, ej, delta, ai, aj, two_r, sq, same):
+    """Per state s of ``p`` (S, N, 2): (‖p_i − p_j‖ − ``delta``)² of the pairs (``ei``, ``ej``)
+    into ``sq`` (S, E), any memory order (``metrics.squared_pair_errors``), and over the pairs
+    (``ai``, ``aj``; with ``same`` they are those pairs) whether they overlap (distance <
+    ``two_r``) and the smallest distance (``metrics.overlapping_pairs``' i < j entries,
+    ``min_interagent_distance``). Distances as ``geometry.pairwise_distances``: sqrt(dx·dx +
+    dy·dy) of p_i − p_j; the square as numpy's ``** 2``, x·x."""
+    S, E, P = p.shape[0], ei.shape[0], ai.shape[0]
+    over = np.empty((S, P), np.bool_)
+    dmin = np.empty(S)
+    for s in range(S):
+        m = np.inf
+        for e in range(E):
+            dx = p[s, ei[e], 0] - p[s, ej[e], 0]
+            dy = p[s, ei[e], 1] - p[s, ej[e], 1]
+            r = math.sqrt(dx * dx + dy * dy)
+            x = r - delta[e]
+            sq[s, e] = x * x
+            if same:
+                over[s, e] = r < two_r
+                if r < m:
+                    m = r
+        if not same:
+            for k in range(P):
+                dx = p[s, ai[k], 0] - p[s, aj[k], 0]
+                dy = p[s, ai[k], 1] - p[s, aj[k], 1]
+                r = math.sqrt(dx * dx + dy * dy)
+                over[s, k] = r < two_r
+                if r < m:
+                    m = r
+        dmin[s] = m
+    return over, dmin

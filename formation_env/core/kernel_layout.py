@@ -54,6 +54,7 @@ class Slots:
             widths.append(int(width))
         starts = np.cumsum([0] + widths)
         self.table, self.names, self.widths = table, tuple(names), tuple(widths)
+        self._names = frozenset(names)
         self.at = namedtuple(f"{table}_slots", names)(*(int(s) for s in starts[:-1]))
         self.size = int(starts[-1])
 
@@ -66,18 +67,22 @@ class Slots:
 
     def pack(self, dtype=np.int64, **values) -> np.ndarray:
         """The packed array of ``values``, one per field by name (a width-w field takes w values)."""
-        unknown = sorted(set(values) - set(self.names))
-        missing = [n for n in self.names if n not in values]
-        if unknown or missing:
+        if values.keys() != self._names:
+            unknown = sorted(set(values) - self._names)
+            missing = [n for n in self.names if n not in values]
             raise ValueError(f"{self.table}: unknown slots {unknown}, missing slots {missing}; "
                              f"its slots are {list(self.names)}.")
-        out = np.empty(self.size, dtype)
+        flat = []
         for name, width in zip(self.names, self.widths):
-            v = np.ravel(np.asarray(values[name]))
+            v = values[name]
+            if width == 1 and isinstance(v, (int, float, np.number)):  # the common case, cheaply
+                flat.append(v)
+                continue
+            v = np.ravel(np.asarray(v))
             if v.shape != (width,):
                 raise ValueError(f"{self.table}: slot {name!r} takes {width} value(s), got {v.shape[0]}.")
-            out[self.index(name):self.index(name) + width] = v
-        return out
+            flat.extend(v.tolist())
+        return np.array(flat, dtype)
 
     def unpack(self, packed) -> dict:
         """``{name: value}`` (a width-w field as an array of w) read from a packed array."""

@@ -24,16 +24,33 @@ from .potentials import bearing_errors_from_offsets
 def distance_error(p: np.ndarray, distances: np.ndarray, edges: np.ndarray | None = None) -> np.ndarray:
     """(B,) RMS of |‖p_i − p_j‖ − δ_ij| over the pairs i < j [m], or over ``edges`` (E, 2)
     (a formation graph's: ``Formation.edges``) when given."""
+    return error_of_pair_distances(pair_distances(p, edges), distances, edges, p.shape[-2])
+
+
+def pair_distances(p: np.ndarray, edges: np.ndarray | None = None) -> np.ndarray:
+    """(B, P) ‖p_i − p_j‖ [m] of the pairs :func:`distance_error` averages: i < j, or ``edges``."""
     if edges is not None:
         e = np.asarray(edges)
         diff = p[..., e[:, 0], :] - p[..., e[:, 1], :]
-        d = np.sqrt(np.einsum("...k,...k->...", diff, diff))
-        return np.sqrt(np.mean((d - np.asarray(distances)[e[:, 0], e[:, 1]]) ** 2, axis=-1))
-    n = p.shape[-2]
+        return np.sqrt(np.einsum("...k,...k->...", diff, diff))
+    iu = np.triu_indices(p.shape[-2], 1)
+    return pairwise_distances(p)[:, iu[0], iu[1]]
+
+
+def error_of_pair_distances(d: np.ndarray, distances: np.ndarray, edges, n: int) -> np.ndarray:
+    """(B,) :func:`distance_error` from its pair distances ``d`` (B, P) (:func:`pair_distances`)."""
+    return np.sqrt(np.mean(squared_pair_errors(d, distances, edges, n), axis=-1))
+
+
+def squared_pair_errors(d: np.ndarray, distances: np.ndarray, edges, n: int) -> np.ndarray:
+    """(B, P) (‖p_i − p_j‖ − δ_ij)² from the pair distances ``d``: what :func:`distance_error`
+    averages (the mean's summation order follows this array's memory order)."""
+    if edges is not None:
+        e = np.asarray(edges)
+        return (d - np.asarray(distances)[e[:, 0], e[:, 1]]) ** 2
     iu = np.triu_indices(n, 1)
-    d = pairwise_distances(p)[:, iu[0], iu[1]]
     delta = np.broadcast_to(distances, d.shape[:-1] + (n, n))[..., iu[0], iu[1]]
-    return np.sqrt(np.mean((d - delta) ** 2, axis=-1))
+    return (d - delta) ** 2
 
 
 def _procrustes(p: np.ndarray, coords: np.ndarray):

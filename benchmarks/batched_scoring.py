@@ -1,0 +1,156 @@
+"""What scoring costs: the batched episode runner against stepping alone and the per-episode path.
+
+    python benchmarks/batched_scoring.py [--variants Tracking,...] [--episodes 50] [--skip-split]
+                                         [--sb3 zoo:Tracking/residual_smooth] [--json out.json]
+
+Three parts, each timed in this process (torch on one thread), nothing else running:
+
+| part | what is timed |
+|---|---|
+| per variant | one policy row of the standard split (``--episodes``) scored as one batch (``run_episodes``), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
+| the split | ``formation-env benchmark`` of the baseline on the variants with ≤ 24 robots (or ``--variants``), ``--workers 2``, batched and per episode (``--batch 1``, the path every evaluation took before) |
+| an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched and per episode (``--sb3``) |
+
+The figures go to the performance page with the date, the commit and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _bare(config, policy, seeds, ends):
+    """The rows of a batch stepped with the policy for as many decisions as their episodes took."""
+    import numpy as np
+
+    from formation_env.benchmark.batch import _actor
+    from formation_env.core import FormationWorld
+
+    world = FormationWorld(config, len(seeds), row_seeds=seeds)
+    world.reset()
+    act = _actor(policy, [None] * len(seeds))
+    T = int(max(ends))
+    obs = world.observe()
+    for _ in range(T):
+        action = act(obs)
+        world.step(np.clip(action, -1, 1))
+        obs = world.observe()
+
+
+def per_variant(variants, episodes, repeats=2):
+    from baselines import PotentialFieldPolicy
+    from formation_env.benchmark.batch import run_episodes
+    from formation_env.benchmark.splits import make_split
+    from formation_env.registration import make_config
+
+    rows = []
+    for v in variants:
+        cfg = make_config(v)
+        n = 10 if v == "HugeSwarm" else episodes
+        split = make_split(v, n)
+        seeds, pseeds = [int(s) for s in split.seeds[:n]], [int(s) for s in split.policy_seeds[:n]]
+        run_episodes(cfg.replace(max_cycles=5), PotentialFieldPolicy(cfg), seeds[:2], pseeds[:2])  # warm
+        scored = bare = float("inf")
+        for _ in range(repeats):
+            t = time.perf_counter()
+            res = run_episodes(cfg, PotentialFieldPolicy(cfg), seeds, pseeds)
+            scored = min(scored, time.perf_counter() - t)
+            ends = [round(e.metrics["duration"] / cfg.decision_dt) for e in res]
+            t = time.perf_counter()
+            _bare(cfg, PotentialFieldPolicy(cfg), seeds, ends)
+            bare = min(bare, time.perf_counter() - t)
+        rows.append({"variant": v, "episodes": n, "robots": cfg.n_agents, "scored_s": scored, "bare_s": bare,
+                     "ratio": scored / bare})
+        print(f"| {v} | {n} | {cfg.n_agents} | {scored:.2f} | {bare:.2f} | {scored / bare:.2f} |", flush=True)
+    return rows
+
+
+def _cli(args):
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "formation_env", *args, "--no-progress"], cwd=ROOT,
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    if r.returncode != 0:
+        raise SystemExit(r.stderr[-2000:])
+    return time.perf_counter() - t
+
+
+def split_runs(variants, out):
+    vs = ",".join(variants)
+    batched = _cli(["benchmark", "--policy", "baseline", "--variants", vs, "--workers", "2", "--out", str(out / "b")])
+    single = _cli(["benchmark", "--policy", "baseline", "--variants", vs, "--workers", "2", "--batch", "1",
+                   "--out", str(out / "s")])
+    a = json.loads((out / "b" / "episodes.json").read_text())["episodes"]
+    b = json.loads((out / "s" / "episodes.json").read_text())["episodes"]
+    same = [x["metrics"] for x in a] == [y["metrics"] for y in b]
+    print(f"the split ({len(variants)} variants, 2 workers): batched {batched:.1f} s, per episode {single:.1f} s, "
+          f"{single / batched:.1f}x; every episode's metrics equal: {same}", flush=True)
+    return {"variants": variants, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
+            "identical": same}
+
+
+def sb3_runs(entry, out):
+    from formation_env.zoo import find
+    from formation_env.zoo.leaderboard import held_out_start
+
+    e, _ = find(entry.removeprefix("zoo:"))
+    start = held_out_start(e)
+    common = ["benchmark", "--policy", entry, "--variants", e.variant, "--start", str(start), "--episodes", "50",
+              "--workers", "2"]
+    batched = _cli([*common, "--out", str(out / "sb3b")])
+    single = _cli([*common, "--batch", "1", "--out", str(out / "sb3s")])
+    a = json.loads((out / "sb3b" / "episodes.json").read_text())["episodes"]
+    b = json.loads((out / "sb3s" / "episodes.json").read_text())["episodes"]
+    same = [x["metrics"] for x in a] == [y["metrics"] for y in b]
+    print(f"{entry} ({len(e.seeds)} seeds + baseline, 50 held-out episodes, 2 workers): batched {batched:.1f} s, "
+          f"per episode {single:.1f} s, {single / batched:.1f}x; equal: {same}", flush=True)
+    return {"entry": entry, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
+            "identical": same}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--variants", default=None, help="comma-separated (default: every variant)")
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--skip-split", action="store_true", help="only the per-variant table")
+    p.add_argument("--sb3", default="zoo:Tracking/residual_smooth", help="a zoo entry ('' to skip)")
+    p.add_argument("--out", default="results/batched_scoring")
+    p.add_argument("--json", default=None)
+    args = p.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    from formation_env.registration import make_config
+    from formation_env.variants import VARIANTS
+
+    variants = args.variants.split(",") if args.variants else sorted(VARIANTS)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
+    print(f"{time.strftime('%Y-%m-%d')}, commit {commit}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
+    print("| variant | episodes | robots | scored [s] | bare [s] | ratio |\n|---|---|---|---|---|---|")
+    report = {"commit": commit, "date": time.strftime("%Y-%m-%d"), "per_variant": per_variant(variants, args.episodes)}
+    out = ROOT / args.out
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.skip_split:
+        small = [v for v in variants if make_config(v).n_agents <= 24]
+        report["split"] = split_runs(small, out)
+        if args.sb3:
+            report["sb3"] = sb3_runs(args.sb3, out)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
