@@ -10,6 +10,7 @@ Every policy here has the same interface as a learned one:
 """
 
 from .potential_field import PotentialFieldPolicy
+from .safety import SafetyFilter
 from .simple import RandomPolicy, ZeroPolicy
 
-__all__ = ["PotentialFieldPolicy", "RandomPolicy", "ZeroPolicy"]
+__all__ = ["PotentialFieldPolicy", "RandomPolicy", "SafetyFilter", "ZeroPolicy"]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import hashlib
 import math
 import os
@@ -37,7 +38,7 @@ from ..registration import make_config, variant_name
 from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
 from .batch import Abandoned, chunk_rows, run_episodes
-from .episode import METRICS, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
+from .episode import METRICS, ORIENTATION_TOL, SAFETY_METRICS, SHAPE_TOL, EpisodeResult
 from .journal import Journal, OutLock, check_out_dir, config_digest, inside
 from .policies import expand_spec, load_policy, model_file, policy_label, recorded_settings
 from .report import markdown_report, save_trajectory, write_all
@@ -107,6 +108,7 @@ class Task:
     traj_path: str | None
     keep_trajectory: bool = False
     trust_pickle: bool = False
+    safety: dict | None = None  # the CBF filter's parameters (baselines.SafetyFilter), or none
 
 
 def run_task(task: Task) -> EpisodeResult:
@@ -118,7 +120,7 @@ def _same_run(a: Task, b: Task) -> bool:
     """Whether two tasks can be rows of one batch (same policy row, variant and settings)."""
     return (a.label == b.label and a.variant == b.variant and a.overrides == b.overrides
             and a.shape_tol == b.shape_tol and a.orientation_tol == b.orientation_tol
-            and a.trust_pickle == b.trust_pickle and a.policy is b.policy)
+            and a.trust_pickle == b.trust_pickle and a.policy is b.policy and a.safety == b.safety)
 
 
 def run_chunk(tasks: list[Task], should_stop=None) -> list[EpisodeResult]:
@@ -136,6 +138,10 @@ def run_chunk(tasks: list[Task], should_stop=None) -> list[EpisodeResult]:
         cfg = make_config(first.variant, **first.overrides)
         spec = first.policy if isinstance(first.policy, str) else copy.deepcopy(first.policy)
         policy = load_policy(spec, cfg, seed=first.policy_seed, trust_pickle=first.trust_pickle)
+        if first.safety is not None:
+            from baselines import SafetyFilter
+
+            policy = SafetyFilter(policy, cfg, **first.safety)
         results = run_episodes(cfg, policy, [t.seed for t in group], [t.policy_seed for t in group],
                                policy_name=first.label, indices=[t.index for t in group],
                                shape_tol=first.shape_tol, orientation_tol=first.orientation_tol,
@@ -211,7 +217,13 @@ class BenchmarkResult:
 
     def __post_init__(self):
         if not self.summary:
-            self.summary = aggregate(self.episodes, METRICS)
+            self.summary = aggregate(self.episodes, self.metric_names)
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        """The metrics of the tables: :data:`.episode.METRICS`, then the safety filter's when it ran."""
+        extra = tuple(m for m in SAFETY_METRICS if self.episodes and all(m in e.metrics for e in self.episodes))
+        return METRICS + extra
 
     @property
     def reference(self) -> str:
@@ -298,7 +310,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
               keep_trajectories: bool = False, mp_context: str | None = None,
               resume: bool = False, trust_pickle: bool = False, backend: str = "local",
               address: str | None = None, settings: dict | None = None, start: int = 0,
-              batch: int | None = None) -> BenchmarkResult:
+              batch: int | None = None, safety=None) -> BenchmarkResult:
     """Score ``policies`` on the first ``episodes`` episodes of each variant's split.
 
     | argument | meaning |
@@ -310,6 +322,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     | settings | config overrides on top of every row's (``--set``), e.g. ``{"substeps": 5}``; see :mod:`.settings` |
     | horizon | None (the variant's ``max_cycles``), an int (decisions) or a fraction in (0, 1] |
     | workers | processes; default ``os.cpu_count()``; 1 runs in this process |
+    | safety | ``"cbf"`` (or a dict of its parameters, e.g. ``{"gamma": 5.0}``, or ``"cbf:gamma=5,margin=0.03"``): every policy acts through the CBF safety filter (:class:`baselines.SafetyFilter`; rows labelled ``+cbf``, episodes report ``safety_interventions``, ``safety_correction``, ``safety_relaxed``); None: unfiltered |
     | batch | episodes per batched world, at most (:func:`make_chunks`; None: each policy row and variant's episodes shared between the workers, within :data:`.batch.MEMORY_BUDGET`; 1: one at a time). The numbers do not depend on it |
     | out | directory for tables, JSON, plots, trajectories and the journal (None: nothing written); a fresh run first removes the files a previous benchmark wrote there |
     | render | GIFs of the first ``render`` episodes per policy and variant (needs ``out``) |
@@ -342,6 +355,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     episodes = _check_int("episodes", episodes, 1)
     workers = _check_int("workers", (os.cpu_count() or 1) if workers is None else workers, 1)
     batch = None if batch is None else _check_int("batch", batch, 1)
+    safety = parse_safety(safety)
     render = _check_int("render", render, 0)
     if render and out is None:
         raise ValueError("render needs an output directory (out=...).")
@@ -362,7 +376,8 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         check_out_dir(out, create=False)  # (created below, once everything else was checked)
     recorded = [recorded_settings(spec) for spec in policies]
     rows = plan_rows(list(policies), _unique_labels(policies), recorded, sets)
-    labels = _unique_labels([r.label for r in rows], name_of=_safe_label)
+    labels = _unique_labels([r.label + ("+cbf" if safety is not None else "") for r in rows],
+                            name_of=_safe_label)
     ref_spec = policies[reference_spec_index(list(policies), recorded)]
     overrides: dict[tuple[str, str], dict] = {}
     for row, label in zip(rows, labels):
@@ -397,7 +412,8 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
            "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
            "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
            "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
-           "configs": {f"{lab}/{v}": config_digest(cfg) for (lab, v), cfg in configs.items()}}
+           "configs": {f"{lab}/{v}": config_digest(cfg) for (lab, v), cfg in configs.items()},
+           "safety": safety}
     # The output directory only now, once everything above was checked: a refused run creates none.
     out_dir = check_out_dir(out) if out is not None else None
     with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext():  # one run per folder
@@ -413,7 +429,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                         traj = str(inside(out_dir, out_dir / "trajectories" / row.label / v / f"episode_{k:04d}.npz"))
                     tasks.append(Task(row.spec, row.label, v, overrides[(row.label, v)], k, int(split.seeds[k]),
                                       int(split.policy_seeds[k]), float(shape_tol), float(orientation_tol),
-                                      traj, keep_trajectories, bool(trust_pickle)))
+                                      traj, keep_trajectories, bool(trust_pickle), safety))
 
         def finished(t: Task):
             e = done.get((t.label, t.variant, t.index))
@@ -446,13 +462,42 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
             "max_cycles": max_cycles, "rows": infos,
             "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
             "version": VERSION, "policy_specs": [s if isinstance(s, str) else repr(s) for s in policies],
-            "workers": int(workers), "backend": backend,
+            "workers": int(workers), "backend": backend, "safety": safety,
         }
         result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
                                  settings)
         if out_dir is not None:
             result.save(out_dir, render=render)
         return result
+
+
+def parse_safety(safety) -> dict | None:
+    """``safety`` of :func:`benchmark` as the filter's parameters (checked), or None."""
+    if safety is None or safety is False:
+        return None
+    from ..core.safety import CBFParams
+
+    if isinstance(safety, str):
+        kind, _, rest = safety.partition(":")
+        if kind.strip() != "cbf":
+            raise ValueError(f"safety must be 'cbf' (optionally 'cbf:gamma=2,margin=0.05'), got {safety!r}.")
+        params = {}
+        for item in filter(None, (s.strip() for s in rest.split(","))):
+            key, eq, value = item.partition("=")
+            try:
+                params[key.strip()] = float(value)
+            except ValueError:
+                raise ValueError(f"safety parameter {item!r} must be name=number, e.g. gamma=2.") from None
+            if not eq:
+                raise ValueError(f"safety parameter {item!r} must be name=number, e.g. gamma=2.")
+        safety = params
+    if not isinstance(safety, dict):
+        raise ValueError(f"safety must be 'cbf', a dict of its parameters or None, got {safety!r}.")
+    known = [f.name for f in dataclasses.fields(CBFParams)]
+    unknown = sorted(set(safety) - set(known))
+    if unknown:
+        raise ValueError(f"Unknown safety parameter(s) {unknown}; the CBF filter takes {known}.")
+    return dataclasses.asdict(CBFParams(**safety))
 
 
 def _safe_label(text: str) -> str:

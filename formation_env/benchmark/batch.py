@@ -69,21 +69,33 @@ def _one_torch_thread():
 
 
 def _actor(policy, policy_seeds):
-    """``act(obs (B, N, D)) -> (B, N, 2)`` for the batch (see the module table)."""
+    """``act(obs (B, N, D)) -> (B, N, 2)`` for the batch (see the module table) and the
+    policies acting (one, or one per row)."""
     if getattr(policy, "batch_rows", False):
         reset_policy(policy, policy_seeds[0])
-        return lambda obs: np.asarray(policy.act_batch(obs), dtype=float)
+        return (lambda obs: np.asarray(policy.act_batch(obs), dtype=float)), [policy]
     copies = [policy] + [copy.deepcopy(policy) for _ in policy_seeds[1:]]
     for p, s in zip(copies, policy_seeds):
         reset_policy(p, s)
     if len(copies) == 1:
-        return lambda obs: np.asarray(policy.act_batch(obs), dtype=float)
+        return (lambda obs: np.asarray(policy.act_batch(obs), dtype=float)), copies
 
     def act(obs):
         return np.concatenate([np.asarray(p.act_batch(obs[b:b + 1]), dtype=float)
                                for b, p in enumerate(copies)])
 
-    return act
+    return act, copies
+
+
+def _safety_metrics(actors, B: int) -> list[dict]:
+    """Per row, the safety filter's episode metrics (none when the policy has no filter)."""
+    stats = [a.row_stats() for a in actors if hasattr(a, "row_stats")]
+    if not stats or not stats[0]:
+        return [{} for _ in range(B)]
+    st = {k: np.concatenate([s[k] for s in stats]) for k in stats[0]}
+    return [{"safety_interventions": float(st["changed"][b] / max(st["decisions"][b], 1)),
+             "safety_correction": float(st["correction"][b] / st["changed"][b]) if st["changed"][b] else 0.0,
+             "safety_relaxed": float(st["relaxed"][b])} for b in range(B)]
 
 
 def run_episodes(config: FormationConfig, policy, seeds, policy_seeds=None, *, policy_name: str = "policy",
@@ -116,7 +128,15 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     B, T, N = len(seeds), config.max_cycles, config.n_agents
     world = FormationWorld(config, B, row_seeds=seeds)
     world.reset(options=options)
-    act = _actor(policy, policy_seeds)
+    act, actors = _actor(policy, policy_seeds)
+    filtered = any(hasattr(a, "row_stats") for a in actors)
+    safety = [None] * B  # a safety filter's counts, taken when each row ends
+
+    def ended(rows):
+        if filtered:
+            now = _safety_metrics(actors, B)
+            for b in np.flatnonzero(rows):
+                safety[b] = now[b]
     n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
     pose = np.empty((T + 1, B, N, 3))
     goal = np.empty((T + 1, B, 2))
@@ -155,6 +175,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
                     invalid[stop] = bad[stop].sum(-1)
                     ends[stop] = t
                     alive &= ~stop
+                    ended(stop)
                     finished = True
                     if not alive.any():
                         break
@@ -170,14 +191,19 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
                 left[term] = res.left_arena[term]
                 ends[term] = t
                 alive &= ~term
+                ended(term)
                 if not alive.any():
                     break
             finished = not alive.all()
             obs = world.observe()
     # Every row's step count is k·substeps at record k (rows that ended step on).
     goal[:t + 1] = world._goal_at(np.arange(t + 1) * config.substeps)[:, None]
-    return _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
-                  clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol)
+    out = _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
+                 clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol)
+    ended(alive)
+    for e, extra in zip(out, safety):
+        e.metrics.update(extra or {})
+    return out
 
 
 def _pair_stats(config, p, sparse: bool):

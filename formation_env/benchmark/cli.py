@@ -38,7 +38,7 @@ def cli_main(args) -> int:
                        render=args.render, progress=not args.no_progress, resume=args.resume,
                        trust_pickle=args.trust_pickle, backend=args.backend, address=args.address,
                        settings=[parse_set(text) for text in args.set], start=args.start,
-                       batch=args.batch)
+                       batch=args.batch, safety=args.safety)
     print(result.markdown())
     for policy, variant, warning in result.warnings:
         print(f"warning: {policy} on {variant}: {warning}", file=sys.stderr)

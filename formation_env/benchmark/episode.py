@@ -67,6 +67,9 @@ METRIC_UNITS = {
     "duration": "s",
 }
 METRICS = tuple(METRIC_UNITS)
+#: Reported by episodes run through the CBF safety filter (``--safety cbf``, :class:`baselines.SafetyFilter`).
+SAFETY_METRICS = {"safety_interventions": "1", "safety_correction": "1", "safety_relaxed": "count"}
+METRIC_UNITS.update(SAFETY_METRICS)
 CURVES = ("distance_error", "shape_error", "orientation_error", "tracking_error")
 
 

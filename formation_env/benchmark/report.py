@@ -141,7 +141,7 @@ def markdown_report(result) -> str:
             head += " | " + " | ".join(f"{p} / {result.reference_of(p, v) or '(none)'}" for p in others)
             sep += "---|" * len(others)
         lines += [head + " |", sep]
-        for m in METRICS:
+        for m in result.metric_names:
             row = f"| {m} | {METRIC_UNITS[m]} | " + " | ".join(
                 _cell(result.summary[(p, v)][m]) + f" ± {fmt(result.summary[(p, v)][m]['std'], 2)} sd"
                 if result.summary[(p, v)][m]["n"] else "—" for p in result.policies)
@@ -206,7 +206,7 @@ def _write_csv(result, path) -> None:
         for v in result.variants:
             for p in result.policies:
                 cols = list(row_columns(result, p, v).values())
-                for m in METRICS:
+                for m in result.metric_names:
                     s = result.summary[(p, v)][m]
                     w.writerow([p, v, m, METRIC_UNITS[m], s["mean"], s["std"], s["ci_low"], s["ci_high"],
                                 s["n"], result.ratio_to_reference(p, v, m), *cols])

@@ -1,0 +1,144 @@
+"""A safety filter around any policy: :class:`SafetyFilter` (the CBF of :mod:`formation_env.core.safety`).
+
+    from baselines import PotentialFieldPolicy, SafetyFilter
+    policy = SafetyFilter(PotentialFieldPolicy(config), config, gamma=2.0, margin=0.05)
+
+The wrapped policy acts; then each robot's action is corrected, from that robot's own
+observation only (its heading, the observed robots' offsets, the ``nearby`` robots when
+observed, the obstacle slots, the ``valid`` flags), as little as keeps its barriers
+(module table of :mod:`formation_env.core.safety`). So it runs under LossyComms too: a
+dropped slot is not avoided. Per env it counts how often it changed an action and by how
+much (:meth:`SafetyFilter.row_stats`); the benchmark reports these as the episode metrics
+``safety_interventions`` (the fraction of robot-decisions changed), ``safety_correction``
+(the mean ‖Δa‖ of the changed ones, normalised units) and ``safety_relaxed`` (robot-decisions
+at which no action met every barrier).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from formation_env.core import ObservationLayout, robot_model
+from formation_env.core.safety import CBFParams, barrier_constraints, project_half_planes
+
+from ._base import BatchPolicy, _as_config
+
+
+def reset_inner(policy, seed) -> None:
+    """``policy.reset(seed=seed)``, or ``policy.reset()`` for a reset without a seed argument."""
+    reset = getattr(policy, "reset", None)
+    if reset is None:
+        return
+    try:
+        reset(seed=seed)
+    except TypeError:
+        reset()
+
+
+class SafetyFilter(BatchPolicy):
+    """``policy``'s actions through the CBF safety filter (see the module docs)."""
+
+    def __init__(self, policy, config=None, gamma: float = 2.0, margin: float = 0.05, lookahead: float = 0.1,
+                 activation: float = 0.6):
+        cfg = _as_config(config if config is not None else getattr(policy, "config", None))
+        if cfg is None:
+            raise ValueError("SafetyFilter needs the variant's config (config=...) to read the observations.")
+        super().__init__(cfg)
+        if not hasattr(policy, "act_batch"):
+            raise ValueError(f"SafetyFilter wraps a policy with act_batch, got {type(policy).__name__}.")
+        self.policy, self.params = policy, CBFParams(gamma, margin, lookahead, activation)
+        self.layout = ObservationLayout.from_config(cfg)
+        self.unicycle = robot_model(cfg.dynamics).control == "kanayama"
+        self.batch_rows = bool(getattr(policy, "batch_rows", False))
+        self._stats = None
+        self._last = None  # the previous decision's observed offsets and slot ids, per row
+
+    def reset(self, seed: int | None = None) -> None:
+        reset_inner(self.policy, seed)
+        self._stats = None
+        self._last = None
+
+    def row_stats(self) -> dict:
+        """Per env since the last reset: ``decisions`` (robot-decisions), ``changed``, ``correction`` (Σ ‖Δa‖), ``relaxed``."""
+        return {} if self._stats is None else {k: v.copy() for k, v in self._stats.items()}
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        a_nom = np.asarray(self.policy.act_batch(obs), dtype=float)
+        a = self.filter(obs, a_nom)
+        return a.astype(np.float32)
+
+    def filter(self, obs: np.ndarray, a_nom: np.ndarray) -> np.ndarray:
+        """The filtered actions (B, N, 2) of the nominal ones for observations ``obs`` (B, N, D)."""
+        cfg, lay = self.config, self.layout
+        o = lay.unpack(np.asarray(obs, dtype=float))
+        B, N = a_nom.shape[:2]
+        R = B * N
+        others = o["others"].reshape(R, -1, 2)
+        valid = np.any(others != 0.0, -1)
+        if "valid" in o:
+            valid &= o["valid"].reshape(R, -1) > 0.5
+        if "nearby" in o:  # the nearest robots, observed exactly (swarm variants)
+            near = o["nearby"].reshape(R, -1, 2)
+            others = np.concatenate([others, near], 1)
+            valid = np.concatenate([valid, np.any(near != 0.0, -1)], 1)
+        obst = o["obstacles"].reshape(R, -1, 3)
+        heading = o["heading"].reshape(R, 2)
+        vel = self._velocities(o, others, valid, heading, B, N)
+        if self.unicycle:
+            ell = self.params.lookahead
+            v, w = a_nom[..., 0].reshape(R) * cfg.v_limit, a_nom[..., 1].reshape(R) * cfg.omega_limit
+            c, s = heading[:, 0], heading[:, 1]
+            u_nom = np.stack([v * c - ell * w * s, v * s + ell * w * c], -1)
+            offset = ell * heading
+        else:
+            u_nom = a_nom.reshape(R, 2) * cfg.v_limit
+            offset = None
+        A, b, active, _ = barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
+                                              cfg.robot_radius, self.params, vel)
+        u, relaxed, _ = project_half_planes(u_nom, A, b, active)
+        changed = np.any(u != u_nom, -1)
+        a = a_nom.reshape(R, 2).copy()
+        if changed.any():
+            if self.unicycle:
+                c, s = heading[changed, 0], heading[changed, 1]
+                uc = u[changed]
+                v = uc[:, 0] * c + uc[:, 1] * s
+                w = (-uc[:, 0] * s + uc[:, 1] * c) / self.params.lookahead
+                a[changed] = np.stack([v / cfg.v_limit, w / cfg.omega_limit], -1)
+            else:
+                a[changed] = u[changed] / cfg.v_limit
+            a = np.clip(a, -1.0, 1.0)
+        a = a.reshape(B, N, 2)
+        self._count(B, N, changed.reshape(B, N), np.linalg.norm(a - a_nom, axis=-1), relaxed.reshape(B, N))
+        return a
+
+    def _velocities(self, o, others, valid, heading, B, N):
+        """ĉ_j (R, M, 2) of the observed robots: the ``velocities`` field (v_j − v_i) plus robot i's
+        own, else the change of the offsets since the last decision (the same slot holding the
+        same robot, valid both times; else 0) plus robot i's own from its last command. The
+        ``nearby`` slots (nearest first: no fixed robot) get robot i's own velocity."""
+        cfg, R = self.config, B * N
+        cmd = o["command"].reshape(R, 2)
+        own = cmd[:, :1] * heading if self.unicycle else cmd
+        M0 = o["others"].shape[-2]
+        rel = np.zeros_like(others)
+        if "velocities" in o:
+            rel[:, :M0] = o["velocities"].reshape(R, M0, 2)
+        else:
+            ids = o["neighbours"].reshape(R, M0) if "neighbours" in o else None
+            last, self._last = self._last, (others[:, :M0].copy(), valid[:, :M0].copy(), ids, B)
+            if last is not None and last[3] == B:
+                same = valid[:, :M0] & last[1] & ~np.repeat(o["time"].reshape(B, N)[:, 0] <= 0.0, N)[:, None]
+                if ids is not None:
+                    same &= ids == last[2]
+                rel[:, :M0] = np.where(same[..., None], (others[:, :M0] - last[0]) / cfg.decision_dt, 0.0)
+        return own[:, None, :] + rel
+
+    def _count(self, B, N, changed, delta, relaxed):
+        if self._stats is None or self._stats["decisions"].shape[0] != B:
+            self._stats = {k: np.zeros(B) for k in ("decisions", "changed", "correction", "relaxed")}
+        st = self._stats
+        st["decisions"] += N
+        st["changed"] += changed.sum(-1)
+        st["correction"] += np.where(changed, delta, 0.0).sum(-1)
+        st["relaxed"] += relaxed.sum(-1)

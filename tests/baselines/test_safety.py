@@ -1,0 +1,136 @@
+"""The CBF safety filter: barriers stay non-negative, safe actions pass unchanged, bad parameters are refused."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from baselines import PotentialFieldPolicy, SafetyFilter
+from formation_env.core import FormationWorld, Obstacle, make_formation
+from formation_env.core.safety import CBFParams, project_half_planes
+from formation_env.registration import make_config
+
+
+class Towards:
+    """Each robot drives at its own target at full speed (a unicycle turning towards it):
+    a nominal policy that makes robots meet."""
+
+    batch_rows = True
+
+    def __init__(self, config, targets, speed=0.5):
+        self.config, self.targets, self.speed = config, np.asarray(targets, float), speed
+
+    def act_batch(self, obs):
+        from formation_env.core import ObservationLayout
+
+        o = ObservationLayout.from_config(self.config).unpack(np.asarray(obs, float))
+        to = self.targets[None] - o["position"]
+        head = np.arctan2(o["heading"][..., 1], o["heading"][..., 0])
+        err = np.arctan2(to[..., 1], to[..., 0]) - head
+        err = (err + np.pi) % (2 * np.pi) - np.pi
+        if self.config.dynamics == "holonomic":
+            u = to / np.maximum(np.linalg.norm(to, axis=-1, keepdims=True), 1e-9) * self.speed
+            return (u / self.config.v_limit).astype(np.float32)
+        a = np.stack([np.full(err.shape, self.speed / self.config.v_limit), np.clip(3 * err / 20, -1, 1)], -1)
+        return a.astype(np.float32)
+
+
+def _config(n, dynamics="unicycle", obstacles=()):
+    return make_config("Tracking", formation=make_formation("line", n), trajectory=None, dynamics=dynamics,
+                       obstacles=obstacles, max_cycles=800)
+
+
+ENCOUNTERS = {  # start poses (x, y, θ) and targets: head-on, crossing, overtaking, three at once
+    "head-on": ([(-2, 0, 0), (2, 0.02, np.pi)], [(3, 0), (-3, 0)]),
+    "crossing": ([(-2, 0, 0), (0, -2, np.pi / 2)], [(3, 0), (0, 3)]),
+    "overtaking": ([(-2, 0, 0), (-1, 0.01, 0)], [(4, 0), (1, 0)]),
+    "three": ([(-2, 0, 0), (2, 0, np.pi), (0, -2, np.pi / 2)], [(3, 0), (-3, 0), (0, 3)]),
+}
+
+
+def _run(cfg, poses, targets, filtered=True, **params):
+    w = FormationWorld(cfg, 1, seed=0)
+    w.reset(options={"initial_poses": np.asarray(poses, float)})
+    nominal = Towards(cfg, targets, speed=0.8 if cfg.dynamics == "unicycle" else 0.6)
+    policy = SafetyFilter(nominal, cfg, **params) if filtered else nominal
+    closest, h_min = np.inf, np.inf
+    for _ in range(cfg.max_cycles):
+        w.step(policy.act_batch(w.observe()))
+        p = w.pose[0, :, :2]
+        for i, j in itertools.combinations(range(len(p)), 2):
+            closest = min(closest, float(np.linalg.norm(p[i] - p[j])))
+        if cfg.obstacles:
+            h_min = min(h_min, float(w.sense()["obstacle_dist"][0].min()))
+    return closest, h_min
+
+
+@pytest.mark.parametrize("dynamics", ["unicycle", "holonomic"])
+@pytest.mark.parametrize("name", list(ENCOUNTERS))
+def test_encounters_keep_the_robots_apart(name, dynamics):
+    poses, targets = ENCOUNTERS[name]
+    cfg = _config(len(poses), dynamics)
+    unfiltered, _ = _run(cfg, poses, targets, filtered=False)
+    assert unfiltered < 2 * cfg.robot_radius  # the nominal policy alone makes them touch
+    closest, _ = _run(cfg, poses, targets)
+    assert closest >= 2 * cfg.robot_radius  # the barrier (with its margin) held: never in contact
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_encounters_never_touch(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 4))
+    poses = np.column_stack([rng.uniform(-2, 2, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    targets = -poses[:, :2] + rng.normal(0, 0.2, (n, 2))  # through the middle
+    cfg = _config(n)
+    closest, _ = _run(cfg, poses, targets)
+    assert closest >= 2 * cfg.robot_radius
+
+
+def test_next_to_a_wall():
+    wall = Obstacle.segment((0.0, -3.0), (0.0, 3.0))
+    cfg = _config(2, obstacles=(wall,))
+    poses, targets = [(-2, 0.3, 0.2), (-2, -2.5, 0)], [(3, 0.5), (-2, -2.5)]  # robot 1 stays away
+    _, clearance = _run(cfg, poses, targets)
+    assert clearance >= cfg.robot_radius  # it stops at the wall instead of touching it
+    _, unfiltered = _run(cfg, poses, targets, filtered=False)
+    assert unfiltered < cfg.robot_radius
+
+
+def test_a_safe_nominal_action_passes_unchanged():
+    cfg = make_config("Tracking")
+    w = FormationWorld(cfg, 3, seed=1)
+    w.reset()
+    obs = w.observe()
+    nominal = PotentialFieldPolicy(cfg)
+    a_nom = nominal.act_batch(obs)
+    nominal.reset()
+    a = SafetyFilter(PotentialFieldPolicy(cfg), cfg, activation=0.3).act_batch(obs)
+    d = np.linalg.norm(w.pose[:, :, None, :2] - w.pose[:, None, :, :2], axis=-1) + np.eye(6) * 10
+    far = d.min(-1) > 0.6  # robots with nobody within the activation distance
+    assert far.any() and np.array_equal(a[far], a_nom[far])
+
+
+def test_the_qp_is_exact_on_small_cases():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        K = int(rng.integers(1, 4))
+        A, b = rng.normal(size=(1, K, 2)), rng.normal(size=(1, K))
+        u0 = rng.normal(size=(1, 2))
+        u, relaxed, _ = project_half_planes(u0, A, b, np.ones((1, K), bool))
+        grid = np.stack(np.meshgrid(np.linspace(-6, 6, 241), np.linspace(-6, 6, 241)), -1).reshape(-1, 2)
+        ok = (grid @ A[0].T >= b[0] - 1e-9).all(-1)
+        if relaxed[0]:
+            continue
+        assert (A[0] @ u[0] >= b[0] - 1e-7).all()
+        best = ((grid[ok] - u0) ** 2).sum(-1).min() if ok.any() else np.inf
+        assert ((u[0] - u0[0]) ** 2).sum() <= best + 1e-9
+
+
+@pytest.mark.parametrize("bad", [{"gamma": -1.0}, {"gamma": 0.0}, {"margin": -0.1}, {"lookahead": float("nan")},
+                                 {"activation": "1"}, {"gamma": True}])
+def test_bad_parameters_are_refused_by_name(bad):
+    name = next(iter(bad))
+    with pytest.raises(ValueError, match=f"CBF {name} must be"):
+        CBFParams(**bad)
+    with pytest.raises(ValueError, match=f"CBF {name} must be"):
+        SafetyFilter(PotentialFieldPolicy(make_config("Tracking")), make_config("Tracking"), **bad)
