@@ -37,6 +37,10 @@ nav:
       - LargeSwarm: variants/LargeSwarm.md
       - HugeSwarm: variants/HugeSwarm.md
       - LossyComms: variants/LossyComms.md
+      - UnlabelledAggregation: variants/UnlabelledAggregation.md
+      - UnlabelledSwarm: variants/UnlabelledSwarm.md
+      - UnlabelledLargeSwarm: variants/UnlabelledLargeSwarm.md
+      - UnlabelledHugeSwarm: variants/UnlabelledHugeSwarm.md
   - The paper, reproduced: reproduction.md
   - The baseline controller: baseline.md
   - Benchmarking: benchmarking.md
@@ -46,6 +50,7 @@ nav:
       - Entries: entries/index.md
   - MARL libraries and Ray: marl.md
   - Swarms: swarms.md
+  - Safety and unlabelled formations: safety.md
   - Performance: performance.md
   - Hardening: hardening.md
   - Architecture: architecture.md

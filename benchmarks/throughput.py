@@ -401,6 +401,27 @@ def swarm_rows(repeats, budget):
             measure(lambda: pol.act_batch(obs), repeats, budget))
     r["note"] = f"{r['ms_per_step'] / step_ms:.2f}x the HugeSwarm step it drives ({step_ms:.3f} ms)"
     out.append(r)
+    # The CBF safety filter on the unlabelled swarm (it observes its 6 nearest robots): once
+    # formed, every robot's nominal action meets its barriers (the check only), and from the
+    # scattered start, where robots come close.
+    from baselines import SafetyFilter
+
+    unl = make_config("UnlabelledHugeSwarm")
+    for label, steps in (("formed", 4000), ("start", 0)):
+        w = FormationWorld(unl, 1, seed=0)
+        w.reset()
+        base = swarm_policy(unl)
+        for _ in range(steps):
+            w.step(base.act_batch(w.observe()))
+        o = w.observe()
+        a_nom = base.act_batch(o)
+        filt = SafetyFilter(swarm_policy(unl), unl)
+        filt.filter(o, a_nom)
+        t_step = measure(world_stepper(unl, 1), max(1, repeats // 2), budget)
+        r = row("swarm", f"SafetyFilter.filter (UnlabelledHugeSwarm, {label})", 1, unl.n_agents,
+                measure(lambda: filt.filter(o, a_nom), repeats, budget))
+        r["note"] = f"{r['ms_per_step'] / (t_step * 1e3):.2f}x the UnlabelledHugeSwarm step ({t_step * 1e3:.3f} ms)"
+        out.append(r)
     env = FormationParallelEnv(huge, render_mode="rgb_array")
     env.reset(seed=0)
     acts = {a: np.zeros(2, np.float32) for a in env.possible_agents}

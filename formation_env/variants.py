@@ -244,6 +244,29 @@ def huge_swarm(n_agents: int = 1000, **kw) -> FormationConfig:
     return _scale_scene("HugeSwarm", _swarm_size("HugeSwarm", n_agents), 1.0, 18000).replace(**kw)
 
 
+def unlabelled_aggregation(**kw) -> FormationConfig:
+    """Fig. 4a with alike robots: each start goes to a slot of the triangle by an optimal assignment."""
+    return aggregation(name="UnlabelledAggregation", unlabelled=True).replace(**kw)
+
+
+def unlabelled_swarm(**kw) -> FormationConfig:
+    """:func:`swarm` with alike robots (slots by an optimal assignment at reset) that also sense
+    their 6 nearest robots (``observe_nearby``)."""
+    return swarm(name="UnlabelledSwarm", unlabelled=True, observe_nearby=6).replace(**kw)
+
+
+def unlabelled_large_swarm(n_agents: int = 200, **kw) -> FormationConfig:
+    """:func:`large_swarm` with alike robots (slots by an optimal assignment at reset) that also
+    sense their 6 nearest robots (``observe_nearby``)."""
+    return large_swarm(n_agents, name="UnlabelledLargeSwarm", unlabelled=True, observe_nearby=6).replace(**kw)
+
+
+def unlabelled_huge_swarm(n_agents: int = 1000, **kw) -> FormationConfig:
+    """:func:`huge_swarm` with alike robots (slots by an optimal assignment at reset) that also
+    sense their 6 nearest robots (``observe_nearby``)."""
+    return huge_swarm(n_agents, name="UnlabelledHugeSwarm", unlabelled=True, observe_nearby=6).replace(**kw)
+
+
 def lossy_comms(**kw) -> FormationConfig:
     """Fig. 6a where each robot's observation of each other robot drops out with p = 0.3 per step."""
     return tracking(name="LossyComms", dropout=0.3).replace(**kw)
@@ -276,6 +299,10 @@ VARIANTS: dict[str, Callable[..., FormationConfig]] = {
     "LargeSwarm": large_swarm,
     "HugeSwarm": huge_swarm,
     "LossyComms": lossy_comms,
+    "UnlabelledAggregation": unlabelled_aggregation,
+    "UnlabelledSwarm": unlabelled_swarm,
+    "UnlabelledLargeSwarm": unlabelled_large_swarm,
+    "UnlabelledHugeSwarm": unlabelled_huge_swarm,
 }
 
 PAPER_VARIANTS = [

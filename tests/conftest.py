@@ -16,7 +16,7 @@ except ImportError:  # pragma: no cover - the train extra is optional
 # Variants of hundreds of robots: the tests that run every variant run these only with
 # `-m slow` (tests/core/test_formations.py and tests/core/test_metrics.py cover their graph mode
 # in a few seconds).
-LARGE_VARIANTS = ("LargeSwarm", "HugeSwarm")
+LARGE_VARIANTS = ("LargeSwarm", "HugeSwarm", "UnlabelledLargeSwarm", "UnlabelledHugeSwarm")
 
 
 def every_variant() -> list:

@@ -32,10 +32,18 @@ HISTORY_ALL = [
     "numbers changed, mostly in the last digits, more where a contact came or went: NarrowGap's "
     "baseline success 0.02 → 0; the reference scores were regenerated).",
 ]
+# Variants with a goal: what the benchmark calls a success changed (the env did not).
+HISTORY_GOAL = [
+    "2026-12-24: the benchmark's success also asks that the fleet arrived: the leader's final "
+    "tracking error ≤ 0.5 m (a fleet stopped in formation before a wall was a success); the "
+    "reference scores were regenerated.",
+]
 HISTORY = {
     "HugeSwarm": ["2026-12-15: horizon 120 s → 180 s (18000 decisions)."],
     "BlockedPath": [],
 }
+ADDED = {name: "2026-12-24" for name in ("UnlabelledAggregation", "UnlabelledSwarm", "UnlabelledLargeSwarm",
+                                          "UnlabelledHugeSwarm")}
 
 
 def _fmt(x) -> str:
@@ -122,7 +130,11 @@ def variant_page(name: str) -> str:
         "",
         "* v0: initial release.",
     ]
-    lines += [f"* v0, {h}" for h in HISTORY.get(name, []) + HISTORY_ALL]
+    if name in ADDED:  # released with the current definitions
+        lines[-1] = f"* v0: initial release ({ADDED[name]})."
+    else:
+        lines += [f"* v0, {h}" for h in HISTORY.get(name, []) + HISTORY_ALL
+                  + (HISTORY_GOAL if cfg.trajectory is not None else [])]
     return "\n".join(lines) + "\n"
 
 

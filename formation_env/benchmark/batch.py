@@ -28,7 +28,7 @@ import sys
 import numpy as np
 
 from ..core import FormationConfig, FormationWorld, metrics
-from .episode import CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
+from .episode import ARRIVAL_TOL, CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
 from .policies import reset_policy
 
 MEMORY_BUDGET = 512 * 2**20  # [bytes] per chunk of rows
@@ -280,6 +280,8 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
         in_formation = fit_err[-1] <= shape_tol
         if config.theta_ref is not None:
             in_formation = in_formation and orient_err[-1] <= orientation_tol
+        if config.trajectory is not None:  # and the fleet got there: the leader at its goal
+            in_formation = in_formation and track_err[-1] <= ARRIVAL_TOL
         effort = float(metrics.control_effort(cmd[..., 0], cmd[..., 1]).sum() * ddt) if t else 0.0
         lft, inv = bool(left[b]), int(invalid[b])
         m = {

@@ -14,7 +14,7 @@ the decisions before). The benchmark's summary lists such episodes.
 
 | metric | unit | definition |
 |---|---|---|
-| success | 0/1 | every action finite, stayed in the arena, no collision, final fit error ≤ ``shape_tol`` and, when θ_ref is set, final orientation error ≤ ``orientation_tol`` |
+| success | 0/1 | every action finite, stayed in the arena, no collision, final fit error ≤ ``shape_tol``, when θ_ref is set final orientation error ≤ ``orientation_tol``, and with a goal the leader arrived: final tracking error ≤ :data:`ARRIVAL_TOL` (0.5 m) |
 | final_distance_error, mean_distance_error | m | RMS over pairs (a formation graph: over its edges) of abs(‖p_i − p_j‖ − δ_ij) |
 | final_shape_error, mean_shape_error | m | Procrustes residual (best rotation + translation) |
 | final_orientation_error, mean_orientation_error | rad | abs(formation heading − θ_ref); NaN when θ_ref is not set |
@@ -41,6 +41,7 @@ import numpy as np
 from ..core import FormationConfig
 
 SHAPE_TOL = 0.1  # [m] shape error for "in formation" (a tenth of the paper triangle's 1 m side)
+ARRIVAL_TOL = 0.5  # [m] the leader's final distance to its goal for "arrived" (half the 1 m spacing)
 ORIENTATION_TOL = float(np.deg2rad(5.0))  # [rad]
 CURVE_POINTS = 400  # samples per error-over-time curve
 

@@ -26,7 +26,7 @@ from .._atomic import atomic_write, atomic_write_text
 from ..core import FormationWorld
 from ..registration import make_config
 from ..rendering import Renderer, save_animation
-from .episode import CURVES, METRIC_UNITS, METRICS
+from .episode import ARRIVAL_TOL, CURVES, METRIC_UNITS, METRICS
 
 HEADLINE = ("success", "final_shape_error", "mean_distance_error", "settling_time",
             "agent_collisions", "obstacle_collisions", "min_clearance", "control_effort", "return",
@@ -105,6 +105,7 @@ def markdown_report(result) -> str:
         f"{st['episodes']} episodes per variant (the first of each variant's split, version "
         f"v{st['version']}); success: final shape error ≤ {st['shape_tol']} m"
         f" (and orientation error ≤ {math.degrees(st['orientation_tol']):.3g}° when θ_ref is set),"
+        f" with a goal the leader within {ARRIVAL_TOL} m of it at the end,"
         " no collision, stayed in the arena. Cells: mean [95 % bootstrap CI].",
         "",
         "## Headline",

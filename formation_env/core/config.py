@@ -108,6 +108,7 @@ class FormationConfig:
     | spawn_min_separation | minimum initial distance between robots | m |
     | spawn_heading_range | initial headings uniform in (lo, hi) | rad, (−π, π) |
     | anchored | agents held still (their actions are ignored) | indices |
+    | unlabelled | the robots are alike and take the formation's slots by an optimal assignment at reset: robot i is the one whose drawn start the assignment gives slot i (``scipy.optimize.linear_sum_assignment`` on the squared distances from the starts to the shape placed on their centroid, turned by θ_ref when set); the observations, rewards and metrics then hold as for a labelled formation | False |
     | terminate_on_collision | end the episode on any collision | False |
     | sensor_noise | std of Gaussian noise on observed positions | m, 0 |
     | actuator_noise | std of multiplicative noise on (v, ω) | 1, 0 |
@@ -144,6 +145,7 @@ class FormationConfig:
     spawn_min_separation: float = 0.4
     spawn_heading_range: tuple[float, float] = (-math.pi, math.pi)
     anchored: tuple[int, ...] = ()
+    unlabelled: bool = False
     terminate_on_collision: bool = False
     sensor_noise: float = 0.0
     actuator_noise: float = 0.0
@@ -178,6 +180,11 @@ class FormationConfig:
         put("substeps", check_int(own, "substeps", self.substeps, low=1, high=10_000))
         put("max_cycles", check_int(own, "max_cycles", self.max_cycles, low=1, high=1 << 40))
         put("obstacle_slots", check_int(own, "obstacle_slots", self.obstacle_slots, low=1, high=1024))
+        if not isinstance(self.unlabelled, bool):
+            raise ValueError(f"{own}.unlabelled must be True or False, got {self.unlabelled!r}.")
+        if self.unlabelled and self.anchored:
+            raise ValueError(f"{own}.unlabelled cannot hold robots still (anchored={self.anchored!r}): "
+                             "an assignment may give an anchored robot's slot to another; drop one of the two.")
         if not isinstance(self.observe_velocities, bool):
             raise ValueError(f"{own}.observe_velocities must be True or False, got {self.observe_velocities!r}.")
         if self.observe_velocities and self.dynamics != "unicycle":

@@ -156,6 +156,31 @@ def sample_poses(rng, config) -> np.ndarray:
     return np.concatenate([pts, th[:, None]], -1)
 
 
+def assign_slots(poses: np.ndarray, config) -> np.ndarray:
+    """The start poses (N, 3) reordered for an unlabelled formation: row i is the pose that the
+    optimal assignment of the poses to the formation's slots gives slot i.
+
+    The slots are the shape's coordinates about their mean, turned by θ_ref when set, placed on
+    the poses' centroid; the cost is the squared distance (``linear_sum_assignment``, exact).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    from ._math import sin_cos
+
+    c = np.asarray(config.formation.coords, float)
+    c = c - c.mean(0)
+    if config.theta_ref is not None:
+        s, co = sin_cos(np.float64(config.theta_ref))
+        c = np.stack([co * c[:, 0] - s * c[:, 1], s * c[:, 0] + co * c[:, 1]], -1)
+    p = poses[:, :2]
+    target = p.mean(0) + c
+    cost = ((p[:, None, :] - target[None, :, :]) ** 2).sum(-1)  # start k → slot s
+    starts, slots = linear_sum_assignment(cost)
+    out = np.empty_like(poses)
+    out[slots] = poses[starts]
+    return out
+
+
 def place_random_obstacles(rng, config, goal: GoalTable, parts, mask, appear, first: int) -> None:
     """Draw one env's appearing circles into its rows ``parts[first:]`` (O, S, 5) etc., in place.
 

@@ -38,6 +38,7 @@ from .dynamics import robot_model
 from .episodes import (
     NEVER,
     RowGenerators,
+    assign_slots,
     goal_table,
     grow_obstacles,
     max_parts,
@@ -229,6 +230,8 @@ class FormationWorld:
         for k in range(len(ids)):
             r = row_generator(rng, ids[k])
             poses[k] = opts["initial_poses"] if "initial_poses" in opts else sample_poses(r, cfg)
+            if cfg.unlabelled and "initial_poses" not in opts:  # the slots by an optimal assignment
+                poses[k] = assign_slots(poses[k], cfg)
             if cfg.random_obstacles:
                 place_random_obstacles(r, cfg, goal, parts[k], mask[k], appear[k], cap)
             failure = opts["failure"] if "failure" in opts else sample_failure(r, cfg)

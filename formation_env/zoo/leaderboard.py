@@ -11,6 +11,7 @@ was selected on (from the largest ``selected_on`` end of the entry's seeds,
 | ratio | entry / baseline of those estimates |
 | P(better) | probability that a seed of the entry beats the baseline on an episode, with its CI |
 | base alone | for a residual entry whose base is not the paper's controller (its sidecars' ``baseline`` arguments, e.g. ``k_sep``): that base without the learned residual, scored on the same episodes at the same settings, and entry / base; "—" for entries over the paper's controller |
+| best hand-made | the best of the hand-made controllers :data:`HANDMADE` (``detour_policy``, ``separated_policy``, ``swarm_policy``) on the same episodes at the same settings (IQM; success: mean), which one, and entry / it: every learned row's margin over the best controller written by hand |
 
 Nothing is retrained; the numbers depend only on the shipped files and the
 split. ``formation-env zoo leaderboard --readme docs/zoo.md`` writes the table
@@ -31,6 +32,9 @@ from . import Entry, entries
 
 METRICS = ("success", "final_distance_error", "final_tracking_error", "agent_collisions",
            "obstacle_collisions", "control_effort")
+#: The hand-made controllers every entry is also compared with (``--policy`` specs).
+HANDMADE = {name: f"baselines.potential_field:{name}" for name in ("detour_policy", "separated_policy",
+                                                                      "swarm_policy")}
 START_MARK, END_MARK = "<!-- zoo-leaderboard:start -->", "<!-- zoo-leaderboard:end -->"
 
 
@@ -87,13 +91,16 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
     specs = entry.seed_specs()
     base_kwargs = entry_base(entry)
     extra = [EntryBase(base_kwargs)] if base_kwargs else []
-    res = benchmark(["baseline", *extra, *specs], variants=entry.variant, episodes=episodes,
-                    start=start, workers=workers, progress=progress)
+    res = benchmark(["baseline", *extra, *HANDMADE.values(), *specs], variants=entry.variant,
+                    episodes=episodes, start=start, workers=workers, progress=progress)
     v = entry.variant
-    base_labels = [lab for lab in res.policies  # "base_alone", or "base_alone@<settings>"
-                   if lab == EntryBase.name or lab.startswith(EntryBase.name + "@")]
-    seed_labels = [lab for lab in res.policies
-                   if lab != res.reference_of(lab, v) and lab not in base_labels]
+    def labelled(name):  # "name", or "name@<settings>"
+        return [lab for lab in res.policies if lab == name or lab.startswith(name + "@")]
+
+    base_labels = labelled(EntryBase.name)
+    hand_labels = {name: labelled(spec)[0] for name, spec in HANDMADE.items() if labelled(spec)}
+    seed_labels = [lab for lab in res.policies if lab != res.reference_of(lab, v) and lab not in base_labels
+                   and lab not in hand_labels.values()]
     ref = res.reference_of(seed_labels[0], v)
     eps = {lab: [e for e in res.episodes if e.policy == lab] for lab in res.policies}
     row = res.row(seed_labels[0], v)
@@ -117,6 +124,20 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
             "p_better": rep.improvement.get("entry"), "p_better_ci": list(rep.improvement_ci.get("entry", ())),
             "per_seed": [float(r.mean()) for r in runs],
             "aggregate": rep.aggregate_name}
+        hand = {}
+        for name, lab in hand_labels.items():  # the hand-made controllers on the same episodes
+            vals = np.array([[e.metrics[m] for e in eps[lab]]], float)
+            if np.all(np.isfinite(vals)):
+                rep_h = seeds_report({"baseline": vals, "entry": runs}, m, reps=reps,
+                                     aggregate="mean" if m == "success" else "iqm")
+                hand[name] = (rep_h.iqm["baseline"], list(rep_h.iqm_ci["baseline"]))
+        if hand:
+            pick = max if m == "success" else min
+            best = pick(hand, key=lambda k: hand[k][0])
+            h = hand[best][0]
+            out["metrics"][m].update(handmade={k: list(v) for k, v in hand.items()}, best_handmade=best,
+                                     best_handmade_value=h, best_handmade_ci=hand[best][1],
+                                     ratio_to_handmade=x / h if h != 0 and math.isfinite(h) else None)
         if base_labels:  # the entry's base without the residual, on the same episodes
             alone = np.array([[e.metrics[m] for e in eps[base_labels[0]]]], float)
             rep_b = seeds_report({"baseline": alone, "entry": runs}, m, reps=reps,
@@ -145,8 +166,8 @@ def _num(x, digits=3) -> str:
 def markdown(rows: list[dict]) -> str:
     """The leaderboard as Markdown: one table per variant and entry, then the settings and training cost."""
     lines = ["| variant | entry | metric | baseline | entry (seeds) | ratio | P(entry better) "
-             "| base alone (ratio) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| base alone (ratio) | best hand-made (ratio) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         for m in METRICS:
             c = r["metrics"].get(m)
@@ -161,7 +182,10 @@ def markdown(rows: list[dict]) -> str:
                    if c.get("p_better") is not None and c.get("p_better_ci") else "—")
                 + (f" | {_num(c['base_alone'])} [{_num(c['base_alone_ci'][0])}, "
                    f"{_num(c['base_alone_ci'][1])}] ({_num(c['ratio_to_base'])}) |"
-                   if "base_alone" in c else " | — |"))
+                   if "base_alone" in c else " | — |")
+                + (f" {c['best_handmade'].removesuffix('_policy')}: {_num(c['best_handmade_value'])} "
+                   f"[{_num(c['best_handmade_ci'][0])}, {_num(c['best_handmade_ci'][1])}] "
+                   f"({_num(c['ratio_to_handmade'])}) |" if "best_handmade" in c else " — |"))
     lines += ["", "| variant | entry | seeds | held-out split episodes | decision interval [s] | horizon [decisions] "
               "| settings | env-steps per run (of the selected model) | training wall time per run [min] |",
               "|---|---|---|---|---|---|---|---|---|"]
