@@ -39,7 +39,7 @@ def _bare(config, policy, seeds, ends):
 
     world = FormationWorld(config, len(seeds), row_seeds=seeds)
     world.reset()
-    act = _actor(policy, [None] * len(seeds))
+    act, _ = _actor(policy, [None] * len(seeds))
     T = int(max(ends))
     obs = world.observe()
     for _ in range(T):

@@ -419,7 +419,7 @@ def swarm_rows(repeats, budget):
         filt.filter(o, a_nom)
         t_step = measure(world_stepper(unl, 1), max(1, repeats // 2), budget)
         r = row("swarm", f"SafetyFilter.filter (UnlabelledHugeSwarm, {label})", 1, unl.n_agents,
-                measure(lambda: filt.filter(o, a_nom), repeats, budget))
+                measure(lambda f=filt, o=o, a=a_nom: f.filter(o, a), repeats, budget))
         r["note"] = f"{r['ms_per_step'] / (t_step * 1e3):.2f}x the UnlabelledHugeSwarm step ({t_step * 1e3:.3f} ms)"
         out.append(r)
     env = FormationParallelEnv(huge, render_mode="rgb_array")
