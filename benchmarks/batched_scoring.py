@@ -118,6 +118,53 @@ def sb3_runs(entry, out):
             "identical": same}
 
 
+def eval_share(entry):
+    """The training evaluation callback's cost for ``entry``'s recipe: ``evaluate`` of one of its
+    models on the recipe's eval episodes at its settings, batched and per episode (as before), and
+    the share of a training run's wall time that is, from the recipe's eval_freq and design rate."""
+    import re
+
+    from formation_env.benchmark.episode import run_episode
+    from formation_env.benchmark.policies import load_policy
+    from formation_env.benchmark.splits import make_split
+    from formation_env.registration import make_config
+    from formation_env.zoo import find
+    from training.evaluate import evaluate
+
+    e, _ = find(entry.removeprefix("zoo:"))
+    folder = e.folder(e.seeds[0])
+    side = json.loads((folder / "model.json").read_text())
+    import yaml
+
+    recipe = yaml.safe_load((folder / "recipe.yaml").read_text())
+    cfg = make_config(e.variant, **side["settings"]["overrides"])
+    policy = load_policy(f"zoo:{e.variant}/{e.name}/{e.seeds[0]}", cfg)
+    n = int(recipe.get("eval_episodes", 5))
+    t = time.perf_counter()
+    evaluate(policy, cfg, n)
+    batched = time.perf_counter() - t
+    split = make_split(e.variant, n)
+    t = time.perf_counter()
+    for k in range(n):
+        run_episode(cfg, policy, int(split.seeds[k]), int(split.policy_seeds[k]), index=k)
+    single = time.perf_counter() - t
+    header = (ROOT / "training" / "configs" / f"{e.name}_{re.sub(r'(?<!^)(?=[A-Z])', '_', e.variant).lower()}.yaml")
+    rate = None
+    if header.is_file():
+        m = re.search(r"\(([\d.]+) k agent-steps/s", header.read_text())
+        rate = float(m.group(1)) * 1e3 if m else None
+    freq = int(recipe.get("eval_freq", 0))
+    out = {"entry": entry, "episodes": n, "batched_s": batched, "per_episode_s": single}
+    line = f"evaluation of {entry} ({n} episodes): batched {batched:.1f} s, per episode {single:.1f} s"
+    if rate and freq:
+        train = freq / rate
+        out.update(share_before=single / (single + train), share_after=batched / (batched + train))
+        line += (f"; every {freq / 1e6:g} M agent-steps ({train:.0f} s of training at {rate / 1e3:g} k/s): "
+                 f"{100 * out['share_before']:.0f} % of the run's wall time before, {100 * out['share_after']:.0f} % now")
+    print(line, flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variants", default=None, help="comma-separated (default: every variant)")
@@ -147,6 +194,7 @@ def main(argv=None) -> int:
         report["split"] = split_runs(small, out)
         if args.sb3:
             report["sb3"] = sb3_runs(args.sb3, out)
+            report["eval_callback"] = eval_share(args.sb3)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
     return 0

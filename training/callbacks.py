@@ -106,9 +106,11 @@ class FormationEvalCallback(BaseCallback):
             self.run_evaluation()
 
     def run_evaluation(self) -> dict:
+        t_eval = time.time()
         scores = evaluate(model_policy(self.model, self.config, self.recipe.residual,
                                        self.recipe.residual_scale, self.recipe.baseline),
                           self.config, self.recipe.eval_episodes)
+        t_eval = time.time() - t_eval
         for k, v in scores.items():
             self.logger.record(f"eval/{k}", v)
             self.logger.record(f"baseline/{k}", self.baseline[k])
@@ -119,8 +121,8 @@ class FormationEvalCallback(BaseCallback):
             self.best = key
             save_model(self.model, self.out / "best_model.zip", self.recipe, time.time() - self._t0)
             self._save_best_record(key, self.num_timesteps)
-        row = {"timesteps": int(self.num_timesteps), "wall_time_s": round(time.time() - self._t0, 1), "eval": scores, "baseline": self.baseline,
-               "admissible": allowed}
+        row = {"timesteps": int(self.num_timesteps), "wall_time_s": round(time.time() - self._t0, 1),
+               "eval_s": round(t_eval, 2), "eval": scores, "baseline": self.baseline, "admissible": allowed}
         self.history.append(row)
         with open(self.out / "evaluations.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")

@@ -595,6 +595,27 @@ def run_tasks(tasks: list[Task], workers: int = 1, progress: bool = False, mp_co
     return results
 
 
+_SHARED: dict = {}  # the pool of an active shared_pool(): {"workers": n, "pool": Pool or None}
+
+
+@contextlib.contextmanager
+def shared_pool(workers: int):
+    """Benchmarks run inside share one worker pool of ``workers`` processes (started on first
+    use, closed on exit), instead of starting one each: what the leaderboard does for its entries."""
+    if _SHARED:
+        yield
+        return
+    _SHARED.update(workers=int(workers), pool=None)
+    try:
+        yield
+    finally:
+        pool = _SHARED.get("pool")
+        _SHARED.clear()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+
+
 def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
     import multiprocessing as mp
 
@@ -603,7 +624,10 @@ def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
         forkable = "fork" in mp.get_all_start_methods() and "torch" not in sys.modules
         mp_context = "fork" if forkable else "spawn"
     ctx = mp.get_context(mp_context)
-    pool = ctx.Pool(min(workers, len(chunks)), initializer=_init_worker)
+    shared = bool(_SHARED) and _SHARED["workers"] == workers
+    if shared and _SHARED["pool"] is None:
+        _SHARED["pool"] = ctx.Pool(workers, initializer=_init_worker)
+    pool = _SHARED["pool"] if shared else ctx.Pool(min(workers, len(chunks)), initializer=_init_worker)
     try:
         it = pool.imap(run_chunk, chunks, chunksize=1)
         for _ in range(len(chunks)):
@@ -617,7 +641,11 @@ def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
                     continue
             for e in r:
                 deliver(e)
-        pool.close()
+        if not shared:
+            pool.close()
     finally:
-        pool.terminate()
-        pool.join()
+        if not shared or stop.hit:  # (an interrupted shared pool is not used again)
+            pool.terminate()
+            pool.join()
+            if shared:
+                _SHARED["pool"] = None

@@ -80,7 +80,9 @@ class FormationTorchEnv(EnvBase):
 
     # ------------------------------------------------------------------ TorchRL hooks
     def _set_seed(self, seed: int | None):
-        self.world.rng = np.random.default_rng(seed)
+        from ..core.validation import check_seed
+
+        self.world.rng = np.random.default_rng(check_seed(seed))  # a bad seed: a ValueError naming it
         self._started = False
         return seed
 

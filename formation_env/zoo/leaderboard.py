@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -152,9 +153,12 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
 def leaderboard(variants=None, episodes: int = 50, workers: int | None = None, progress: bool = False,
                 reps: int = 2000) -> list[dict]:
     """:func:`score_entry` of every zoo entry (of ``variants``, if given)."""
+    from ..benchmark.api import shared_pool
+
     wanted = None if variants is None else set(variants)
-    return [score_entry(e, episodes, workers, progress, reps) for e in entries()
-            if wanted is None or e.variant in wanted]
+    with shared_pool(workers or os.cpu_count() or 1):  # one pool for every entry's benchmark
+        return [score_entry(e, episodes, workers or os.cpu_count() or 1, progress, reps) for e in entries()
+                if wanted is None or e.variant in wanted]
 
 
 def _num(x, digits=3) -> str:

@@ -111,3 +111,18 @@ def test_mismatched_seed_lists_are_refused():
     cfg = VARIANTS["Aggregation"](max_cycles=5)
     with pytest.raises(ValueError, match="as many policy seeds and indices as seeds"):
         run_episodes(cfg, PotentialFieldPolicy(cfg), [1, 2], [3])
+
+
+def test_benchmarks_in_a_shared_pool_reuse_it_and_give_the_same_numbers():
+    from formation_env.benchmark import api, benchmark
+
+    kw = dict(variants="Aggregation", episodes=4, horizon=20, workers=2, progress=False)
+    alone = benchmark("baseline", **kw)
+    with api.shared_pool(2):
+        first = benchmark("baseline", **kw)
+        pool = api._SHARED["pool"]
+        second = benchmark("random", **kw)
+        assert pool is not None and api._SHARED["pool"] is pool  # the same worker processes
+    assert not api._SHARED  # closed on exit
+    assert [e.metrics for e in first.episodes] == [e.metrics for e in alone.episodes]
+    assert len(second.episodes) == 4

@@ -146,6 +146,8 @@ def test_bad_arguments_are_refused():
         _torch_env(variant="Tracking", num_envs=0)
     with pytest.raises(ValueError):
         _torch_env(variant="Tracking", num_envs=2, no_such_field=1)
+    with pytest.raises(ValueError, match="seed must be None or an integer >= 0"):
+        _torch_env(variant="Tracking", num_envs=2)._set_seed(-3)
 
 
 def test_the_benchmarl_task_batches_its_envs():
