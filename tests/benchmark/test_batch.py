@@ -124,5 +124,7 @@ def test_benchmarks_in_a_shared_pool_reuse_it_and_give_the_same_numbers():
         second = benchmark("random", **kw)
         assert pool is not None and api._SHARED["pool"] is pool  # the same worker processes
     assert not api._SHARED  # closed on exit
-    assert [e.metrics for e in first.episodes] == [e.metrics for e in alone.episodes]
+    for a, b in zip(first.episodes, alone.episodes):
+        assert all(a.metrics[m] == b.metrics[m] or (np.isnan(a.metrics[m]) and np.isnan(b.metrics[m]))
+                   for m in a.metrics)
     assert len(second.episodes) == 4
