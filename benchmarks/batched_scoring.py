@@ -76,6 +76,13 @@ def per_variant(variants, episodes, repeats=2):
     return rows
 
 
+def _same(a, b) -> bool:
+    """Whether two runs' episodes have the same metrics, bit for bit (NaN equal to NaN)."""
+    key = lambda eps: [(e["policy"], e["variant"], e["index"], json.dumps(e["metrics"], sort_keys=True))  # noqa: E731
+                       for e in eps]
+    return sorted(key(a)) == sorted(key(b))
+
+
 def _cli(args):
     t = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "formation_env", *args, "--no-progress"], cwd=ROOT,
@@ -92,7 +99,7 @@ def split_runs(variants, out):
                    "--out", str(out / "s")])
     a = json.loads((out / "b" / "episodes.json").read_text())["episodes"]
     b = json.loads((out / "s" / "episodes.json").read_text())["episodes"]
-    same = [x["metrics"] for x in a] == [y["metrics"] for y in b]
+    same = _same(a, b)
     print(f"the split ({len(variants)} variants, 2 workers): batched {batched:.1f} s, per episode {single:.1f} s, "
           f"{single / batched:.1f}x; every episode's metrics equal: {same}", flush=True)
     return {"variants": variants, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
@@ -111,7 +118,7 @@ def sb3_runs(entry, out):
     single = _cli([*common, "--batch", "1", "--out", str(out / "sb3s")])
     a = json.loads((out / "sb3b" / "episodes.json").read_text())["episodes"]
     b = json.loads((out / "sb3s" / "episodes.json").read_text())["episodes"]
-    same = [x["metrics"] for x in a] == [y["metrics"] for y in b]
+    same = _same(a, b)
     print(f"{entry} ({len(e.seeds)} seeds + baseline, 50 held-out episodes, 2 workers): batched {batched:.1f} s, "
           f"per episode {single:.1f} s, {single / batched:.1f}x; equal: {same}", flush=True)
     return {"entry": entry, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,

@@ -4,14 +4,13 @@
 # 600 decisions = the variant's 60 s horizon, in training and in evaluation; the paper's controller is
 # scored at the same settings.
 # Rewards weighted towards what the benchmark measures: the formation term (x10), the leader's
-# tracking term (x20), contacts (x100) and the clearance hinge that starts 0.2 m before contact (x20).
-# Selected on the fewest contact onsets, then the final distance error, on split episodes 0-9; the
-# leaderboard scores it on 10-59.
+# tracking term (x20), contacts (x50) and the clearance hinge that starts 0.2 m before contact (x5).
+# Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
 # Design figure (30 min): measured by benchmarks/recipe_budgets.py.
 variant: Tracking
 algo: ppo
 extractor: formation
-total_timesteps: 16000000
+total_timesteps: 20000000
 n_envs: 64
 net_arch: [64, 64]
 learning_rate: 0.0003
@@ -23,7 +22,6 @@ algo_kwargs: {n_steps: 128, batch_size: 8192, n_epochs: 5, gae_lambda: 0.95, cli
 eval_freq: 2000000
 eval_episodes: 10
 checkpoint_freq: 2000000
-env_overrides: {substeps: 10, max_cycles: 600, rewards: {formation: 10.0, tracking: 20.0, collision: 100.0, agent_clearance: 20.0}}
+env_overrides: {substeps: 10, max_cycles: 600, rewards: {formation: 10.0, tracking: 20.0, collision: 50.0, agent_clearance: 5.0}}
 eval_overrides: {substeps: 10, max_cycles: 600}
-best_metric: agent_collisions
-best_tiebreak: final_distance_error
+best_metric: final_distance_error
