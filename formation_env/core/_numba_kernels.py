@@ -22,11 +22,21 @@ from numpy.lib.stride_tricks import as_strided
 
 from . import _math as _m
 from .kernel_layout import DIGEST as _DIGEST
-from .kernel_layout import OBSERVE, REWARD_CODES, ROBOT_MODELS, SENSE, STEP_FLOATS, STEP_INTS
+from .kernel_layout import (
+    OBSERVE,
+    REWARD_CODES,
+    ROBOT_MODELS,
+    SENSE,
+    SENSOR_NOISE,
+    STEP_FLOATS,
+    STEP_INTS,
+)
 
 # The slots of the packed arrays, by name (kernel_layout, the one table of them).
 F, I, SEN, OBS, RC, MODEL = (STEP_FLOATS.at, STEP_INTS.at, SENSE.at, OBSERVE.at, REWARD_CODES.at,
                            ROBOT_MODELS.at)
+NOISE = SENSOR_NOISE.at
+_NOISE_COUNT = SENSOR_NOISE.size
 _SENSE_COUNT = len(SENSE.fields)
 _SENSE_DIMS = SENSE.dims
 
@@ -509,10 +519,16 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
     write_neighbours = a_ids >= 0
     noisy = sigma > 0.0
     BN = B * N
-    z_pos, z_oth = 0, 2 * BN
-    z_lead = z_oth + 2 * M * BN
-    z_goal = z_lead + 2 * BN
-    z_obs = z_goal + 2 * BN
+    z_pos = z_oth = z_lead = z_goal = z_obs = 0
+    if noisy:  # where each field's normals start: the fields' sizes summed in SENSOR_NOISE order
+        size = np.empty(_NOISE_COUNT, np.int64)
+        size[NOISE.position], size[NOISE.others], size[NOISE.leader] = 2 * BN, 2 * M * BN, 2 * BN
+        size[NOISE.goal], size[NOISE.obstacles] = 2 * BN, 2 * slots * BN
+        start = np.zeros(_NOISE_COUNT, np.int64)
+        for k in range(1, _NOISE_COUNT):
+            start[k] = start[k - 1] + size[k - 1]
+        z_pos, z_oth, z_lead = start[NOISE.position], start[NOISE.others], start[NOISE.leader]
+        z_goal, z_obs = start[NOISE.goal], start[NOISE.obstacles]
     bd = desired.shape[0] > 1
     bn = nbr.shape[0] > 1
     for b in range(B):

@@ -17,6 +17,7 @@ outside this module.
 | :data:`STEP_INTS` | ``ic`` int64 | the step plan | the same |
 | :data:`SENSE` | ``fbuf`` float64 (a field per quantity, C order) | ``fused_step`` (writes) | :func:`~formation_env.core.plan.sense_views` |
 | :data:`OBSERVE` | ``at`` int64: where each field the kernel writes starts in the observation (−1: absent) | ``ObservationLayout.kernel_starts`` | ``observe`` |
+| :data:`SENSOR_NOISE` | the order of the sensor noise's standard normals | ``ObsField.noise`` | ``observe`` |
 | :data:`REWARD_CODES` | ``codes`` int64: what each reward term is | the step plan (``RewardTerm.kernel``) | ``rewards_into`` |
 | :data:`ROBOT_MODELS` | ``ic[I.model]`` | ``RobotModel.kernel`` | ``advance`` |
 | :data:`POLICY_AT` | ``at`` int64 of the baseline kernels | ``PotentialFieldPolicy`` | ``baselines/_numba_policy.py`` |
@@ -144,6 +145,10 @@ OBSERVE = Slots("observe", "position", "heading", "command", "others", "leader",
                 "neighbours", "obstacles", "goal", "time", "valid", "velocities", "nearby",
                 "nearby_velocities")
 
+#: The order in which the observation's sensor noise is drawn (field after field over the batch),
+#: which the compiled ``observe`` reads its standard normals in (``ObsField.noise``).
+SENSOR_NOISE = Slots("noise", "position", "others", "leader", "goal", "obstacles")
+
 #: ``ic``: the int constants of a step; ``sense_ends`` holds where each :data:`SENSE` field
 #: ends in the buffer, ``obs_at`` the :data:`OBSERVE` starts (``fused_step``'s ``ic`` only).
 STEP_INTS = Slots("ic", "substeps", "model", "obstacle_slots", "neighbours", "obstacles", "has_goal",
@@ -169,7 +174,8 @@ POLICY_PAR = Slots("policy_par", "k_delta", "k_alpha", "k_g", "k_o_leader", "k_o
                    "k1", "k2", "k3", "v_max", "saturation_gain", "dt", "v_limit", "omega_limit",
                    "theta_fixed", ("theta_hints", 5))
 
-TABLES = (STEP_FLOATS, STEP_INTS, SENSE, OBSERVE, REWARD_CODES, ROBOT_MODELS, POLICY_AT, POLICY_PAR)
+TABLES = (STEP_FLOATS, STEP_INTS, SENSE, OBSERVE, SENSOR_NOISE, REWARD_CODES, ROBOT_MODELS, POLICY_AT,
+          POLICY_PAR)
 
 #: A number that changes with any table (compiled into each kernel module; see :func:`check_compiled`).
 DIGEST = int(hashlib.sha256(repr(TABLES).encode()).hexdigest()[:15], 16)

@@ -30,9 +30,10 @@ import numpy as np
 
 from ._math import sin_cos
 from .dynamics import robot_model
-from .kernel_layout import OBSERVE
+from .kernel_layout import OBSERVE, SENSOR_NOISE
 
 _K = OBSERVE.at  # the compiled observe's fields, by name
+_Z = SENSOR_NOISE.at  # the order of the sensor noise's draws, by field
 
 
 def _always(layout) -> bool:
@@ -237,7 +238,7 @@ OBSERVATION_FIELDS: list[ObsField] = [
     ObsField("position", (2, 0, 0), lambda lay: "own x, y (world frame)", "m",
              lambda cfg: (np.asarray(cfg.arena_center, float) - _pos_bound(cfg),
                           np.asarray(cfg.arena_center, float) + _pos_bound(cfg)),
-             fill=lambda ctx: ctx.pose[..., :2], noise=0, kernel=_K.position),
+             fill=lambda ctx: ctx.pose[..., :2], noise=_Z.position, kernel=_K.position),
     ObsField("heading", (2, 0, 0), lambda lay: "own cos θ, sin θ", "1", lambda cfg: (-1.0, 1.0),
              fill=_heading, kernel=_K.heading),
     ObsField("command", (2, 0, 0),
@@ -245,11 +246,11 @@ OBSERVATION_FIELDS: list[ObsField] = [
              _command_bounds, fill=lambda ctx: ctx.command, kernel=_K.command),
     ObsField("others", (0, 2, 0), lambda lay: f"p_j − p_i for {_who(lay)}", "m",
              lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)),
-             fill=lambda ctx: ctx.sense["others"].reshape(ctx.pose.shape[:2] + (-1,)), noise=1,
+             fill=lambda ctx: ctx.sense["others"].reshape(ctx.pose.shape[:2] + (-1,)), noise=_Z.others,
              kernel=_K.others),
     ObsField("leader", (2, 0, 0), lambda lay: "p_leader − p_i (zero for the leader)", "m",
              lambda cfg: (-2 * _pos_bound(cfg), 2 * _pos_bound(cfg)),
-             fill=lambda ctx: ctx.pose[:, :1, :2] - ctx.pose[..., :2], noise=2, kernel=_K.leader),
+             fill=lambda ctx: ctx.pose[:, :1, :2] - ctx.pose[..., :2], noise=_Z.leader, kernel=_K.leader),
     ObsField("desired_distances", (0, 1, 0), lambda lay: f"δ_ij for {_who(lay)}", "m",
              lambda cfg: (0.0, float(cfg.formation.distances.max())), const=_desired_const,
              fill=_desired_fill, kernel=_K.desired_distances),
@@ -284,10 +285,10 @@ OBSERVATION_FIELDS: list[ObsField] = [
              "m, m, 1",
              lambda cfg: (np.tile([-(cfg.sensing_range + 1.0)] * 2 + [0.0], cfg.obstacle_slots),
                           np.tile([cfg.sensing_range + 1.0] * 2 + [1.0], cfg.obstacle_slots)),
-             fill=_obstacle_slots, noise=4, kernel=_K.obstacles),
+             fill=_obstacle_slots, noise=_Z.obstacles, kernel=_K.obstacles),
     ObsField("goal", (2, 0, 0), lambda lay: "p_goal − p_i (zero when there is no goal)", "m",
              lambda cfg: (-2 * _pos_bound(cfg) - 1e3, 2 * _pos_bound(cfg) + 1e3), fill=_goal,
-             noise=3, kernel=_K.goal),
+             noise=_Z.goal, kernel=_K.goal),
     ObsField("time", (1, 0, 0), lambda lay: "time since reset", "s",
              lambda cfg: (0.0, cfg.max_cycles * cfg.decision_dt + 1.0),
              fill=lambda ctx: ctx.tsec[:, None, None] * np.ones(ctx.pose.shape[:2] + (1,)),

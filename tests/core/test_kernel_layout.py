@@ -78,10 +78,11 @@ def test_a_cache_built_with_another_layout_is_compiled_again():
 
 @pytest.mark.skipif(not accel.numba_available(), reason="numba is in the base install")
 def test_the_compiled_modules_were_built_with_this_layout():
-    from baselines import _numba_policy
+    from baselines.potential_field import _policy_kernels
 
-    assert accel.kernels().layout_digest() == kernel_layout.DIGEST
-    assert _numba_policy.layout_digest() == kernel_layout.DIGEST
+    for module in (accel.kernels(), _policy_kernels()):  # the entry points check (and recompile)
+        assert module.layout_digest() == kernel_layout.DIGEST
+        assert kernel_layout.check_compiled(module)
 
 
 def test_the_tables_name_what_the_package_has():
@@ -93,6 +94,8 @@ def test_the_tables_name_what_the_package_has():
     assert all(terms[n].kernel == REWARD_CODES.index(n) for n in REWARD_CODES.names)
     assert all(ROBOT_MODELS[n].kernel == MODEL_CODES.index(n) for n in MODEL_CODES.names)
     assert {"position", "valid", "neighbours"} <= set(POLICY_AT.names)
+    noisy = sorted((f for f in OBSERVATION_FIELDS if f.noise is not None), key=lambda f: f.noise)
+    assert [f.name for f in noisy] == list(kernel_layout.SENSOR_NOISE.names)  # the draws' order
 
 
 @pytest.mark.parametrize("variant", ["Tracking", "RandomObstacles", "LossyComms"])
@@ -114,7 +117,7 @@ def test_a_world_packs_its_config_where_the_kernel_reads_it(variant):
 
 # Indexing a packed array with a literal number, a kernel code compared with one, or
 # slot constants unpacked from a range: what the layout table replaces.
-_LITERAL = re.compile(r"\b(?:ic|fc|at|par|codes|obs_at)\[\s*-?\d|\bkernel=[0-9]|"
+_LITERAL = re.compile(r"\b(?:ic|fc|at|par|codes|obs_at)\[\s*-?\d|\b(?:kernel|noise)=[0-9]|"
                       r"\b(?:c|model)\s*[!=]=\s*\d+(?![\d.])|=\s*range\(\d+\)\s*$", re.M)
 _FILES = ["formation_env/core/plan.py", "formation_env/core/_numba_kernels.py",
           "formation_env/core/observation.py", "formation_env/core/rewards.py",
