@@ -41,7 +41,7 @@ def _rerun(variants, episodes, start=0):
 
 # A sample of every variant in CI: one episode each, from the middle of the split for the
 # fast ones (the first is also checked below), the first for the swarms.
-_FAST_SAMPLE = {"LargeSwarm": 0, "HugeSwarm": 0}
+_FAST_SAMPLE = {"LargeSwarm": 0, "HugeSwarm": 0, "UnlabelledLargeSwarm": 0, "UnlabelledHugeSwarm": 0}
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
