@@ -3,8 +3,8 @@
     python -m formation_env.zoo.curves zoo:Tracking/residual_smooth --out docs/entries
 
 One PNG per entry (``<Variant>_<entry>.png``): every seed's evaluations (the episodes the
-run selected on, at the model's settings) with the paper's controller and the entry's base
-(or ``detour_policy``) scored on the same episodes at the same settings as horizontal lines.
+run selected on, at the model's settings) with the paper's controller, ``detour_policy`` and the entry's base
+(if it has one) scored on the same episodes at the same settings as horizontal lines.
 The selected evaluation of each seed is marked.
 """
 
@@ -27,7 +27,7 @@ def _recipe(entry, seed: str) -> dict:
 
 
 def reference_lines(entry, metric: str) -> dict[str, float]:
-    """The paper's controller and the entry's base on the selection episodes, at the model's settings."""
+    """The paper's controller, detour_policy and the entry's base on the selection episodes, at the model's settings."""
     from ..benchmark.batch import run_episodes
     from ..benchmark.policies import load_policy
     from ..benchmark.splits import make_split
@@ -40,7 +40,8 @@ def reference_lines(entry, metric: str) -> dict[str, float]:
     config = make_config(entry.variant, **settings["overrides"])
     split = make_split(entry.variant, hi)
     base = entry_base(entry)
-    policies = {"paper's controller": lambda: load_policy("baseline", config)}
+    policies = {"paper's controller": lambda: load_policy("baseline", config),
+                "detour_policy": lambda: load_policy("baselines.potential_field:detour_policy", config)}
     if base:
         policies["base alone"] = lambda: EntryBase(base)(config)
     out = {}
@@ -73,7 +74,7 @@ def plot_entry(spec: str, out_dir) -> Path:
                 k = int(np.flatnonzero(steps == best)[0])
                 ax.plot(x[k], y[k], "*", ms=12, color=line.get_color())
     for ax in axes:
-        for (name, v), style in zip(lines.items(), ("--", ":")):
+        for (name, v), style in zip(lines.items(), ("--", ":", "-.")):
             ax.axhline(v, ls=style, color="k", lw=1, label=name)
         ax.grid(alpha=0.3)
     axes[0].set_xlabel("agent-steps [M]")
