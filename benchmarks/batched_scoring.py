@@ -7,7 +7,7 @@ Three parts, each timed in this process (torch on one thread), nothing else runn
 
 | part | what is timed |
 |---|---|
-| per variant | one policy row of the standard split (``--episodes``) scored as one batch (``run_episodes``), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
+| per variant | one policy row of the standard split (``--episodes``; 2 for the 1000-robot variants) scored as one batch (``run_episodes``), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
 | the split | ``formation-env benchmark`` of the baseline on the variants with ≤ 24 robots (or ``--variants``), ``--workers 2``, batched and per episode (``--batch 1``, the path every evaluation took before) |
 | an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched and per episode (``--sb3``) |
 
@@ -57,12 +57,14 @@ def per_variant(variants, episodes, repeats=2):
     rows = []
     for v in variants:
         cfg = make_config(v)
-        n = 10 if v == "HugeSwarm" else episodes
+        # The 1000 robots: 2 episodes (each runs alone within the memory budget, so the ratio
+        # of 10 is that of 2), the rest ``episodes``.
+        n = 2 if "HugeSwarm" in v else episodes
         split = make_split(v, n)
         seeds, pseeds = [int(s) for s in split.seeds[:n]], [int(s) for s in split.policy_seeds[:n]]
         run_episodes(cfg.replace(max_cycles=5), PotentialFieldPolicy(cfg), seeds[:2], pseeds[:2])  # warm
         scored = bare = float("inf")
-        for _ in range(repeats):
+        for _ in range(1 if cfg.n_agents >= 128 else repeats):  # the swarms: one run each
             t = time.perf_counter()
             res = run_episodes(cfg, PotentialFieldPolicy(cfg), seeds, pseeds)
             scored = min(scored, time.perf_counter() - t)
