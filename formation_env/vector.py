@@ -134,8 +134,13 @@ def _no_residual_flag(overrides: dict) -> None:
 class _BatchedRows:
     """What both vector envs share: the world, the row layout, the residual mode's base policy."""
 
-    def __init__(self, config: FormationConfig, n_envs: int, seed: int | None, base_policy=None):
+    def __init__(self, config: FormationConfig, n_envs: int, seed: int | None, base_policy=None,
+                 action_filter=None):
         self.config = config
+        if action_filter is not None and not callable(getattr(action_filter, "filter", None)):
+            raise ValueError("action_filter must have filter(obs (B, N, D), actions (B, N, 2)) -> actions, e.g. "
+                             f"baselines.SafetyFilter, got {type(action_filter).__name__}.")
+        self.action_filter = action_filter
         self.n_worlds = _check_n_envs(n_envs)
         self.n_agents = config.n_agents
         self.world = FormationWorld(config, self.n_worlds, seed=seed)
@@ -151,6 +156,8 @@ class _BatchedRows:
         self.world.reset(options=options, seed=seed)
         if self.baseline is not None and callable(getattr(self.baseline, "reset", None)):
             self.baseline.reset()
+        if self.action_filter is not None and callable(getattr(self.action_filter, "reset", None)):
+            self.action_filter.reset()
         self.obs = self.world.observe()
         return self.obs
 
@@ -178,6 +185,8 @@ class _BatchedRows:
             # Called every step on every world, in order: the baseline's reference carts
             # advance here and re-initialise where the observation's time is 0.
             a = self.baseline.act_batch(self.obs) + a
+        if self.action_filter is not None:  # the safety filter on what would be applied
+            a = self.action_filter.filter(self.obs, np.clip(a, -1.0, 1.0))
         return a
 
     def step_worlds(self, actions):
@@ -243,6 +252,7 @@ class FormationVecEnv(_SB3VecEnv):
     | n_envs | B, the number of worlds (rows = B·N) |
     | seed | seed of the world's generator at construction (``seed()`` reseeds at the next reset) |
     | base_policy | residual mode: a batch policy whose action is added to the learned one, or a class / factory ``f(config)`` building it, e.g. ``PotentialFieldPolicy``; None (default): the learned action alone |
+    | action_filter | an object with ``filter(obs (B, N, D), actions (B, N, 2)) -> actions`` applied to every action before the world steps (after the base policy's), e.g. :class:`baselines.SafetyFilter`; None (default): none |
     | render_mode | None or ``"rgb_array"`` (draws world 0) |
     | ``**overrides`` | config fields, e.g. ``substeps=10, max_cycles=250`` |
 
@@ -269,13 +279,13 @@ class FormationVecEnv(_SB3VecEnv):
     """
 
     def __init__(self, config, n_envs: int = 8, *, seed: int | None = None, base_policy=None,
-                 render_mode: str | None = None, **overrides):
+                 render_mode: str | None = None, action_filter=None, **overrides):
         _need_sb3("FormationVecEnv")
         from .envs._common import check_render_mode
 
         _no_residual_flag(overrides)
         cfg = resolve_config(config, overrides)
-        self.core = _BatchedRows(cfg, n_envs, seed, base_policy)
+        self.core = _BatchedRows(cfg, n_envs, seed, base_policy, action_filter)
         self.config = cfg
         self.render_mode = check_render_mode(render_mode)
         if self.render_mode == "human":

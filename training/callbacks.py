@@ -108,7 +108,7 @@ class FormationEvalCallback(BaseCallback):
     def run_evaluation(self) -> dict:
         t_eval = time.time()
         scores = evaluate(model_policy(self.model, self.config, self.recipe.residual,
-                                       self.recipe.residual_scale, self.recipe.baseline),
+                                       self.recipe.residual_scale, self.recipe.baseline, self.recipe.safety),
                           self.config, self.recipe.eval_episodes)
         t_eval = time.time() - t_eval
         for k, v in scores.items():

@@ -20,7 +20,7 @@ from .recipe import REPORTED, load_recipe
 
 
 def model_policy(model, config: FormationConfig, residual: bool, residual_scale: float = 1.0,
-                 baseline: dict | None = None):
+                 baseline: dict | None = None, safety: dict | None = None):
     """The benchmark's view of an SB3 ``model`` (deterministic actions, residual if asked).
 
     ``baseline``: keyword arguments of the residual's base
@@ -31,6 +31,10 @@ def model_policy(model, config: FormationConfig, residual: bool, residual_scale:
     policy = SB3Policy(model, config, "learned")
     if residual:
         policy = ResidualPolicy(policy, base_policy(config, baseline), residual_scale, "learned")
+    if safety is not None:  # trained through the CBF filter: evaluated through it
+        from baselines import SafetyFilter
+
+        policy = SafetyFilter(policy, config, **safety)
     return policy
 
 

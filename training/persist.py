@@ -59,6 +59,8 @@ def sidecar(recipe, model=None, wall_time_s: float | None = None) -> dict:
         side["residual_scale"] = float(recipe.residual_scale)
         if recipe.baseline:
             side["baseline"] = dict(recipe.baseline)
+    if recipe.safety is not None:
+        side["safety"] = dict(recipe.safety)
     side["settings"] = {"variant": recipe.variant, "overrides": dict(recipe.eval_overrides or {}),
                         "train_overrides": dict(recipe.env_overrides),
                         "selected_on": [0, int(recipe.eval_episodes)]}

@@ -17,6 +17,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
+| safety | the CBF safety filter's parameters (``{}``: its defaults; see :mod:`formation_env.core.safety`, e.g. ``{gamma: 5.0}``): every action the training env applies passes through the filter, and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; null: none | null |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | critic | ``shared``: actor and critic read the robot's observation (IPPO); ``central``: the critic also reads the world's state and the robot's index (MAPPO, :mod:`training.mappo`; the saved policy acts from observations alone) | shared |
@@ -158,6 +159,22 @@ def check_algo_kwargs(algo: str, kwargs: dict) -> None:
                 raise ValueError(f"recipe algo_kwargs {key} must be {what}, got {value!r}.")
 
 
+def safety_params(safety) -> dict:
+    """A recipe's ``safety`` mapping checked: every CBF parameter named, each valid (all of them returned)."""
+    import dataclasses as _dc
+
+    from formation_env.core.safety import CBFParams
+
+    if not isinstance(safety, dict):
+        raise ValueError(f"recipe safety must be a mapping of the CBF filter's parameters ({{}} for its "
+                         f"defaults) or null, got {safety!r}.")
+    known = [f.name for f in _dc.fields(CBFParams)]
+    unknown = sorted(set(safety) - set(known))
+    if unknown:
+        raise ValueError(f"recipe safety has unknown parameter(s) {unknown}; the CBF filter takes {known}.")
+    return _dc.asdict(CBFParams(**safety))
+
+
 @dataclass(frozen=True)
 class Recipe:
     """All settings of one training run (see the module table)."""
@@ -173,6 +190,7 @@ class Recipe:
     residual_scale: float = 1.0
     effort_cost: float | tuple[float, float] = 0.0
     residual_cost: float = 0.0
+    safety: dict | None = None
     bc_steps: int = 0
     bc_epochs: int = 10
     bc_lr: float = 1e-3
@@ -259,6 +277,8 @@ class Recipe:
         for name in ("env_overrides", "algo_kwargs", "best_constraints", "baseline"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"recipe {name} must be a mapping, got {getattr(self, name)!r}.")
+        if self.safety is not None:
+            object.__setattr__(self, "safety", safety_params(self.safety))
         if self.eval_overrides is not None and not isinstance(self.eval_overrides, dict):
             raise ValueError(f"recipe eval_overrides must be a mapping or null, got {self.eval_overrides!r}.")
         check_algo_kwargs(self.algo, self.algo_kwargs)
@@ -282,6 +302,14 @@ class Recipe:
         self.train_config()
         self.eval_config()
         self.baseline_policy(self.train_config())  # bad baseline kwargs fail here, not mid-run
+
+    def safety_filter(self, config):
+        """The recipe's CBF filter (:class:`baselines.SafetyFilter` acting on given actions) for ``config``, or None."""
+        if self.safety is None:
+            return None
+        from baselines import SafetyFilter, ZeroPolicy
+
+        return SafetyFilter(ZeroPolicy(config), config, **self.safety)
 
     def baseline_policy(self, config):
         """The recipe's baseline (:class:`~baselines.PotentialFieldPolicy` with ``baseline``'s kwargs) for ``config``."""

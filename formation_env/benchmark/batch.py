@@ -215,10 +215,13 @@ def _pair_stats(config, p, sparse: bool):
 
     f, N = config.formation, config.n_agents
     two_r = 2.0 * config.robot_radius
-    if accel.numba_enabled() and not sparse:
+    if accel.numba_enabled():
         same = f.edges is None
         e = np.stack(np.triu_indices(N, 1), -1) if same else np.asarray(f.edges)
-        ai, aj = np.triu_indices(N, 1)
+        # All pairs for the contacts and the closest pair below SPARSE_PAIRS_MIN_AGENTS; above,
+        # those come from the grid searches of metrics (per row, below) and only the error here.
+        ai, aj = np.triu_indices(N, 1) if not sparse else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        same = same and not sparse
         delta = np.ascontiguousarray(np.asarray(f.distances, float)[e[:, 0], e[:, 1]])
         # The squares in numpy's memory order of them, which the mean's summation follows.
         probe = metrics.squared_pair_errors(metrics.pair_distances(p[:2], f.edges), f.distances, f.edges, N)
@@ -226,6 +229,8 @@ def _pair_stats(config, p, sparse: bool):
         over, closest = accel.kernels().pair_metrics(
             p, np.ascontiguousarray(e[:, 0], np.int64), np.ascontiguousarray(e[:, 1], np.int64), delta,
             ai.astype(np.int64), aj.astype(np.int64), two_r, sq, same)
+        if sparse:
+            return np.sqrt(np.mean(sq, axis=-1)), None, metrics.min_interagent_distance(p)
         return np.sqrt(np.mean(sq, axis=-1)), over, closest
     dist = metrics.distance_error(p, f.distances, f.edges)
     if sparse:

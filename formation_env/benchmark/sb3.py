@@ -28,6 +28,7 @@ unpickles ``data``: only for files you made or trust. The safe path covers
 | ``algorithm`` | ``"PPO"``, ``"A2C"``, ``"SAC"``, ``"TD3"`` or ``"DDPG"`` | read from the zip |
 | ``residual`` | the model's action is added to the baseline's, then clipped to [-1, 1] | false |
 | ``residual_scale`` | factor (> 0) on the model's action before adding it | 1.0 |
+| ``safety`` | the CBF safety filter the model was trained through (:class:`baselines.SafetyFilter`'s parameters): the benchmark acts through it too | none |
 | ``baseline`` | keyword arguments of :class:`~baselines.PotentialFieldPolicy` | {} |
 | ``policy_kwargs`` | the network: ``net_arch``, ``log_std_init``, ``activation_fn`` (``"tanh"``, ``"relu"``, …), ``use_sde``, …, ``features_extractor_class`` (a name of :mod:`.extractors`, e.g. ``"formation"``) with plain ``features_extractor_kwargs`` | read from the zip |
 | ``settings`` | what the model was made at: ``variant``, ``overrides`` (the env settings it was evaluated and selected at; the benchmark applies them), ``train_overrides`` (the training env's), ``selected_on`` ([first, last + 1] split episodes that chose it) | none: the benchmark uses the variant's settings |
@@ -50,7 +51,8 @@ import numpy as np
 from ..core import FormationConfig, FormationWorld
 
 SB3_ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
-SIDECAR_KEYS = ("algorithm", "residual", "residual_scale", "baseline", "policy_kwargs", "settings", "training")
+SIDECAR_KEYS = ("algorithm", "residual", "residual_scale", "baseline", "policy_kwargs", "settings", "training",
+                "safety")
 SETTINGS_KEYS = ("variant", "overrides", "train_overrides", "selected_on")
 # The policy class module each algorithm saves (MlpPolicy); anything else needs trust_pickle.
 POLICY_MODULES = {"PPO": "stable_baselines3.common.policies", "A2C": "stable_baselines3.common.policies",

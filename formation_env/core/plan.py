@@ -230,7 +230,7 @@ class StepPlan:
         (3, B) bool: left the arena, terminated, truncated; ``contacts`` (2, B, N) int:
         agent_hits, obstacle_hits; ``sense`` a :class:`SenseRecord` (also the world's cache)."""
         quick = self.quick
-        if quick is not None and accel.numba_enabled():
+        if quick is not None and accel._enabled:  # (accel.numba_enabled()'s flag, without the call)
             out = quick(world, a)
             if out is not None:
                 return out

@@ -417,3 +417,23 @@ def test_bad_baseline_kwargs_fail_when_the_recipe_is_made(baseline, match):
     with pytest.raises(ValueError, match=match) as err:
         Recipe(variant="LargeSwarm", residual=True, baseline=baseline, env_overrides={"n_agents": 12})
     assert "\n" not in str(err.value)
+
+
+def test_a_recipe_trains_through_the_safety_filter_and_its_model_acts_through_it(tmp_path):
+    from baselines import SafetyFilter
+    from formation_env.benchmark.policies import load_policy
+
+    r = tiny("Tracking", safety={"gamma": 4.0})
+    assert r.safety == {"gamma": 4.0, "margin": 0.05, "lookahead": 0.1, "activation": 0.6}
+    env = make_env(r)
+    assert isinstance(env.unwrapped.core.action_filter, SafetyFilter)  # every applied action filtered
+    env.close()
+    final = train(r, tmp_path, progress_bar=False)
+    side = json.loads(final.with_suffix(".json").read_text())
+    assert side["safety"]["gamma"] == 4.0
+    policy = load_policy(str(final), r.eval_config())
+    assert isinstance(policy, SafetyFilter) and policy.params.gamma == 4.0
+    with pytest.raises(ValueError, match="unknown parameter"):
+        tiny("Tracking", safety={"gama": 4.0})
+    with pytest.raises(ValueError, match="CBF margin must be"):
+        tiny("Tracking", safety={"margin": -1.0})
