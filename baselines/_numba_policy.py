@@ -35,11 +35,11 @@ import math
 import numpy as np
 from numba import njit
 
+from formation_env.core import kernel_layout as _layout
 from formation_env.core.accel import kernels
-from formation_env.core.kernel_layout import DIGEST as _DIGEST
-from formation_env.core.kernel_layout import POLICY_AT, POLICY_PAR
 
-A, P = POLICY_AT.at, POLICY_PAR.at  # the packed arrays' slots, by name
+A, P = _layout.POLICY_AT.at, _layout.POLICY_PAR.at  # the packed arrays' slots, by name
+_DIGEST = _layout.DIGEST
 
 _wrap = kernels().wrap_angle  # the core's numba angle wrap (numpy's wrap_angle bit for bit)
 _sin_cos = kernels().sin_cos  # formation_env.core._math.sin_cos bit for bit

@@ -132,12 +132,12 @@ from formation_env.core import (
     atan2,
     control,
     cos,
+    kernel_layout,
     potentials,
     robot_model,
     sin,
     wrap_angle,
 )
-from formation_env.core.kernel_layout import POLICY_AT, POLICY_PAR, check_compiled
 
 from ._base import BatchPolicy, _as_config
 
@@ -157,7 +157,7 @@ def _policy_kernels():
     if _kernels is None:
         from . import _numba_policy
 
-        check_compiled(_numba_policy)  # a disk cache of another layout is compiled again
+        kernel_layout.check_compiled(_numba_policy)  # a disk cache of another layout is compiled again
         _kernels = _numba_policy
     return _kernels
 
@@ -543,10 +543,10 @@ class PotentialFieldPolicy(BatchPolicy):
         if at is None:  # the layout's indices and the modes (attributes may change after __init__)
             fields = ("position", "others", "desired_distances", "neighbours", "bearing", "obstacles",
                       "goal", "time", "is_leader", "theta_ref", "valid")
-            at = self._at[modes] = POLICY_AT.pack(
+            at = self._at[modes] = kernel_layout.POLICY_AT.pack(
                 observed_agents=lay.observed_agents, theta_mode=modes[0], shape_mode=modes[1],
                 **{f: sl[f].start if f in sl else -1 for f in fields})
-        par = POLICY_PAR.pack(
+        par = kernel_layout.POLICY_PAR.pack(
             float, k_delta=g.k_delta, k_alpha=g.k_alpha, k_g=g.k_g, k_o_leader=g.k_o_leader,
             k_o_follower=g.k_o_follower, delta_io=g.delta_io, k1=g.k1, k2=g.k2, k3=g.k3,
             v_max=g.v_max, saturation_gain=self.saturation_gain, dt=self.dt, v_limit=cfg.v_limit,

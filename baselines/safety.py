@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from formation_env.core import ObservationLayout, robot_model
-from formation_env.core.safety import CBFParams, barrier_constraints, project_half_planes
+from formation_env.core import safety as _cbf
 
 from ._base import BatchPolicy, _as_config
 
@@ -46,7 +46,7 @@ class SafetyFilter(BatchPolicy):
         super().__init__(cfg)
         if not hasattr(policy, "act_batch"):
             raise ValueError(f"SafetyFilter wraps a policy with act_batch, got {type(policy).__name__}.")
-        self.policy, self.params = policy, CBFParams(gamma, margin, lookahead, activation)
+        self.policy, self.params = policy, _cbf.CBFParams(gamma, margin, lookahead, activation)
         self.layout = ObservationLayout.from_config(cfg)
         self.unicycle = robot_model(cfg.dynamics).control == "kanayama"
         self.batch_rows = bool(getattr(policy, "batch_rows", False))
@@ -93,9 +93,9 @@ class SafetyFilter(BatchPolicy):
         else:
             u_nom = a_nom.reshape(R, 2) * cfg.v_limit
             offset = None
-        A, b, active, _ = barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
+        A, b, active, _ = _cbf.barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
                                               cfg.robot_radius, self.params, vel)
-        u, relaxed, _ = project_half_planes(u_nom, A, b, active)
+        u, relaxed, _ = _cbf.project_half_planes(u_nom, A, b, active)
         changed = np.any(u != u_nom, -1)
         a = a_nom.reshape(R, 2).copy()
         if changed.any():

@@ -87,8 +87,8 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_graph_sees_function_level_imports():
     g = _graph()
-    # training.evaluate imports the benchmark's episode runner inside a function.
-    assert "formation_env.benchmark.episode" in g["training.evaluate"]
+    # training.evaluate imports the benchmark's batched episode runner inside a function.
+    assert "formation_env.benchmark.batch" in g["training.evaluate"]
     assert _cycles({"a": {"b"}, "b": {"a"}, "c": {"a"}}) == [["a", "b"]]
 
 

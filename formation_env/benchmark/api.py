@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import dataclasses
 import hashlib
 import math
 import os
@@ -472,32 +471,11 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
 
 
 def parse_safety(safety) -> dict | None:
-    """``safety`` of :func:`benchmark` as the filter's parameters (checked), or None."""
-    if safety is None or safety is False:
-        return None
-    from ..core.safety import CBFParams
+    """``safety`` of :func:`benchmark` as the filter's parameters (checked), or None
+    (:func:`formation_env.core.safety.parse_params`)."""
+    from ..core.safety import parse_params
 
-    if isinstance(safety, str):
-        kind, _, rest = safety.partition(":")
-        if kind.strip() != "cbf":
-            raise ValueError(f"safety must be 'cbf' (optionally 'cbf:gamma=2,margin=0.05'), got {safety!r}.")
-        params = {}
-        for item in filter(None, (s.strip() for s in rest.split(","))):
-            key, eq, value = item.partition("=")
-            try:
-                params[key.strip()] = float(value)
-            except ValueError:
-                raise ValueError(f"safety parameter {item!r} must be name=number, e.g. gamma=2.") from None
-            if not eq:
-                raise ValueError(f"safety parameter {item!r} must be name=number, e.g. gamma=2.")
-        safety = params
-    if not isinstance(safety, dict):
-        raise ValueError(f"safety must be 'cbf', a dict of its parameters or None, got {safety!r}.")
-    known = [f.name for f in dataclasses.fields(CBFParams)]
-    unknown = sorted(set(safety) - set(known))
-    if unknown:
-        raise ValueError(f"Unknown safety parameter(s) {unknown}; the CBF filter takes {known}.")
-    return dataclasses.asdict(CBFParams(**safety))
+    return parse_params(safety)
 
 
 def _safe_label(text: str) -> str:

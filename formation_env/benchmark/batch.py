@@ -28,7 +28,7 @@ import sys
 import numpy as np
 
 from ..core import FormationConfig, FormationWorld, metrics
-from .episode import ARRIVAL_TOL, CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
+from .outcome import ARRIVAL_TOL, CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
 from .policies import reset_policy
 
 MEMORY_BUDGET = 512 * 2**20  # [bytes] per chunk of rows

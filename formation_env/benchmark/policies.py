@@ -258,7 +258,7 @@ def load_sb3_policy(path: str | Path, config: FormationConfig, trust_pickle: boo
     if side.get("safety") is not None:  # trained through the CBF filter: acts through it
         from baselines import SafetyFilter
 
-        from .api import parse_safety
+        from ..core.safety import parse_params
 
-        policy = SafetyFilter(policy, config, **parse_safety(dict(side["safety"])))
+        policy = SafetyFilter(policy, config, **parse_params(dict(side["safety"])))
     return policy

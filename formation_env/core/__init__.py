@@ -21,6 +21,7 @@ Nothing in this package imports Gymnasium or PettingZoo. Arrays are batched
 | ``world`` | :class:`FormationWorld`: the state and the step plan |
 | ``accel`` | the numba switch; ``_numba_kernels`` the compiled twins of the numpy references |
 | ``kernel_layout`` | the named slots of what the compiled kernels and their callers exchange |
+| ``safety`` | the decentralised CBF safety filter's barriers and exact 2-D QP |
 """
 
 from . import (
@@ -35,6 +36,7 @@ from . import (
                observation,
                potentials,
                rewards,
+               safety,
                sensing,
                trajectories,
 )
@@ -56,7 +58,7 @@ from .trajectories import Circle, Lemniscate, Line, Sine, StaticGoal, Trajectory
 from .world import FormationWorld
 
 __all__ = [
-    "accel", "kernel_layout", "control", "dynamics", "episodes", "formations", "geometry", "metrics",
+    "accel", "kernel_layout", "safety", "control", "dynamics", "episodes", "formations", "geometry", "metrics",
     "observation", "potentials", "rewards", "sensing", "trajectories", "wrap_angle",
     "atan2", "cos", "sin", "sin_cos",
     "RobotModel", "register_robot_model", "robot_model", "OBSERVATION_FIELDS", "REWARD_TERMS",

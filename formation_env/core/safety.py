@@ -36,6 +36,7 @@ candidates, and the robot is reported ``relaxed``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -149,3 +150,31 @@ def barrier_constraints(offset, others, others_valid, obstacles, obstacles_valid
         b_r = b_r + 2 * np.einsum("rmc,rmc->rm", rel_r, others_velocity)
     b = np.concatenate([b_r, -params.gamma * h_o], 1)
     return A, b, np.concatenate([act_r, act_o], 1), np.concatenate([h_r, h_o], 1)
+
+
+def parse_params(safety) -> dict | None:
+    """The filter's parameters from ``"cbf"``, ``"cbf:gamma=5,margin=0.03"``, a dict of them or
+    None (no filter): all of :class:`CBFParams`' fields, checked (``ValueError`` naming a bad one)."""
+    if safety is None or safety is False:
+        return None
+    if isinstance(safety, str):
+        kind, _, rest = safety.partition(":")
+        if kind.strip() != "cbf":
+            raise ValueError(f"safety must be 'cbf' (optionally 'cbf:gamma=2,margin=0.05'), got {safety!r}.")
+        params = {}
+        for item in filter(None, (s.strip() for s in rest.split(","))):
+            key, eq, value = item.partition("=")
+            try:
+                params[key.strip()] = float(value)
+            except ValueError:
+                raise ValueError(f"safety parameter {item!r} must be name=number, e.g. gamma=2.") from None
+            if not eq:
+                raise ValueError(f"safety parameter {item!r} must be name=number, e.g. gamma=2.")
+        safety = params
+    if not isinstance(safety, dict):
+        raise ValueError(f"safety must be 'cbf', a dict of its parameters or None, got {safety!r}.")
+    known = [f.name for f in dataclasses.fields(CBFParams)]
+    unknown = sorted(set(safety) - set(known))
+    if unknown:
+        raise ValueError(f"Unknown safety parameter(s) {unknown}; the CBF filter takes {known}.")
+    return dataclasses.asdict(CBFParams(**safety))

@@ -192,7 +192,7 @@ def test_learning_curves_of_an_entry(run, tmp_path, monkeypatch):
 
     [entry] = zoo.entries()
     lines = reference_lines(entry, "final_distance_error")
-    assert set(lines) == {"paper's controller"} and all(v > 0 for v in lines.values())  # residual over the paper's
+    assert set(lines) == {"paper's controller", "detour_policy"} and all(v > 0 for v in lines.values())  # residual over the paper's
     png = plot_entry("zoo:Tracking/entry", tmp_path / "curves")
     import imageio.v3 as iio
 
