@@ -154,6 +154,10 @@ class FormationTask(Task):
     LARGESWARM = None
     HUGESWARM = None
     LOSSYCOMMS = None
+    UNLABELLEDAGGREGATION = None
+    UNLABELLEDSWARM = None
+    UNLABELLEDLARGESWARM = None
+    UNLABELLEDHUGESWARM = None
 
     @staticmethod
     def associated_class():
