@@ -93,7 +93,7 @@ class SafetyFilter(BatchPolicy):
         else:
             u_nom = a_nom.reshape(R, 2) * cfg.v_limit
             offset = None
-        A, b, active, _ = _cbf.barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
+        A, b, active = _cbf.barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
                                               cfg.robot_radius, self.params, vel)
         u, relaxed, _ = _cbf.project_half_planes(u_nom, A, b, active)
         changed = np.any(u != u_nom, -1)

@@ -94,14 +94,19 @@ def _cli(args):
     return time.perf_counter() - t
 
 
+def batched_and_single(args, out: Path, name: str):
+    """``formation-env benchmark ARGS`` batched and with ``--batch 1``: (batched [s], per episode [s],
+    whether every episode's metrics are equal)."""
+    batched = _cli([*args, "--out", str(out / f"{name}_batched")])
+    single = _cli([*args, "--batch", "1", "--out", str(out / f"{name}_single")])
+    a, b = (json.loads((out / f"{name}_{k}" / "episodes.json").read_text())["episodes"]
+            for k in ("batched", "single"))
+    return batched, single, _same(a, b)
+
+
 def split_runs(variants, out):
-    vs = ",".join(variants)
-    batched = _cli(["benchmark", "--policy", "baseline", "--variants", vs, "--workers", "2", "--out", str(out / "b")])
-    single = _cli(["benchmark", "--policy", "baseline", "--variants", vs, "--workers", "2", "--batch", "1",
-                   "--out", str(out / "s")])
-    a = json.loads((out / "b" / "episodes.json").read_text())["episodes"]
-    b = json.loads((out / "s" / "episodes.json").read_text())["episodes"]
-    same = _same(a, b)
+    batched, single, same = batched_and_single(
+        ["benchmark", "--policy", "baseline", "--variants", ",".join(variants), "--workers", "2"], out, "split")
     print(f"the split ({len(variants)} variants, 2 workers): batched {batched:.1f} s, per episode {single:.1f} s, "
           f"{single / batched:.1f}x; every episode's metrics equal: {same}", flush=True)
     return {"variants": variants, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
@@ -113,14 +118,9 @@ def sb3_runs(entry, out):
     from formation_env.zoo.leaderboard import held_out_start
 
     e, _ = find(entry.removeprefix("zoo:"))
-    start = held_out_start(e)
-    common = ["benchmark", "--policy", entry, "--variants", e.variant, "--start", str(start), "--episodes", "50",
-              "--workers", "2"]
-    batched = _cli([*common, "--out", str(out / "sb3b")])
-    single = _cli([*common, "--batch", "1", "--out", str(out / "sb3s")])
-    a = json.loads((out / "sb3b" / "episodes.json").read_text())["episodes"]
-    b = json.loads((out / "sb3s" / "episodes.json").read_text())["episodes"]
-    same = _same(a, b)
+    batched, single, same = batched_and_single(
+        ["benchmark", "--policy", entry, "--variants", e.variant, "--start", str(held_out_start(e)),
+         "--episodes", "50", "--workers", "2"], out, "sb3")
     print(f"{entry} ({len(e.seeds)} seeds + baseline, 50 held-out episodes, 2 workers): batched {batched:.1f} s, "
           f"per episode {single:.1f} s, {single / batched:.1f}x; equal: {same}", flush=True)
     return {"entry": entry, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,

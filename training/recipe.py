@@ -160,19 +160,17 @@ def check_algo_kwargs(algo: str, kwargs: dict) -> None:
 
 
 def safety_params(safety) -> dict:
-    """A recipe's ``safety`` mapping checked: every CBF parameter named, each valid (all of them returned)."""
-    import dataclasses as _dc
-
-    from formation_env.core.safety import CBFParams
+    """A recipe's ``safety`` mapping checked (:func:`formation_env.core.safety.parse_params`): every
+    CBF parameter named, each valid (all of them returned)."""
+    from formation_env.core.safety import parse_params
 
     if not isinstance(safety, dict):
         raise ValueError(f"recipe safety must be a mapping of the CBF filter's parameters ({{}} for its "
                          f"defaults) or null, got {safety!r}.")
-    known = [f.name for f in _dc.fields(CBFParams)]
-    unknown = sorted(set(safety) - set(known))
-    if unknown:
-        raise ValueError(f"recipe safety has unknown parameter(s) {unknown}; the CBF filter takes {known}.")
-    return _dc.asdict(CBFParams(**safety))
+    try:
+        return parse_params(safety)
+    except ValueError as exc:
+        raise ValueError(f"recipe {exc}") from None
 
 
 @dataclass(frozen=True)

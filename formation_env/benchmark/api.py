@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .._versions import package_versions
+from ..core.safety import parse_params as parse_safety  # ``safety`` of benchmark() checked
 from ..registration import make_config, variant_name
 from ..variants import PAPER_VARIANTS, VARIANTS, VERSION
 from .aggregate import aggregate, ratio
@@ -468,14 +469,6 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         if out_dir is not None:
             result.save(out_dir, render=render)
         return result
-
-
-def parse_safety(safety) -> dict | None:
-    """``safety`` of :func:`benchmark` as the filter's parameters (checked), or None
-    (:func:`formation_env.core.safety.parse_params`)."""
-    from ..core.safety import parse_params
-
-    return parse_params(safety)
 
 
 def _safe_label(text: str) -> str:

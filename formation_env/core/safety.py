@@ -128,8 +128,7 @@ def barrier_constraints(offset, others, others_valid, obstacles, obstacles_valid
     | obstacles_valid | (R, O) bool | slots that hold a point |
     | others_velocity | (R, M, 2) or None | ĉ_j, the observed robots' velocities (world frame) [m/s]; None: at rest |
 
-    Returns ``A`` (R, M + O, 2), ``b`` (R, M + O), ``active`` (R, M + O) and ``h`` (R, M + O)
-    (the barriers, for reports and tests).
+    Returns ``A`` (R, M + O, 2), ``b`` (R, M + O) and ``active`` (R, M + O).
     """
     ell = 0.0 if offset is None else params.lookahead
     off = np.zeros((others.shape[0], 2)) if offset is None else np.asarray(offset, float)
@@ -149,7 +148,7 @@ def barrier_constraints(offset, others, others_valid, obstacles, obstacles_valid
     if others_velocity is not None:
         b_r = b_r + 2 * np.einsum("rmc,rmc->rm", rel_r, others_velocity)
     b = np.concatenate([b_r, -params.gamma * h_o], 1)
-    return A, b, np.concatenate([act_r, act_o], 1), np.concatenate([h_r, h_o], 1)
+    return A, b, np.concatenate([act_r, act_o], 1)
 
 
 def parse_params(safety) -> dict | None:
@@ -176,5 +175,5 @@ def parse_params(safety) -> dict | None:
     known = [f.name for f in dataclasses.fields(CBFParams)]
     unknown = sorted(set(safety) - set(known))
     if unknown:
-        raise ValueError(f"Unknown safety parameter(s) {unknown}; the CBF filter takes {known}.")
+        raise ValueError(f"safety has unknown parameter(s) {unknown}; the CBF filter takes {known}.")
     return dataclasses.asdict(CBFParams(**safety))
