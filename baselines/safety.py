@@ -39,14 +39,14 @@ class SafetyFilter(BatchPolicy):
     """``policy``'s actions through the CBF safety filter (see the module docs)."""
 
     def __init__(self, policy, config=None, gamma: float = 2.0, margin: float = 0.05, lookahead: float = 0.1,
-                 activation: float = 0.6):
+                 activation: float = 0.6, slide: float = 1.0):
         cfg = _as_config(config if config is not None else getattr(policy, "config", None))
         if cfg is None:
             raise ValueError("SafetyFilter needs the variant's config (config=...) to read the observations.")
         super().__init__(cfg)
         if not hasattr(policy, "act_batch"):
             raise ValueError(f"SafetyFilter wraps a policy with act_batch, got {type(policy).__name__}.")
-        self.policy, self.params = policy, _cbf.CBFParams(gamma, margin, lookahead, activation)
+        self.policy, self.params = policy, _cbf.CBFParams(gamma, margin, lookahead, activation, slide)
         self.layout = ObservationLayout.from_config(cfg)
         self.unicycle = robot_model(cfg.dynamics).control == "kanayama"
         self.batch_rows = bool(getattr(policy, "batch_rows", False))
@@ -96,6 +96,7 @@ class SafetyFilter(BatchPolicy):
         A, b, active = _cbf.barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
                                               cfg.robot_radius, self.params, vel)
         u, relaxed, _ = _cbf.project_half_planes(u_nom, A, b, active)
+        u = np.where(relaxed[:, None], u, _cbf.slide(u_nom, u, A, b, active, self.params.slide))
         changed = np.any(u != u_nom, -1)
         a = a_nom.reshape(R, 2).copy()
         if changed.any():

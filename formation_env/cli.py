@@ -91,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", default=None,
                    help="decisions per episode (int) or a fraction of the variant's (e.g. 0.1)")
     p.add_argument("--workers", type=_count(1), default=None, help="processes (default: os.cpu_count())")
-    p.add_argument("--safety", default=None, metavar="cbf[:gamma=G,margin=M,lookahead=L,activation=A]",
+    p.add_argument("--safety", default=None, metavar="cbf[:gamma=G,margin=M,lookahead=L,activation=A,slide=S]",
                    help="every policy through the CBF safety filter (baselines.SafetyFilter)")
     p.add_argument("--batch", type=_count(1), default=None,
                    help="episodes per batched world, at most (default: a policy row and variant's episodes "

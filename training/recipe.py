@@ -18,6 +18,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
 | safety | the CBF safety filter's parameters (``{}``: its defaults; see :mod:`formation_env.core.safety`, e.g. ``{gamma: 5.0}``): every action the training env applies passes through the filter, and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; null: none | null |
+| init_from | a trained model whose network weights start this run (fine-tuning): ``zoo:<Variant>/<entry>/<seed>`` or a ``model.zip`` path, read as tensors only, its log std too (so a residual starts from that model's correction instead of 0); the recipe must build the same network (``net_arch``, ``extractor``, ``extractor_hidden``) | null |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | critic | ``shared``: actor and critic read the robot's observation (IPPO); ``central``: the critic also reads the world's state and the robot's index (MAPPO, :mod:`training.mappo`; the saved policy acts from observations alone) | shared |
@@ -189,6 +190,7 @@ class Recipe:
     effort_cost: float | tuple[float, float] = 0.0
     residual_cost: float = 0.0
     safety: dict | None = None
+    init_from: str | None = None
     bc_steps: int = 0
     bc_epochs: int = 10
     bc_lr: float = 1e-3
@@ -280,6 +282,14 @@ class Recipe:
         if self.eval_overrides is not None and not isinstance(self.eval_overrides, dict):
             raise ValueError(f"recipe eval_overrides must be a mapping or null, got {self.eval_overrides!r}.")
         check_algo_kwargs(self.algo, self.algo_kwargs)
+        if self.init_from is not None:
+            if not isinstance(self.init_from, str) or not self.init_from.strip():
+                raise ValueError(f"recipe init_from must be zoo:<Variant>/<entry>/<seed> or a model.zip path, "
+                                 f"got {self.init_from!r}.")
+            for bad, why in ((self.bc_steps != 0, "bc_steps: 0 (the weights come from init_from)"),
+                             (self.critic != "shared", "critic: shared (a saved model holds no central critic)")):
+                if bad:
+                    raise ValueError(f"recipe init_from needs {why}.")
         if self.residual and self.bc_steps:
             raise ValueError("residual and bc_steps exclude each other: a residual policy already "
                              "starts at the baseline; set bc_steps: 0.")

@@ -84,10 +84,34 @@ def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
         seed=recipe.seed, device="cpu", verbose=0, tensorboard_log=tensorboard_log,
         policy_kwargs=policy_kwargs, **kwargs,
     )
-    if recipe.residual:
+    if recipe.init_from is not None:
+        init_weights(model, recipe.init_from)
+    elif recipe.residual:
         with torch.no_grad():
             zero_mean_action(model)
     return model
+
+
+def init_weights(model, spec: str) -> None:
+    """Load the network weights of ``spec`` (``zoo:<Variant>/<entry>/<seed>`` or a ``model.zip``) into
+    ``model``'s policy, tensors only; ValueError naming what does not fit."""
+    from formation_env.benchmark.sb3 import read_policy_weights
+
+    if spec.startswith("zoo:"):
+        from formation_env import zoo
+
+        path = zoo.model_path(spec[4:])
+    else:
+        path = Path(spec).expanduser()
+        if not path.is_file():
+            raise ValueError(f"recipe init_from {spec!r}: no such model file.")
+    state = read_policy_weights(path)
+    own = model.policy.state_dict()
+    wrong = sorted(k for k in set(own) | set(state) if k not in own or k not in state or own[k].shape != state[k].shape)
+    if wrong:
+        raise ValueError(f"recipe init_from {spec!r}: its network differs from the recipe's in {wrong[:4]} "
+                         f"({len(wrong)} tensors); use the same net_arch, extractor and extractor_hidden.")
+    model.policy.load_state_dict(state, strict=True)
 
 
 # ------------------------------------------------------------ behaviour cloning

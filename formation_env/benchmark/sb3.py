@@ -263,10 +263,22 @@ def _any_n(pk: dict) -> bool:
     return isinstance(pk, dict) and isinstance(pk.get("features_extractor_class"), str)
 
 
+def read_policy_weights(path) -> dict:
+    """The ``policy.pth`` state dict of an SB3 zip, read as tensors only (``torch.load(weights_only=True)``:
+    no pickled code runs); ValueError naming the file when it is not a plain tensor file."""
+    import torch
+
+    try:
+        with zipfile.ZipFile(path) as zf, zf.open("policy.pth") as fh:
+            return torch.load(io.BytesIO(fh.read()), map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many types for a bad or hostile file
+        raise ValueError(f"{path}: its policy.pth is not a plain tensor file ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else ''}).") from None
+
+
 def _safe_load(path: str, algorithm: str, config: FormationConfig, data: dict, side: dict):
     """Rebuild the MlpPolicy network and load its weights (tensors only); see the module docs."""
     import stable_baselines3 as sb3
-    import torch
     from gymnasium import spaces
 
     module = data.get("policy_class", {}).get("__module__") if isinstance(data.get("policy_class"), dict) else None
@@ -292,12 +304,7 @@ def _safe_load(path: str, algorithm: str, config: FormationConfig, data: dict, s
         policy = cls(obs_space, act_space, lambda _: 0.0, **kwargs)
     except (TypeError, ValueError, AssertionError) as exc:
         raise ValueError(f"{path}: cannot build the {algorithm} network from policy_kwargs {pk}: {exc}.") from exc
-    try:
-        with zipfile.ZipFile(path) as zf, zf.open("policy.pth") as fh:
-            state = torch.load(io.BytesIO(fh.read()), map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - torch raises many types for a bad or hostile file
-        raise ValueError(f"{path}: its policy.pth is not a plain tensor file ({type(exc).__name__}: "
-                         f"{str(exc).splitlines()[0] if str(exc) else ''}).") from None
+    state = read_policy_weights(path)
     try:
         policy.load_state_dict(state, strict=True)
     except (RuntimeError, TypeError, AttributeError) as exc:

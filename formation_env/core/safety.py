@@ -24,7 +24,10 @@ exactly (:func:`project_half_planes`): u_nom if it satisfies every constraint (t
 robot that needs no correction is that check), else the best of the projections onto one
 constraint and the intersections of two. When no point satisfies all of them (robots
 boxed in), the constraints are relaxed by the smallest common slack found among those
-candidates, and the robot is reported ``relaxed``.
+candidates, and the robot is reported ``relaxed``. A corrected velocity then also slides
+along the barrier that corrected it (:func:`slide`, clockwise), where that keeps every
+constraint: without it two robots whose nominal actions drive them into each other stay
+nose to nose for good.
 
 | parameter | meaning | unit | default |
 |---|---|---|---|
@@ -32,6 +35,7 @@ candidates, and the robot is reported ``relaxed``.
 | margin | m, the gap kept between discs | m | 0.05 |
 | lookahead | ℓ, the controlled point ahead of a unicycle's centre | m | 0.1 |
 | activation | distance from which a barrier is considered (robots further apart, e.g. in formation, are left alone) | m | 0.6 |
+| slide | deadlock breaking: a corrected velocity also moves by this × its correction turned 90° clockwise, along the barrier that made it (:func:`slide`; 0: off) | 1 | 1.0 |
 """
 
 from __future__ import annotations
@@ -53,10 +57,11 @@ class CBFParams:
     margin: float = 0.05
     lookahead: float = 0.1
     activation: float = 0.6
+    slide: float = 1.0
 
     def __post_init__(self):
         for name, low, strict in (("gamma", 0.0, True), ("margin", 0.0, False), ("lookahead", 0.0, True),
-                                  ("activation", 0.0, True)):
+                                  ("activation", 0.0, True), ("slide", 0.0, False)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) or not math.isfinite(v) \
                     or (v <= low if strict else v < low):
@@ -113,6 +118,32 @@ def project_half_planes(u_nom: np.ndarray, A: np.ndarray, b: np.ndarray, active:
     relaxed[bad] = ~any_ok
     violation[bad] = np.where(any_ok, 0.0, viol[rows, pick])
     return u, relaxed, violation
+
+
+def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active: np.ndarray, gain: float):
+    """Deadlock breaking: each corrected velocity ``u`` plus ``gain`` × its correction turned 90°
+    clockwise, where that still meets every active constraint (else ``u`` unchanged).
+
+    A correction pushes robot i straight back from what it would hit; two robots whose nominal
+    actions drive them into each other are held there for good (each one's correction cancels
+    its nominal push). The clockwise turn is along the boundary of the constraint that made
+    the correction, so it costs that barrier nothing, and two robots facing each other turn it
+    in opposite world directions: they slide round each other (both keep to their right).
+    Shapes as :func:`project_half_planes`; returns the new ``u`` (R, 2).
+    """
+    if gain == 0.0 or u.shape[0] == 0:
+        return u
+    d = u - u_nom
+    rows = np.flatnonzero((d != 0.0).any(-1))
+    if rows.size == 0:
+        return u
+    t = gain * np.stack([d[rows, 1], -d[rows, 0]], -1)
+    cand = u[rows] + t
+    slack = np.einsum("rkc,rc->rk", A[rows], cand) - b[rows]
+    ok = ~(active[rows] & (slack < -TOL)).any(-1)
+    out = u.copy()
+    out[rows[ok]] = cand[ok]
+    return out
 
 
 def barrier_constraints(offset, others, others_valid, obstacles, obstacles_valid, robot_radius: float,

@@ -48,8 +48,8 @@ ENCOUNTERS = {  # start poses (x, y, θ) and targets: head-on, crossing, overtak
 }
 
 
-def _run(cfg, poses, targets, filtered=True, **params):
-    w = FormationWorld(cfg, 1, seed=0)
+def _run(cfg, poses, targets, filtered=True, world=None, **params):
+    w = FormationWorld(cfg, 1, seed=0) if world is None else world
     w.reset(options={"initial_poses": np.asarray(poses, float)})
     nominal = Towards(cfg, targets, speed=0.8 if cfg.dynamics == "unicycle" else 0.6)
     policy = SafetyFilter(nominal, cfg, **params) if filtered else nominal
@@ -84,6 +84,22 @@ def test_random_encounters_never_touch(seed):
     cfg = _config(n)
     closest, _ = _run(cfg, poses, targets)
     assert closest >= 2 * cfg.robot_radius
+
+
+@pytest.mark.parametrize("dynamics", ["unicycle", "holonomic"])
+def test_a_head_on_deadlock_is_broken(dynamics):
+    # Exactly head-on, each driving at the other's start: the pure projection holds them nose to
+    # nose for good; the clockwise slide takes them round each other, still without contact.
+    poses, targets = [(-1, 0, 0), (1, 0, np.pi)], [(1, 0), (-1, 0)]
+    cfg = _config(2, dynamics)
+    ends = {}
+    for slide in (0.0, 1.0):
+        w = FormationWorld(cfg, 1, seed=0)
+        closest, _ = _run(cfg, poses, targets, world=w, slide=slide)
+        assert closest >= 2 * cfg.robot_radius
+        ends[slide] = np.linalg.norm(w.pose[0, :, :2] - np.asarray(targets), axis=-1).max()
+    assert ends[0.0] > 0.5  # deadlocked: neither got near its target
+    assert ends[1.0] < 0.2  # both arrived
 
 
 def test_next_to_a_wall():
@@ -127,7 +143,7 @@ def test_the_qp_is_exact_on_small_cases():
 
 
 @pytest.mark.parametrize("bad", [{"gamma": -1.0}, {"gamma": 0.0}, {"margin": -0.1}, {"lookahead": float("nan")},
-                                 {"activation": "1"}, {"gamma": True}])
+                                 {"activation": "1"}, {"gamma": True}, {"slide": -0.5}])
 def test_bad_parameters_are_refused_by_name(bad):
     name = next(iter(bad))
     with pytest.raises(ValueError, match=f"CBF {name} must be"):

@@ -424,7 +424,7 @@ def test_a_recipe_trains_through_the_safety_filter_and_its_model_acts_through_it
     from formation_env.benchmark.policies import load_policy
 
     r = tiny("Tracking", safety={"gamma": 4.0})
-    assert r.safety == {"gamma": 4.0, "margin": 0.05, "lookahead": 0.1, "activation": 0.6}
+    assert r.safety == {"gamma": 4.0, "margin": 0.05, "lookahead": 0.1, "activation": 0.6, "slide": 1.0}
     env = make_env(r)
     assert isinstance(env.unwrapped.core.action_filter, SafetyFilter)  # every applied action filtered
     env.close()
@@ -437,3 +437,26 @@ def test_a_recipe_trains_through_the_safety_filter_and_its_model_acts_through_it
         tiny("Tracking", safety={"gama": 4.0})
     with pytest.raises(ValueError, match="CBF margin must be"):
         tiny("Tracking", safety={"margin": -1.0})
+
+
+def test_init_from_starts_a_run_from_a_saved_models_weights(tmp_path):
+    import torch
+
+    base = tiny("Tracking", residual=True, residual_scale=0.5)
+    final = train(base, tmp_path / "a", progress_bar=False)
+    saved = torch.load(__import__("io").BytesIO(__import__("zipfile").ZipFile(final).read("policy.pth")),
+                       weights_only=True)
+    fine = tiny("ObstacleTracking", residual=True, residual_scale=0.5, init_from=str(final))
+    model = make_model(fine, make_env(fine))
+    got = model.policy.state_dict()
+    assert set(got) == set(saved) and all(torch.equal(got[k], saved[k]) for k in saved)
+    fresh = make_model(tiny("ObstacleTracking", residual=True), make_env(fine)).policy.state_dict()
+    assert not torch.equal(fresh["action_net.weight"], saved["action_net.weight"])  # not the zero start
+    with pytest.raises(ValueError, match="its network differs from the recipe's"):
+        other = tiny("ObstacleTracking", residual=True, net_arch=(8,), init_from=str(final))
+        make_model(other, make_env(other))
+    with pytest.raises(ValueError, match="no such model file"):
+        missing = tiny("Tracking", init_from=str(tmp_path / "nope.zip"))
+        make_model(missing, make_env(missing))
+    with pytest.raises(ValueError, match="init_from needs bc_steps: 0"):
+        tiny("Tracking", init_from=str(final), bc_steps=10)
