@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from formation_env.core import ObservationLayout, robot_model
+from formation_env.core import dynamics as _dynamics
 from formation_env.core import safety as _cbf
 
 from ._base import BatchPolicy, _as_config
@@ -96,7 +97,8 @@ class SafetyFilter(BatchPolicy):
         A, b, active = _cbf.barrier_constraints(offset, others, valid, obst[..., :2], obst[..., 2] > 0.5,
                                               cfg.robot_radius, self.params, vel)
         u, relaxed, _ = _cbf.project_half_planes(u_nom, A, b, active)
-        u = np.where(relaxed[:, None], u, _cbf.slide(u_nom, u, A, b, active, self.params.slide))
+        u = np.where(relaxed[:, None], u, _cbf.slide(u_nom, u, A, b, active, self.params.slide,
+                                                                robots=others.shape[1]))
         changed = np.any(u != u_nom, -1)
         a = a_nom.reshape(R, 2).copy()
         if changed.any():
@@ -106,12 +108,42 @@ class SafetyFilter(BatchPolicy):
                 v = uc[:, 0] * c + uc[:, 1] * s
                 w = (-uc[:, 0] * s + uc[:, 1] * c) / self.params.lookahead
                 a[changed] = np.stack([v / cfg.v_limit, w / cfg.omega_limit], -1)
+            else:  # scaled into the speed limit as a whole: clipping each component would turn it
+                ac = u[changed] / cfg.v_limit
+                a[changed] = ac / np.maximum(1.0, np.linalg.norm(ac, axis=-1, keepdims=True))
+        a = np.clip(a, -1.0, 1.0)
+        factor, held_relaxed = self._hold(a, heading, others, valid, vel, obst)
+        slowed = factor != 1.0
+        if slowed.any():
+            if self.unicycle:
+                a[slowed, 0] *= factor[slowed]
             else:
-                a[changed] = u[changed] / cfg.v_limit
-            a = np.clip(a, -1.0, 1.0)
+                a[slowed] *= factor[slowed, None]
+        changed |= slowed
+        relaxed |= held_relaxed
         a = a.reshape(B, N, 2)
         self._count(B, N, changed.reshape(B, N), np.linalg.norm(a - a_nom, axis=-1), relaxed.reshape(B, N))
         return a
+
+    def _hold(self, a, heading, others, valid, vel, obst):
+        """The factor (R,) on each robot's speed that keeps its barriers over the whole decision
+        (:func:`formation_env.core.safety.hold_check`), and whether none did."""
+        cfg = self.config
+        k = np.asarray(_cbf.HOLD_FACTORS)
+        taus = cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0])
+        if self.unicycle:
+            theta = np.arctan2(heading[:, 1], heading[:, 0])
+            pose = np.zeros((len(a), len(k), len(taus), 3))
+            pose[..., 2] = theta[:, None, None]
+            v = (a[:, 0] * cfg.v_limit)[:, None, None] * k[None, :, None]
+            w = np.broadcast_to((a[:, 1] * cfg.omega_limit)[:, None, None], v.shape)
+            disp = _dynamics.unicycle_step(pose, v, w, taus[None, None, :], cfg.offset)[..., :2]  # C started at 0
+        else:
+            own = _dynamics.scale_holonomic_action(a, cfg.v_limit)  # as the robot will move
+            disp = own[:, None, None, :] * k[None, :, None, None] * taus[None, None, :, None]
+        pick, relaxed = _cbf.hold_check(disp, taus, others, valid, vel, obst[..., :2], obst[..., 2] > 0.5,
+                                        cfg.robot_radius, self.params)
+        return k[pick], relaxed
 
     def _velocities(self, o, others, valid, heading, B, N):
         """ĉ_j (R, M, 2) of the observed robots: the ``velocities`` field (v_j − v_i) plus robot i's

@@ -165,6 +165,9 @@ def entry_page(entry) -> str:
              + (f" with constraints {json.dumps(recipe.get('best_constraints'))}" if recipe.get("best_constraints") else "")
              + f" at the settings `{json.dumps(side['settings']['overrides'])}` on split episodes "
              f"{side['settings'].get('selected_on')}; the [leaderboard](../zoo.md) scores it on the episodes after those.", ""]
+    if recipe.get("init_from"):
+        lines += [f"Fine-tuned: every seed started from the weights of `{recipe['init_from']}` (the recipe's "
+                  "`init_from`); the agent-steps below are this run's, on top of that model's.", ""]
     if (ZOO / f"{entry.variant}_{entry.name}.png").is_file():
         lines += [f"![learning curves]({entry.variant}_{entry.name}.png)", "",
                   "(`python -m formation_env.zoo.curves " + entry.spec + "` draws it.)", ""]

@@ -27,7 +27,11 @@ boxed in), the constraints are relaxed by the smallest common slack found among 
 candidates, and the robot is reported ``relaxed``. A corrected velocity then also slides
 along the barrier that corrected it (:func:`slide`, clockwise), where that keeps every
 constraint: without it two robots whose nominal actions drive them into each other stay
-nose to nose for good.
+nose to nose for good. Last, the command is checked over the whole decision it is held for
+(:func:`hold_check`): the robot's centre is moved along its exact path (an arc for a
+unicycle) to four times within the decision, and its speed is scaled by the first of
+:data:`HOLD_FACTORS` that keeps it out of contact there (a coarse decision with a fast
+turn is where the velocity constraints above stop describing the motion).
 
 | parameter | meaning | unit | default |
 |---|---|---|---|
@@ -120,9 +124,13 @@ def project_half_planes(u_nom: np.ndarray, A: np.ndarray, b: np.ndarray, active:
     return u, relaxed, violation
 
 
-def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active: np.ndarray, gain: float):
+def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active: np.ndarray, gain: float,
+          robots: int):
     """Deadlock breaking: each corrected velocity ``u`` plus ``gain`` × its correction turned 90°
-    clockwise, where that still meets every active constraint (else ``u`` unchanged).
+    clockwise (where that is blocked, anticlockwise), where that still meets every active
+    constraint (else ``u`` unchanged), for the
+    robots corrected by other robots only (the first ``robots`` constraints): one held by an
+    obstacle is left to its policy's own way round it.
 
     A correction pushes robot i straight back from what it would hit; two robots whose nominal
     actions drive them into each other are held there for good (each one's correction cancels
@@ -134,16 +142,78 @@ def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active
     if gain == 0.0 or u.shape[0] == 0:
         return u
     d = u - u_nom
-    rows = np.flatnonzero((d != 0.0).any(-1))
+    at_obstacle = (active[:, robots:] & (np.einsum("rkc,rc->rk", A[:, robots:], u) - b[:, robots:] <= 1e-7)).any(-1)
+    rows = np.flatnonzero((d != 0.0).any(-1) & ~at_obstacle)
     if rows.size == 0:
         return u
-    t = gain * np.stack([d[rows, 1], -d[rows, 0]], -1)
-    cand = u[rows] + t
-    slack = np.einsum("rkc,rc->rk", A[rows], cand) - b[rows]
-    ok = ~(active[rows] & (slack < -TOL)).any(-1)
     out = u.copy()
-    out[rows[ok]] = cand[ok]
+    for sign in (1.0, -1.0):  # clockwise; where that is blocked, the other way
+        cand = u[rows] + sign * gain * np.stack([d[rows, 1], -d[rows, 0]], -1)
+        slack = np.einsum("rkc,rc->rk", A[rows], cand) - b[rows]
+        ok = ~(active[rows] & (slack < -TOL)).any(-1)
+        out[rows[ok]] = cand[ok]
+        rows = rows[~ok]
+        if rows.size == 0:
+            break
     return out
+
+
+HOLD_FACTORS = (1.0, 0.5, 0.25, 0.0, -0.25, -0.5)  # the speeds tried by :func:`hold_check`, × the filtered one
+
+
+def hold_check(disp, taus, others, others_valid, others_velocity, obstacles, obstacles_valid, robot_radius: float,
+               params: CBFParams):
+    """The discrete-time check of a decision held for its whole length: which candidate speed keeps
+    the robot's centre out of contact at the sampled times ``taus`` of the decision.
+
+    The constraints of :func:`barrier_constraints` hold for the velocity at the decision's start;
+    a command held for a 0.1 s decision while the robot turns at 15 rad/s moves it on an arc
+    that they do not describe, and two robots that both change course within one decision are
+    not described either. Here the robot's centre after τ under each candidate command
+    (``disp``: its displacement, exact for the robot's dynamics) is compared with where each
+    observed robot will be (``others`` + τ · ``others_velocity`` where that robot comes closer;
+    where it moves away it is taken as standing, so that two filtered robots cannot both spend
+    the room the other's retreat seems to make) and with the observed obstacle piece (the line
+    through q along its surface). The centre barriers (distance² − (2r + m)² to robots,
+    signed distance² − (r + m)² to obstacles) must stay ≥ 0 at every τ, or not fall where
+    they already are below, with the robot's own displacement counted twice against robots
+    (the other may do the same towards it: between them they then keep clear).
+
+    | argument | shape | meaning |
+    |---|---|---|
+    | disp | (R, C, T, 2) | the robot's centre displacement under candidate c after ``taus[t]`` [m] |
+    | taus | (T,) | times within the decision [s] |
+    | others, others_valid, others_velocity | (R, M, 2), (R, M), (R, M, 2) | as :func:`barrier_constraints` |
+    | obstacles, obstacles_valid | (R, O, 2), (R, O) | as :func:`barrier_constraints` |
+
+    Returns ``pick`` (R,), the first candidate meeting every barrier (else the one with the
+    smallest summed violation over the pairs and times), and ``relaxed`` (R,) bool (no
+    candidate met them).
+    """
+    taus = np.asarray(taus, float)
+    d_r, d_o = 2 * robot_radius + params.margin, robot_radius + params.margin
+    rel0 = -np.asarray(others, float)  # c_i − c_j
+    towards = np.einsum("rmk,rmk->rm", others_velocity, rel0) > 0.0
+    vel = np.where(towards[..., None], others_velocity, 0.0)
+    moved = rel0[:, None, None] - taus[None, None, :, None, None] * vel[:, None, None]  # (R, 1, T, M, 2)
+    h_r = ((2.0 * disp[:, :, :, None, :] + moved) ** 2).sum(-1) - d_r ** 2  # (R, C, T, M)
+    need_r = np.minimum((rel0 ** 2).sum(-1) - d_r ** 2, 0.0)[:, None, None, :]
+    gap = np.where(others_valid[:, None, None, :], need_r - h_r, -np.inf)  # (R, C, T, M)
+    viol = gap.max((-1, -2))  # (R, C)
+    total = np.maximum(gap, 0.0).sum((-1, -2))
+    if obstacles.shape[1]:
+        normal = -obstacles / np.maximum(np.linalg.norm(obstacles, axis=-1, keepdims=True), 1e-12)
+        s0 = np.einsum("rok,rok->ro", -obstacles, normal)  # the centre's distance to the piece
+        s = s0[:, None, None, :] + np.einsum("rctk,rok->rcto", disp, normal)
+        h_o = s * np.abs(s) - d_o ** 2
+        need_o = np.minimum(s0 * np.abs(s0) - d_o ** 2, 0.0)[:, None, None, :]
+        gap_o = np.where(obstacles_valid[:, None, None, :], need_o - h_o, -np.inf)
+        viol = np.maximum(viol, gap_o.max((-1, -2)))
+        total = total + np.maximum(gap_o, 0.0).sum((-1, -2))
+    ok = viol <= TOL
+    any_ok = ok.any(-1)
+    pick = np.where(any_ok, ok.argmax(-1), total.argmin(-1))
+    return pick, ~any_ok
 
 
 def barrier_constraints(offset, others, others_valid, obstacles, obstacles_valid, robot_radius: float,

@@ -31,7 +31,7 @@ import numpy as np
 from .._atomic import atomic_write_text
 from . import Entry, entries
 
-METRICS = ("success", "final_distance_error", "final_tracking_error", "agent_collisions",
+METRICS = ("success", "final_distance_error", "final_tracking_error", "mean_tracking_error", "agent_collisions",
            "obstacle_collisions", "control_effort")
 #: The hand-made controllers every entry is also compared with (``--policy`` specs).
 HANDMADE = {name: f"baselines.potential_field:{name}" for name in ("detour_policy", "separated_policy",

@@ -17,8 +17,8 @@ class Towards:
 
     batch_rows = True
 
-    def __init__(self, config, targets, speed=0.5):
-        self.config, self.targets, self.speed = config, np.asarray(targets, float), speed
+    def __init__(self, config, targets, speed=0.5, turn=3.0):
+        self.config, self.targets, self.speed, self.turn = config, np.asarray(targets, float), speed, turn
 
     def act_batch(self, obs):
         from formation_env.core import ObservationLayout
@@ -31,7 +31,7 @@ class Towards:
         if self.config.dynamics == "holonomic":
             u = to / np.maximum(np.linalg.norm(to, axis=-1, keepdims=True), 1e-9) * self.speed
             return (u / self.config.v_limit).astype(np.float32)
-        a = np.stack([np.full(err.shape, self.speed / self.config.v_limit), np.clip(3 * err / 20, -1, 1)], -1)
+        a = np.stack([np.full(err.shape, self.speed / self.config.v_limit), np.clip(self.turn * err / 20, -1, 1)], -1)
         return a.astype(np.float32)
 
 
@@ -48,10 +48,11 @@ ENCOUNTERS = {  # start poses (x, y, θ) and targets: head-on, crossing, overtak
 }
 
 
-def _run(cfg, poses, targets, filtered=True, world=None, **params):
+def _run(cfg, poses, targets, filtered=True, world=None, speed=None, turn=3.0, **params):
     w = FormationWorld(cfg, 1, seed=0) if world is None else world
     w.reset(options={"initial_poses": np.asarray(poses, float)})
-    nominal = Towards(cfg, targets, speed=0.8 if cfg.dynamics == "unicycle" else 0.6)
+    speed = speed if speed is not None else 0.8 if cfg.dynamics == "unicycle" else 0.6
+    nominal = Towards(cfg, targets, speed=speed, turn=turn)
     policy = SafetyFilter(nominal, cfg, **params) if filtered else nominal
     closest, h_min = np.inf, np.inf
     for _ in range(cfg.max_cycles):
@@ -75,13 +76,17 @@ def test_encounters_keep_the_robots_apart(name, dynamics):
     assert closest >= 2 * cfg.robot_radius  # the barrier (with its margin) held: never in contact
 
 
-@pytest.mark.parametrize("seed", range(8))
-def test_random_encounters_never_touch(seed):
+def _random_encounter(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 4))
     poses = np.column_stack([rng.uniform(-2, 2, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
-    targets = -poses[:, :2] + rng.normal(0, 0.2, (n, 2))  # through the middle
-    cfg = _config(n)
+    return poses, -poses[:, :2] + rng.normal(0, 0.2, (n, 2))  # through the middle
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_encounters_never_touch(seed):
+    poses, targets = _random_encounter(seed)
+    cfg = _config(len(poses))
     closest, _ = _run(cfg, poses, targets)
     assert closest >= 2 * cfg.robot_radius
 
@@ -100,6 +105,27 @@ def test_a_head_on_deadlock_is_broken(dynamics):
         ends[slide] = np.linalg.norm(w.pose[0, :, :2] - np.asarray(targets), axis=-1).max()
     assert ends[0.0] > 0.5  # deadlocked: neither got near its target
     assert ends[1.0] < 0.2  # both arrived
+
+
+def test_coarse_decisions_with_fast_turns_touch_far_less_with_the_held_decision_checked(monkeypatch):
+    # 0.1 s decisions at 1.6 m/s with hard turns: the velocity constraints describe the start of a
+    # decision, not the arc the robot then drives; the check over the held decision removes most
+    # contacts (not all: a robot that only its speed can move cannot always get out of the way).
+    import formation_env.core.safety as cbf
+
+    def touching():
+        n = 0
+        for seed in range(30):
+            poses, targets = _random_encounter(seed)
+            cfg = make_config("Tracking", formation=make_formation("line", len(poses)), trajectory=None,
+                              max_cycles=80, substeps=10)
+            n += _run(cfg, poses, targets, speed=1.6, turn=40.0)[0] < 2 * cfg.robot_radius
+        return n
+
+    checked = touching()
+    monkeypatch.setattr(cbf, "HOLD_FACTORS", (1.0,))  # the check can only keep the command
+    unchecked = touching()
+    assert checked <= 2 and unchecked >= 2 * checked
 
 
 def test_next_to_a_wall():
