@@ -127,9 +127,25 @@ class SafetyFilter(BatchPolicy):
 
     def _hold(self, a, heading, others, valid, vel, obst):
         """The factor (R,) on each robot's speed that keeps its barriers over the whole decision
-        (:func:`formation_env.core.safety.hold_check`), and whether none did."""
-        cfg = self.config
+        (:func:`formation_env.core.safety.hold_check`), and whether none did. The command as it
+        is is checked for every robot; the slower candidates only for the robots it fails."""
         k = np.asarray(_cbf.HOLD_FACTORS)
+        factor, relaxed = np.ones(len(a)), np.zeros(len(a), bool)
+        _, fails = self._hold_pick(a, heading, others, valid, vel, obst, k[:1])
+        rows = np.flatnonzero(fails)
+        if rows.size == 0:
+            return factor, relaxed
+        if len(k) == 1:
+            relaxed[rows] = True
+            return factor, relaxed
+        pick, relaxed[rows] = self._hold_pick(a[rows], heading[rows], others[rows], valid[rows], vel[rows],
+                                              obst[rows], k)
+        factor[rows] = k[pick]
+        return factor, relaxed
+
+    def _hold_pick(self, a, heading, others, valid, vel, obst, k):
+        """:func:`~formation_env.core.safety.hold_check` of the speed factors ``k`` for these robots."""
+        cfg = self.config
         taus = cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0])
         if self.unicycle:
             theta = np.arctan2(heading[:, 1], heading[:, 0])
@@ -141,9 +157,8 @@ class SafetyFilter(BatchPolicy):
         else:
             own = _dynamics.scale_holonomic_action(a, cfg.v_limit)  # as the robot will move
             disp = own[:, None, None, :] * k[None, :, None, None] * taus[None, None, :, None]
-        pick, relaxed = _cbf.hold_check(disp, taus, others, valid, vel, obst[..., :2], obst[..., 2] > 0.5,
-                                        cfg.robot_radius, self.params)
-        return k[pick], relaxed
+        return _cbf.hold_check(disp, taus, others, valid, vel, obst[..., :2], obst[..., 2] > 0.5,
+                               cfg.robot_radius, self.params)
 
     def _velocities(self, o, others, valid, heading, B, N):
         """ĉ_j (R, M, 2) of the observed robots: the ``velocities`` field (v_j − v_i) plus robot i's
