@@ -127,8 +127,7 @@ def project_half_planes(u_nom: np.ndarray, A: np.ndarray, b: np.ndarray, active:
 def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active: np.ndarray, gain: float,
           robots: int):
     """Deadlock breaking: each corrected velocity ``u`` plus ``gain`` × its correction turned 90°
-    clockwise (where that is blocked, anticlockwise), where that still meets every active
-    constraint (else ``u`` unchanged), for the
+    clockwise, where that still meets every active constraint (else ``u`` unchanged), for the
     robots corrected by other robots only (the first ``robots`` constraints): one held by an
     obstacle is left to its policy's own way round it.
 
@@ -146,15 +145,11 @@ def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active
     rows = np.flatnonzero((d != 0.0).any(-1) & ~at_obstacle)
     if rows.size == 0:
         return u
+    cand = u[rows] + gain * np.stack([d[rows, 1], -d[rows, 0]], -1)
+    slack = np.einsum("rkc,rc->rk", A[rows], cand) - b[rows]
+    ok = ~(active[rows] & (slack < -TOL)).any(-1)
     out = u.copy()
-    for sign in (1.0, -1.0):  # clockwise; where that is blocked, the other way
-        cand = u[rows] + sign * gain * np.stack([d[rows, 1], -d[rows, 0]], -1)
-        slack = np.einsum("rkc,rc->rk", A[rows], cand) - b[rows]
-        ok = ~(active[rows] & (slack < -TOL)).any(-1)
-        out[rows[ok]] = cand[ok]
-        rows = rows[~ok]
-        if rows.size == 0:
-            break
+    out[rows[ok]] = cand[ok]
     return out
 
 
