@@ -6,7 +6,7 @@
 # Rewards weighted towards what the benchmark measures: the formation term (x10), the orientation term
 # (x5), contacts (x50) and the clearance hinge that starts 0.2 m before contact (x5).
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
-# Design figure (30 min): measured by benchmarks/recipe_budgets.py.
+# Design figure (30 min): 26 M agent-steps in 30 min on one core (14.5 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24); total_timesteps is 8 M.
 variant: OrientedAggregation
 algo: ppo
 extractor: formation

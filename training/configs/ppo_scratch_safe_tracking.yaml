@@ -7,7 +7,7 @@
 # dropped (in ppo_scratch_tracking.yaml it competes with the formation term); contacts still weigh x50.
 # Rewards: formation x10, the leader's tracking x20, contacts x50.
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
-# Design figure (30 min): measured by benchmarks/recipe_budgets.py.
+# Design figure (30 min): 29 M agent-steps in 30 min on one core (16.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24); total_timesteps is 20 M.
 variant: Tracking
 algo: ppo
 extractor: formation

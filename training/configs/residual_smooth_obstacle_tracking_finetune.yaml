@@ -8,7 +8,7 @@
 # Selected on the lowest control effort among evaluations whose final distance error and mean tracking
 # error stay within 1.1x the base's and whose contacts stay at the base's (0), on split episodes 0-9;
 # the leaderboard scores it on 10-59.
-# Design figure (30 min): about 33 M agent-steps on one core, measured for residual_smooth_obstacle_tracking.yaml (the same network, envs, batch and episode length; benchmarks/recipe_budgets.py, 2026-12-24, AMD EPYC); total_timesteps is 4 M.
+# Design figure (30 min): 24 M agent-steps in 30 min on one core (13.5 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24); total_timesteps is 4 M.
 variant: ObstacleTracking
 algo: ppo
 residual: true
