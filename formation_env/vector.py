@@ -625,7 +625,8 @@ class FormationGymVectorEnv(_gym_vector_base()):
         return self._renderer.draw(self.world)
 
     def close_extras(self, **kwargs) -> None:
-        if self._renderer is not None:
+        # getattr: Gymnasium's __del__ closes an env whose __init__ refused its arguments too.
+        if getattr(self, "_renderer", None) is not None:
             self._renderer.close()
             self._renderer = None
 
