@@ -135,9 +135,6 @@ class SafetyFilter(BatchPolicy):
         rows = np.flatnonzero(fails)
         if rows.size == 0:
             return factor, relaxed
-        if len(k) == 1:
-            relaxed[rows] = True
-            return factor, relaxed
         pick, relaxed[rows] = self._hold_pick(a[rows], heading[rows], others[rows], valid[rows], vel[rows],
                                               obst[rows], k)
         factor[rows] = k[pick]

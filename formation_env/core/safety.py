@@ -153,6 +153,12 @@ def slide(u_nom: np.ndarray, u: np.ndarray, A: np.ndarray, b: np.ndarray, active
     return out
 
 
+def surface_normals(obstacles: np.ndarray) -> np.ndarray:
+    """n = (c_i − q)/‖c_i − q‖ of observed obstacle points ``obstacles`` (…, 2) = q − c_i: the
+    surface normal at the point nearest to the robot's centre (unit; 0 where q is the centre)."""
+    return -obstacles / np.maximum(np.linalg.norm(obstacles, axis=-1, keepdims=True), 1e-12)
+
+
 HOLD_FACTORS = (1.0, 0.5, 0.25, 0.0, -0.25, -0.5)  # the speeds tried by :func:`hold_check`, × the filtered one
 
 
@@ -197,7 +203,7 @@ def hold_check(disp, taus, others, others_valid, others_velocity, obstacles, obs
     viol = gap.max((-1, -2))  # (R, C)
     total = np.maximum(gap, 0.0).sum((-1, -2))
     if obstacles.shape[1]:
-        normal = -obstacles / np.maximum(np.linalg.norm(obstacles, axis=-1, keepdims=True), 1e-12)
+        normal = surface_normals(obstacles)
         s0 = np.einsum("rok,rok->ro", -obstacles, normal)  # the centre's distance to the piece
         s = s0[:, None, None, :] + np.einsum("rctk,rok->rcto", disp, normal)
         h_o = s * np.abs(s) - d_o ** 2
@@ -231,7 +237,7 @@ def barrier_constraints(offset, others, others_valid, obstacles, obstacles_valid
     rel_r = off[:, None, :] - others  # p_i − c_j
     # p_i − q along the obstacle's normal at q, n = (c_i − q)/‖c_i − q‖: the point of the surface
     # nearest to p_i for a flat piece (q is the one nearest to c_i, which slides with the robot).
-    normal = -obstacles / np.maximum(np.linalg.norm(obstacles, axis=-1, keepdims=True), 1e-12)
+    normal = surface_normals(obstacles)
     rel_o = normal * np.einsum("rok,rok->ro", off[:, None, :] - obstacles, normal)[..., None]
     d_r = 2 * robot_radius + params.margin + ell
     d_o = robot_radius + params.margin + ell
