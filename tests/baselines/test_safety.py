@@ -138,6 +138,24 @@ def test_next_to_a_wall():
     assert unfiltered < cfg.robot_radius
 
 
+@pytest.mark.parametrize("dynamics", ["unicycle", "holonomic"])
+def test_the_slide_acts_between_robots_not_at_obstacles(dynamics):
+    # Into a wall the corrected action is the same with or without the slide; into another robot it is not.
+    wall = Obstacle.segment((0.0, -3.0), (0.0, 3.0))
+    cfg = _config(2, dynamics, obstacles=(wall,))
+    cases = {"wall": ([(-0.4, 0.0, 0.0), (-2.5, -2.5, 0.0)], [(3, 0.0), (-2.5, -2.5)]),
+             "robot": ([(-1.5, 0.0, 0.0), (-1.15, 0.0, np.pi)], [(-0.5, 0.0), (-2.5, 0.0)])}
+    for name, (poses, targets) in cases.items():
+        w = FormationWorld(cfg, 1, seed=0)
+        w.reset(options={"initial_poses": np.asarray(poses, float)})
+        obs = w.observe()
+        nominal = Towards(cfg, targets, speed=0.8)
+        a_nom = nominal.act_batch(obs)
+        off, on = (SafetyFilter(nominal, cfg, slide=g).filter(obs, np.asarray(a_nom, float)) for g in (0.0, 1.0))
+        assert not np.array_equal(off[0, 0], a_nom[0, 0])  # the filter corrected robot 0
+        assert np.array_equal(off[0, 0], on[0, 0]) == (name == "wall")
+
+
 def test_a_safe_nominal_action_passes_unchanged():
     cfg = make_config("Tracking")
     w = FormationWorld(cfg, 3, seed=1)
