@@ -207,8 +207,9 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
 
 
 def _pair_stats(config, p, sparse: bool):
-    """(distance error (S,), overlapping pairs (S, P) bool or None when ``sparse``, smallest
-    distance (S,)) of the states ``p`` (S, N, 2): the numbers of ``metrics.distance_error``,
+    """(distance error (S,), overlapping pairs (S, P) bool, smallest distance (S,)) of the states
+    ``p`` (S, N, 2), the last two None when ``sparse`` (each row's trajectory gives them,
+    ``metrics.contact_onsets_and_closest``): the numbers of ``metrics.distance_error``,
     ``overlapping_pairs`` (its i < j entries) and ``min_interagent_distance``, the distances in
     one compiled pass when numba is on, else from one distance array."""
     from ..core import accel, geometry
@@ -230,11 +231,11 @@ def _pair_stats(config, p, sparse: bool):
             p, np.ascontiguousarray(e[:, 0], np.int64), np.ascontiguousarray(e[:, 1], np.int64), delta,
             ai.astype(np.int64), aj.astype(np.int64), two_r, sq, same)
         if sparse:
-            return np.sqrt(np.mean(sq, axis=-1)), None, metrics.min_interagent_distance(p)
+            return np.sqrt(np.mean(sq, axis=-1)), None, None
         return np.sqrt(np.mean(sq, axis=-1)), over, closest
     dist = metrics.distance_error(p, f.distances, f.edges)
     if sparse:
-        return dist, None, metrics.min_interagent_distance(p)
+        return dist, None, None
     d = geometry.pairwise_distances(p)
     iu = np.triu_indices(N, 1)
     over = d[:, iu[0], iu[1]] < two_r
@@ -252,21 +253,18 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
     f = config.formation
     sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
     dist, overlap, closest = _pair_stats(config, p_all, sparse)
-    per_state = {"dist": dist, "shape": metrics.shape_error(p_all, f.coords)}
     # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too
-    # (metrics.shape_error_up_to_reflection, its first half already computed).
-    if config.theta_ref is not None:
-        per_state["fit"] = per_state["shape"]
-    else:
-        mirrored = np.asarray(f.coords, dtype=float) * np.array([1.0, -1.0])
-        per_state["fit"] = np.minimum(per_state["shape"], metrics.shape_error(p_all, mirrored))
-    if config.theta_ref is not None:
-        per_state["orient"] = metrics.orientation_error(p_all, f.coords, config.theta_ref)
+    # (metrics.shape_error_up_to_reflection); with it, the heading of the fit gives the orientation.
+    heading, shape, fit = metrics.shape_fit(p_all, f.coords, mirror=config.theta_ref is None)
+    per_state = {"dist": dist, "shape": shape, "fit": fit}
+    if config.theta_ref is not None:  # metrics.orientation_error from the same fit
+        per_state["orient"] = np.abs(metrics.wrap_angle(heading - config.theta_ref))
     if config.trajectory is not None:
         per_state["track"] = metrics.tracking_error(p_all, goal[:S].reshape(S * B, 2))
     if overlap is not None:
         overlap = overlap.reshape((S, B) + overlap.shape[1:])
-    closest = closest.reshape(S, B)
+    if closest is not None:
+        closest = closest.reshape(S, B)
     per_state = {k: v.reshape(S, B) for k, v in per_state.items()}
     ddt = config.decision_dt
     stride = max(1, -(-T // CURVE_POINTS))
@@ -279,8 +277,10 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
         orient_err, track_err = row.get("orient", nan), row.get("track", nan)
         p = np.ascontiguousarray(pose[:t + 1, b, :, :2])
         cmd = np.ascontiguousarray(command[:t, b])
-        agent_coll = (metrics.contact_onsets(p, config.robot_radius) if sparse
-                      else metrics.count_onsets(overlap[:t + 1, b]))
+        if sparse:
+            agent_coll, row_closest = metrics.contact_onsets_and_closest(p, config.robot_radius)
+        else:
+            agent_coll, row_closest = metrics.count_onsets(overlap[:t + 1, b]), closest[:t + 1, b]
         obst_coll = metrics.count_onsets(contact[:t + 1, b])
         in_formation = fit_err[-1] <= shape_tol
         if config.theta_ref is not None:
@@ -302,7 +302,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             "settling_time": metrics.settling_time(fit_err, shape_tol, ddt),
             "agent_collisions": float(agent_coll),
             "obstacle_collisions": float(obst_coll),
-            "min_interagent_distance": float(closest[:t + 1, b].min()),
+            "min_interagent_distance": float(row_closest.min()),
             "min_clearance": float(clearance[:t + 1, b].min()) if n_obst else float("nan"),
             "path_length": float(metrics.path_length(p).mean()),
             "control_effort": effort,

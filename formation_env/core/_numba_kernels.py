@@ -678,92 +678,87 @@ def _block(c, G, start, members, out):
 
 
 @njit(cache=_CACHE)
-def min_pair_distances(p):
-    """(T,) the smallest ‖p_i − p_j‖ of each state of ``p`` (T, N ≥ 2, 2), like
-    ``metrics.min_interagent_distance``: a grid of about one point per cell, searched over
-    each point's own and 8 adjacent cells, exact when the smallest found is under the cell
-    width (any closer pair is in adjacent cells); else (a sparse state) over all pairs."""
-    T, N = p.shape[0], p.shape[1]
-    G0 = max(1, int(math.sqrt(N)))
-    cell = np.empty(N, np.int64)
-    members = np.empty(N, np.int64)
-    near = np.empty(N, np.int64)  # the points of a 3 × 3 block of cells
-    start = np.empty(G0 * G0 + 1, np.int64)
-    out = np.empty(T)
-    for t in range(T):
-        x = p[t]
-        x0, y0, span = _extent(x, N)
-        G = G0 if span > 0 else 1
-        h = span / G if span > 0 else 1.0
-        _grid(x, N, h, G, x0, y0, cell, start, members)
-        best = np.inf
-        for i in range(N):
-            for q in range(_block(cell[i], G, start, members, near)):
-                j = near[q]
-                if j != i:
-                    dx = x[i, 0] - x[j, 0]
-                    dy = x[i, 1] - x[j, 1]
-                    d = math.sqrt(dx * dx + dy * dy)
-                    if d < best:
-                        best = d
-        if not best < h * (1.0 - 1e-9):  # a pair farther apart than a cell may be nearer
-            best = np.inf
-            for i in range(N):
-                for j in range(i + 1, N):
-                    dx = x[i, 0] - x[j, 0]
-                    dy = x[i, 1] - x[j, 1]
-                    d = math.sqrt(dx * dx + dy * dy)
-                    if d < best:
-                        best = d
-        out[t] = best
-    return out
-
-
-@njit(cache=_CACHE)
-def contact_onset_count(p, two_r):
-    """Onsets of overlap over a trajectory ``p`` (T, N, 2), like ``metrics.contact_onsets``:
-    each state's touching pairs i < j (‖p_i − p_j‖ < ``two_r``, found over adjacent cells of a
-    grid of cells wider than ``two_r``) as sorted codes i·N + j, and the codes not among the
-    previous state's counted."""
-    T, N = p.shape[0], p.shape[1]
-    G0 = max(1, int(2.0 * math.sqrt(N)))
-    cell = np.empty(N, np.int64)
-    members = np.empty(N, np.int64)
-    near = np.empty(N, np.int64)  # the points of a 3 × 3 block of cells
-    start = np.empty(G0 * G0 + 1, np.int64)
-    prev = np.empty(0, np.int64)
-    codes = np.empty(4 * N + 16, np.int64)
-    onsets = 0
-    for t in range(T):
-        x = p[t]
-        x0, y0, span = _extent(x, N)
-        h = two_r * (1.0 + 1e-9)
-        G = max(1, min(G0, int(span / h))) if span > 0 else 1
+def _closest_over_cells(x, N, x0, y0, span, h, cell, start, members, near):
+    """The smallest ‖x_i − x_j‖ over the pairs in adjacent cells of a grid of cells ``h`` wide:
+    exact when under ``h`` (a closer pair is in adjacent cells), else coarser grids (cells
+    twice as wide) until it is, all pairs at one cell."""
+    best = np.inf
+    while True:
+        G = max(1, min(int(span / h), int(math.sqrt(start.shape[0] - 1)))) if span > 0 else 1
         h = max(h, span / G) if span > 0 else 1.0
         _grid(x, N, h, G, x0, y0, cell, start, members)
-        n = 0
+        best = np.inf
         for i in range(N):
             for q in range(_block(cell[i], G, start, members, near)):
                 j = near[q]
                 if j > i:
                     dx = x[i, 0] - x[j, 0]
                     dy = x[i, 1] - x[j, 1]
-                    if math.sqrt(dx * dx + dy * dy) < two_r:
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best = d
+        if best < h * (1.0 - 1e-9) or G <= 2:  # G ≤ 2: every pair is in adjacent cells
+            return best
+        h = 2.0 * h
+
+
+@njit(cache=_CACHE)
+def pair_summary(p, two_r, count):
+    """(onsets, closest (T,)) of a trajectory ``p`` (T, N ≥ 2, 2): the onsets of overlap
+    (‖p_i − p_j‖ < ``two_r``) like ``metrics.contact_onsets`` when ``count`` (else 0) and the
+    smallest ‖p_i − p_j‖ of each state like ``metrics.min_interagent_distance``, from one
+    grid per state of up to 9·N cells (at least ``two_r`` wide), searched over
+    each point's own and 8 adjacent cells: each state's touching pairs i < j as sorted codes
+    i·N + j, the codes not among the previous state's counted; the smallest distance exact
+    when under the cell width, else from coarser grids (:func:`_closest_over_cells`)."""
+    T, N = p.shape[0], p.shape[1]
+    G0 = max(1, int(3.0 * math.sqrt(N)))  # 9 cells per point: few points per block in a pile
+    cell = np.empty(N, np.int64)
+    members = np.empty(N, np.int64)
+    near = np.empty(N, np.int64)  # the points of a 3 × 3 block of cells
+    start = np.empty(G0 * G0 + 1, np.int64)
+    prev = np.empty(0, np.int64)
+    codes = np.empty(4 * N + 16, np.int64)
+    closest = np.empty(T)
+    onsets = 0
+    for t in range(T):
+        x = p[t]
+        x0, y0, span = _extent(x, N)
+        h = max(two_r * (1.0 + 1e-9), span / G0)
+        G = max(1, min(G0, int(span / h))) if span > 0 else 1
+        h = max(h, span / G) if span > 0 else 1.0
+        _grid(x, N, h, G, x0, y0, cell, start, members)
+        n = 0
+        best = np.inf
+        for i in range(N):
+            for q in range(_block(cell[i], G, start, members, near)):
+                j = near[q]
+                if j > i:
+                    dx = x[i, 0] - x[j, 0]
+                    dy = x[i, 1] - x[j, 1]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best = d
+                    if count and d < two_r:
                         if n == codes.shape[0]:
                             bigger = np.empty(2 * n, np.int64)
                             bigger[:n] = codes
                             codes = bigger
                         codes[n] = i * N + j
                         n += 1
-        now = np.sort(codes[:n])
-        a = 0
-        for c in now:
-            while a < prev.shape[0] and prev[a] < c:
-                a += 1
-            if a == prev.shape[0] or prev[a] != c:
-                onsets += 1
-        prev = now
-    return onsets
+        if not (best < h * (1.0 - 1e-9) or G <= 2):  # a pair farther apart than a cell may be nearer
+            best = _closest_over_cells(x, N, x0, y0, span, 2.0 * h, cell, start, members, near)
+        closest[t] = best
+        if count:
+            now = np.sort(codes[:n])
+            a = 0
+            for c in now:
+                while a < prev.shape[0] and prev[a] < c:
+                    a += 1
+                if a == prev.shape[0] or prev[a] != c:
+                    onsets += 1
+            prev = now
+    return onsets, closest
 
 
 @njit(cache=_CACHE)

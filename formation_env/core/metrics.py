@@ -53,9 +53,10 @@ def squared_pair_errors(d: np.ndarray, distances: np.ndarray, edges, n: int) -> 
     return (d - delta) ** 2
 
 
-def _procrustes(p: np.ndarray, coords: np.ndarray):
-    """Best rotation angle (B,) and RMS residual (B,) mapping ``coords`` onto ``p``."""
-    pc = p - p.mean(-2, keepdims=True)
+def _procrustes(p: np.ndarray, coords: np.ndarray, pc: np.ndarray | None = None):
+    """Best rotation angle (B,) and RMS residual (B,) mapping ``coords`` onto ``p`` (``pc``:
+    ``p`` already centred, when several shapes are fitted to the same states)."""
+    pc = p - p.mean(-2, keepdims=True) if pc is None else pc
     cc = coords - coords.mean(-2, keepdims=True)
     # 2-D rotation that best maps cc onto pc: angle of Σ (c × p, c · p).
     dot = np.einsum("...nk,...nk->...", cc, pc)
@@ -74,6 +75,19 @@ def _procrustes(p: np.ndarray, coords: np.ndarray):
 def shape_error(p: np.ndarray, coords: np.ndarray) -> np.ndarray:
     """(B,) RMS residual [m] after the best rotation and translation of the desired shape."""
     return _procrustes(p, coords)[1]
+
+
+def shape_fit(p: np.ndarray, coords: np.ndarray, mirror: bool):
+    """(heading (B,) [rad], shape error (B,) [m], fit error (B,) [m]) of the states ``p``:
+    :func:`formation_heading`, :func:`shape_error` and, with ``mirror``,
+    :func:`shape_error_up_to_reflection` (without, the shape error again), the same numbers
+    with ``p`` centred once."""
+    pc = p - p.mean(-2, keepdims=True)
+    heading, shape = _procrustes(p, coords, pc)
+    if not mirror:
+        return heading, shape, shape
+    mirrored = np.asarray(coords, dtype=float) * np.array([1.0, -1.0])
+    return heading, shape, np.minimum(shape, _procrustes(p, mirrored, pc)[1])
 
 
 def formation_heading(p: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -113,7 +127,7 @@ def min_interagent_distance(p: np.ndarray) -> np.ndarray:
 
         flat = np.ascontiguousarray(np.reshape(p, (-1, n, 2)), dtype=float)
         if accel.numba_enabled():  # a grid search, the same numbers
-            return accel.kernels().min_pair_distances(flat).reshape(p.shape[:-2])
+            return accel.kernels().pair_summary(flat, 0.0, False)[1].reshape(p.shape[:-2])
         from scipy.spatial import cKDTree
 
         out = np.array([cKDTree(x).query(x, k=2)[0][:, 1].min() for x in flat])
@@ -183,7 +197,7 @@ def contact_onsets(p: np.ndarray, radius: float) -> int:
     from . import accel
 
     if accel.numba_enabled():  # a grid search of each state's touching pairs, the same count
-        return int(accel.kernels().contact_onset_count(np.ascontiguousarray(p), 2.0 * radius))
+        return int(accel.kernels().pair_summary(np.ascontiguousarray(p), 2.0 * radius, True)[0])
     from scipy.spatial import cKDTree
 
     onsets, before = 0, set()
@@ -195,6 +209,19 @@ def contact_onsets(p: np.ndarray, radius: float) -> int:
         onsets += len(now - before)
         before = now
     return onsets
+
+
+def contact_onsets_and_closest(p: np.ndarray, radius: float) -> tuple[int, np.ndarray]:
+    """(:func:`contact_onsets`, :func:`min_interagent_distance`) of a trajectory ``p`` (T, N, 2):
+    from ``SPARSE_PAIRS_MIN_AGENTS`` robots on with numba, one grid search per state for both."""
+    n = p.shape[-2]
+    if n >= SPARSE_PAIRS_MIN_AGENTS:
+        from . import accel
+
+        if accel.numba_enabled():
+            onsets, closest = accel.kernels().pair_summary(np.ascontiguousarray(p, dtype=float), 2.0 * radius, True)
+            return int(onsets), closest
+    return contact_onsets(p, radius), min_interagent_distance(p)
 
 
 def overlapping_pairs(p: np.ndarray, radius: float) -> np.ndarray:
@@ -212,5 +239,4 @@ def shape_error_up_to_reflection(p: np.ndarray, coords: np.ndarray) -> np.ndarra
     mirror image of the shape meets every δ_ij, so without θ_ref it is as
     good a formation as the shape itself.
     """
-    mirrored = np.asarray(coords, dtype=float) * np.array([1.0, -1.0])
-    return np.minimum(shape_error(p, coords), shape_error(p, mirrored))
+    return shape_fit(p, coords, mirror=True)[2]

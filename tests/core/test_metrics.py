@@ -46,7 +46,7 @@ def test_the_distance_error_of_a_graph_is_over_its_edges():
 
 
 @pytest.mark.parametrize("numba_on", [False, True], ids=["k-d tree", "grid kernel"])
-@pytest.mark.parametrize("case", ["walk", "piles", "sparse"])
+@pytest.mark.parametrize("case", ["walk", "piles", "sparse", "lattice"])
 def test_the_large_n_pair_metrics_agree_with_all_pairs(numba_on, case, restore_switch):
     """From SPARSE_PAIRS_MIN_AGENTS robots on the episode metrics search each state's pairs
     (k-d trees on numpy, a grid kernel with numba): the same numbers as all pairs."""
@@ -65,9 +65,33 @@ def test_the_large_n_pair_metrics_agree_with_all_pairs(numba_on, case, restore_s
         p = rng.uniform(-500, 500, (4, n, 2))
         p[:, 1] = p[:, 0] + 0.05
         p[1, :, :] *= 3.0
+    elif case == "lattice":  # evenly spaced: the closest pair as far apart as a cell is wide
+        side = int(np.ceil(np.sqrt(n)))
+        g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n] * 0.3
+        p = np.broadcast_to(g, (4, n, 2)).copy()
+        p[1] *= 0.6  # the pairs of a row touch
+        p[3, 5] = p[3, 6] + (0.0, 0.01)
     dense = metrics.count_onsets(metrics.overlapping_pairs(p, 0.1))
     assert metrics.contact_onsets(p, 0.1) == dense
     assert case == "sparse" or dense > 5
     d = metrics.pairwise_distances(p)
     d[:, np.arange(n), np.arange(n)] = np.inf
     np.testing.assert_allclose(metrics.min_interagent_distance(p), d.min(axis=(-1, -2)), rtol=1e-12)
+    onsets, closest = metrics.contact_onsets_and_closest(p, 0.1)
+    assert onsets == dense
+    assert np.array_equal(closest, metrics.min_interagent_distance(p))
+
+
+@pytest.mark.parametrize("n", [3, 6, 200])
+def test_shape_fit_gives_the_numbers_of_the_separate_metrics(n):
+    rng = np.random.default_rng(n)
+    coords, p = rng.normal(size=(n, 2)), rng.normal(scale=3.0, size=(40, n, 2))
+    heading, shape, fit = metrics.shape_fit(p, coords, mirror=True)
+    assert np.array_equal(heading, metrics.formation_heading(p, coords))
+    assert np.array_equal(shape, metrics.shape_error(p, coords))
+    mirrored = coords * np.array([1.0, -1.0])
+    assert np.array_equal(fit, np.minimum(metrics.shape_error(p, coords), metrics.shape_error(p, mirrored)))
+    assert (fit < shape).any()  # the mirror image fits some states better
+    assert np.array_equal(metrics.shape_fit(p, coords, mirror=False)[2], shape)
+    orient = np.abs(metrics.wrap_angle(heading - 0.3))
+    assert np.array_equal(orient, metrics.orientation_error(p, coords, 0.3))
