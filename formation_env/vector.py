@@ -313,6 +313,16 @@ class FormationVecEnv(_SB3VecEnv):
         return self.core.n_worlds
 
     @property
+    def near_starts(self) -> tuple[float, float] | None:
+        """The world's :attr:`~formation_env.core.FormationWorld.near_starts` (a curriculum's
+        starts in the formation; ``set_attr("near_starts", ...)`` through SB3's wrappers)."""
+        return self.core.world.near_starts
+
+    @near_starts.setter
+    def near_starts(self, value) -> None:
+        self.core.world.near_starts = value
+
+    @property
     def residual(self) -> bool:
         """Whether a base policy's action is added (``base_policy`` was given)."""
         return self.core.residual

@@ -26,6 +26,21 @@ def admissible(scores: dict, baseline: dict, constraints: dict) -> bool:
     return True
 
 
+class NearStartsOff(BaseCallback):
+    """The end of a ``near_starts`` curriculum: once ``stop`` agent-steps are done, the training
+    env's resets start as the variant's again (``train`` turns the near starts on before the
+    first reset when the run is short of ``stop``)."""
+
+    def __init__(self, stop: float):
+        super().__init__()
+        self.stop = stop
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.stop and self.training_env.get_attr("near_starts")[0] is not None:
+            self.training_env.set_attr("near_starts", None)
+        return True
+
+
 class FormationEvalCallback(BaseCallback):
     """Every ``eval_freq`` env-steps: score the model, log ``eval/<metric>`` and ``baseline/<metric>``.
 

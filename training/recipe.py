@@ -19,6 +19,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
 | safety | the CBF safety filter's parameters (``{}``: its defaults; see :mod:`formation_env.core.safety`, e.g. ``{gamma: 5.0}``): every action the training env applies passes through the filter, and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; null: none | null |
 | init_from | a trained model whose network weights start this run (fine-tuning): ``zoo:<Variant>/<entry>/<seed>`` or a ``model.zip`` path, read as tensors only, its log std too (so a residual starts from that model's correction instead of 0); the recipe must build the same network (``net_arch``, ``extractor``, ``extractor_hidden``) | null |
+| near_starts | a curriculum of starts in the formation: ``{noise: σ [m], share: p, until: f}``: for the first fraction f of ``total_timesteps``, a share p of the training env's resets place the robots in the desired shape (turned by θ_ref or at random, the leader anywhere in the spawn square) with N(0, σ²) on each position; then every reset as the variant's; evaluations always start as the variant's (:attr:`formation_env.core.FormationWorld.near_starts`) | null |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
 | bc_epochs, bc_lr, bc_batch_size | the warm start's fit | 10, 1e-3, 1024 |
 | critic | ``shared``: actor and critic read the robot's observation (IPPO); ``central``: the critic also reads the world's state and the robot's index (MAPPO, :mod:`training.mappo`; the saved policy acts from observations alone) | shared |
@@ -160,6 +161,25 @@ def check_algo_kwargs(algo: str, kwargs: dict) -> None:
                 raise ValueError(f"recipe algo_kwargs {key} must be {what}, got {value!r}.")
 
 
+def near_starts_params(value) -> dict:
+    """A recipe's ``near_starts`` checked: ``{noise, share, until}`` with noise ≥ 0 [m], share and
+    until in (0, 1] (:func:`formation_env.core.episodes.check_near_starts`); ``ValueError``
+    naming the bad key otherwise."""
+    from formation_env.core.episodes import check_near_starts
+    from formation_env.core.validation import check_number
+
+    keys = ("noise", "share", "until")
+    if not isinstance(value, dict) or set(value) != set(keys):
+        raise ValueError(f"recipe near_starts must be a mapping with exactly the keys {list(keys)} "
+                         f"(e.g. {{noise: 0.1, share: 0.5, until: 0.3}}) or null, got {value!r}.")
+    noise, share = check_near_starts((value["noise"], value["share"]))
+    until = check_number("recipe near_starts", "until", value["until"], positive=True)
+    if until > 1.0:
+        raise ValueError(f"recipe near_starts until must be a fraction of total_timesteps in (0, 1], "
+                         f"got {value['until']!r}.")
+    return {"noise": noise, "share": share, "until": float(until)}
+
+
 def safety_params(safety) -> dict:
     """A recipe's ``safety`` mapping checked (:func:`formation_env.core.safety.parse_params`): every
     CBF parameter named, each valid (all of them returned)."""
@@ -191,6 +211,7 @@ class Recipe:
     residual_cost: float = 0.0
     safety: dict | None = None
     init_from: str | None = None
+    near_starts: dict | None = None
     bc_steps: int = 0
     bc_epochs: int = 10
     bc_lr: float = 1e-3
@@ -290,6 +311,8 @@ class Recipe:
                              (self.critic != "shared", "critic: shared (a saved model holds no central critic)")):
                 if bad:
                     raise ValueError(f"recipe init_from needs {why}.")
+        if self.near_starts is not None:
+            object.__setattr__(self, "near_starts", near_starts_params(self.near_starts))
         if self.residual and self.bc_steps:
             raise ValueError("residual and bc_steps exclude each other: a residual policy already "
                              "starts at the baseline; set bc_steps: 0.")

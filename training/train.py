@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .build import make_vec_env, zero_mean_action
-from .callbacks import FormationEvalCallback
+from .callbacks import FormationEvalCallback, NearStartsOff
 from .persist import (
     apply_vecnormalize_state,
     checkpoint_problem,
@@ -183,6 +183,8 @@ def _callbacks(recipe: Recipe, out: Path, resume: bool):
 
     cbs = []
     rows = recipe.n_envs * recipe.train_config().n_agents
+    if recipe.near_starts is not None:
+        cbs.append(NearStartsOff(recipe.near_starts["until"] * recipe.total_timesteps))
     if recipe.checkpoint_freq:
         cbs.append(make_checkpoint_callback(max(1, recipe.checkpoint_freq // rows), out / "checkpoints"))
     if recipe.eval_freq:
@@ -292,6 +294,8 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
                 {"rows": len(x), "epochs": recipe.bc_epochs, "mse_per_epoch": losses,
                  "seconds": time.time() - t0}, indent=2))
         remaining = recipe.total_timesteps
+    if recipe.near_starts is not None and model.num_timesteps < recipe.near_starts["until"] * recipe.total_timesteps:
+        env.set_attr("near_starts", (recipe.near_starts["noise"], recipe.near_starts["share"]))
     model.learn(remaining, callback=_callbacks(recipe, out, ckpt is not None), progress_bar=progress_bar,
                 reset_num_timesteps=ckpt is None, tb_log_name="run")
     if recipe.critic == "central":

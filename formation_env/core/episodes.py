@@ -156,6 +156,35 @@ def sample_poses(rng, config) -> np.ndarray:
     return np.concatenate([pts, th[:, None]], -1)
 
 
+def check_near_starts(value) -> tuple[float, float] | None:
+    """``(noise, share)`` checked for :func:`sample_near_formation` (None: off); ``ValueError``
+    naming the bad field otherwise: noise ≥ 0 [m], share in (0, 1]."""
+    if value is None:
+        return None
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ValueError(f"near_starts must be (noise [m], share) or None, got {value!r}.")
+    noise = check_number("near_starts", "noise", value[0], nonneg=True)
+    share = check_number("near_starts", "share", value[1], positive=True)
+    if share > 1.0:
+        raise ValueError("near_starts share must be in (0, 1] (the share of resets that start in the "
+                         "formation); use None to turn the near starts off.")
+    return float(noise), float(share)
+
+
+def sample_near_formation(rng, config, noise: float) -> np.ndarray:
+    """(N, 3) starting poses in the formation, for curricula: the desired shape (turned by
+    θ_ref, else by a uniform angle) with its leader at a uniform point of the spawn square,
+    each position moved by N(0, ``noise``²) [m]; headings uniform in the spawn range."""
+    N = config.n_agents
+    c = np.asarray(config.spawn_center, float)
+    h = config.spawn_half_extent
+    lead = c + rng.uniform(-h, h, 2)
+    angle = config.theta_ref if config.theta_ref is not None else rng.uniform(-np.pi, np.pi)
+    pts = config.formation.placed(lead, float(angle)) + rng.normal(0.0, noise, (N, 2))
+    th = rng.uniform(*config.spawn_heading_range, N)
+    return np.concatenate([pts, th[:, None]], -1)
+
+
 def assign_slots(poses: np.ndarray, config) -> np.ndarray:
     """The start poses (N, 3) reordered for an unlabelled formation: row i is the pose that the
     optimal assignment of the poses to the formation's slots gives slot i.

@@ -39,6 +39,7 @@ from .episodes import (
     NEVER,
     RowGenerators,
     assign_slots,
+    check_near_starts,
     goal_table,
     grow_obstacles,
     max_parts,
@@ -47,6 +48,7 @@ from .episodes import (
     place_random_obstacles,
     row_generator,
     sample_failure,
+    sample_near_formation,
     sample_poses,
     write_obstacle_rows,
 )
@@ -132,6 +134,7 @@ class FormationWorld:
         self._n_obstacles = self._static_cap + config.random_obstacles
         self._goal = goal_table(config.trajectory, config)
         self.trajectory = config.trajectory
+        self._near_starts = None  # (noise, share): a curriculum's starts in the formation
         self._cache = None  # the sensing of the current state
         self._ready_obs = None  # (sense, observations) computed by the step for this very state
         self._action_shape = (B, N, 2)
@@ -192,6 +195,18 @@ class FormationWorld:
         self.plan.update(self)
         self._cache = self._ready_obs = None
 
+    @property
+    def near_starts(self) -> tuple[float, float] | None:
+        """``(noise [m], share)``: that share of the resets from now on start in the formation
+        (:func:`~formation_env.core.episodes.sample_near_formation`, one more draw of the row's
+        generator), the others as the config says; None (the default): every reset as the config
+        says. A training curriculum's switch (the ``near_starts`` recipe key), not a variant's."""
+        return self._near_starts
+
+    @near_starts.setter
+    def near_starts(self, value) -> None:
+        self._near_starts = check_near_starts(value)
+
     def reset(self, env_ids=None, options: dict | None = None, seed: int | None = None) -> None:
         """Start new episodes for ``env_ids`` (default: all); ``options`` for those episodes.
 
@@ -229,7 +244,12 @@ class FormationWorld:
         fail = np.full((len(ids), N), NEVER, np.int64)
         for k in range(len(ids)):
             r = row_generator(rng, ids[k])
-            poses[k] = opts["initial_poses"] if "initial_poses" in opts else sample_poses(r, cfg)
+            if "initial_poses" in opts:
+                poses[k] = opts["initial_poses"]
+            elif self._near_starts is not None and r.uniform() < self._near_starts[1]:
+                poses[k] = sample_near_formation(r, cfg, self._near_starts[0])
+            else:
+                poses[k] = sample_poses(r, cfg)
             if cfg.unlabelled and "initial_poses" not in opts:  # the slots by an optimal assignment
                 poses[k] = assign_slots(poses[k], cfg)
             if cfg.random_obstacles:

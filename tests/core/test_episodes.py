@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from formation_env.core import FormationWorld, Obstacle, StaticGoal
+from formation_env.core import FormationWorld, Obstacle, StaticGoal, metrics
 from formation_env.core.trajectories import GoalTable, Line
 from formation_env.registration import make_config
 
@@ -131,3 +131,39 @@ def test_sensor_noise_leaves_an_absent_goal_at_zero():
     obs = w.observe()
     assert (obs[..., w.layout.slices["goal"]] == 0).all()
     assert (obs[..., w.layout.slices["position"]] != w.pose[..., :2].astype(np.float32)).any()
+
+
+def test_near_starts_place_a_share_of_the_resets_in_the_formation():
+    cfg = make_config("Tracking")
+    world = FormationWorld(cfg, 64, seed=3)
+    plain = FormationWorld(cfg, 64, seed=3)
+    world.near_starts = (0.0, 0.5)
+    world.reset()
+    plain.reset()
+    err = metrics.distance_error(world.pose[..., :2], cfg.formation.distances)
+    formed = err < 1e-9
+    assert 10 < formed.sum() < 54  # about half the rows, drawn from the world's generator
+    lead = world.pose[formed, 0, :2] - np.asarray(cfg.spawn_center)
+    assert (np.abs(lead) <= cfg.spawn_half_extent).all()
+    again = FormationWorld(cfg, 64, seed=3)
+    again.near_starts = (0.0, 0.5)
+    again.reset()
+    assert np.array_equal(again.pose, world.pose)  # the same seed, the same starts
+    world.near_starts = (0.2, 1.0)  # every reset, perturbed
+    world.reset()
+    err = metrics.distance_error(world.pose[..., :2], cfg.formation.distances)
+    assert (err > 1e-3).all() and np.median(err) < 0.5
+    world.near_starts = None  # off: the variant's starts, the draws of a world that never had them
+    off = FormationWorld(cfg, 64, seed=3)
+    off.reset()
+    assert np.array_equal(off.pose, plain.pose)
+
+
+@pytest.mark.parametrize("value, match", [((-0.1, 0.5), "noise must be >= 0"), ((0.1, 0.0), "share must be > 0"),
+                                          ((0.1, 1.5), r"share must be in \(0, 1\]"), (0.1, "must be \\(noise"),
+                                          ((float("nan"), 0.5), "noise must be finite")])
+def test_near_starts_are_validated(value, match):
+    world = FormationWorld(make_config("Tracking"), 2, seed=0)
+    with pytest.raises(ValueError, match=match):
+        world.near_starts = value
+    assert world.near_starts is None

@@ -460,3 +460,28 @@ def test_init_from_starts_a_run_from_a_saved_models_weights(tmp_path):
         make_model(missing, make_env(missing))
     with pytest.raises(ValueError, match="init_from needs bc_steps: 0"):
         tiny("Tracking", init_from=str(final), bc_steps=10)
+
+
+def test_near_starts_curriculum_starts_in_the_formation_then_as_the_variant(tmp_path):
+    from formation_env.core import metrics
+    from training.callbacks import NearStartsOff
+
+    with pytest.raises(ValueError, match="exactly the keys"):
+        tiny(near_starts={"noise": 0.1, "share": 0.5})
+    with pytest.raises(ValueError, match="until must be a fraction"):
+        tiny(near_starts={"noise": 0.1, "share": 0.5, "until": 2.0})
+    with pytest.raises(ValueError, match="noise must be >= 0"):
+        tiny(near_starts={"noise": -1, "share": 0.5, "until": 0.5})
+    r = tiny(near_starts={"noise": 0.0, "share": 1.0, "until": 0.5}, eval_freq=0, checkpoint_freq=0)
+    env = make_env(r)
+    model = make_model(r, env)
+    env.set_attr("near_starts", (0.0, 1.0))
+    env.reset()
+    world = env.unwrapped.world
+    cfg = r.train_config()
+    assert (metrics.distance_error(world.pose[..., :2], cfg.formation.distances) < 1e-9).all()
+    off = NearStartsOff(0.5 * r.total_timesteps)
+    model.learn(r.total_timesteps, callback=off)
+    assert env.get_attr("near_starts")[0] is None  # past until: the variant's starts
+    final = train(r, tmp_path / "run", progress_bar=False)  # train() wires both ends
+    assert final.exists() and load_recipe(tmp_path / "run" / "config.yaml").near_starts == r.near_starts

@@ -1,0 +1,34 @@
+# PPO from scratch (no base controller) on Tracking through the CBF safety filter, as ppo_scratch_safe_tracking.yaml,
+# with a curriculum of starts in the formation: for the first half of the agent-steps, half the training
+# resets place the six robots in the desired shape (the leader anywhere in the spawn square, N(0, 0.2²) m on
+# each position), the other half and every later reset as the variant's. Evaluations start as the variant's.
+# From ppo_scratch_safe_tracking.yaml: trained through the CBF safety filter: every action
+# the training env applies passes the filter (formation_env.core.safety, its defaults), the sidecar records
+# it, and the evaluations and the benchmark act through the same filter. Otherwise as ppo_scratch_tracking.yaml:
+# one policy shared by the six unicycles, robot-centric deep-sets features, decisions every 0.1 s
+# (substeps 10), 600 decisions = the variant's 60 s, in training and in evaluation.
+# With the filter keeping the robots apart, the clearance hinge that pushed them apart before contact is
+# dropped (in ppo_scratch_tracking.yaml it competes with the formation term); contacts still weigh x50.
+# Rewards: formation x10, the leader's tracking x20, contacts x50.
+# Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
+# Design figure (30 min): 29 M agent-steps in 30 min on one core (16.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, measured on ppo_scratch_safe_tracking.yaml: the same network, env and filter); total_timesteps is 20 M.
+variant: Tracking
+algo: ppo
+extractor: formation
+total_timesteps: 20000000
+n_envs: 64
+net_arch: [64, 64]
+learning_rate: 0.0003
+seed: 0
+torch_threads: 1
+gamma: 0.99
+log_std_init: -1.0
+safety: {}
+near_starts: {noise: 0.2, share: 0.5, until: 0.5}
+algo_kwargs: {n_steps: 128, batch_size: 8192, n_epochs: 5, gae_lambda: 0.95, clip_range: 0.2}
+eval_freq: 2000000
+eval_episodes: 10
+checkpoint_freq: 2000000
+env_overrides: {substeps: 10, max_cycles: 600, rewards: {formation: 10.0, tracking: 20.0, collision: 50.0}}
+eval_overrides: {substeps: 10, max_cycles: 600}
+best_metric: final_distance_error
