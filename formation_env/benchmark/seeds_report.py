@@ -30,7 +30,10 @@ counts scores below τ. :data:`HIGHER_IS_BETTER` lists the others.
 generator (it ignores ``random_state``), so each call here seeds that generator
 with ``seed`` for its duration and restores its previous state afterwards: the
 same scores and seed give the same report, bit for bit, and the caller's global
-stream is left as it was (not thread-safe).
+stream is left as it was (not thread-safe). The resamples are drawn as rliable
+draws them, in its order, and their statistics computed for all of them at once
+(:func:`interval_estimates`): rliable's numbers, bit for bit, without its
+per-resample call (about 0.5 ms each, 1 ms more for scipy's trimmed mean).
 
 **Input from the benchmark.** :func:`load_runs` reads the ``episodes.json`` of
 several benchmark runs (one per training seed) into the matrices and checks
@@ -310,9 +313,22 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
         flat = np.asarray(x, float).reshape(-1, 1)
         return ((flat > t) if hib else (flat < t)).mean(0)
 
+    if _RLIABLE_LOOP:  # rliable's own bootstrap loop (the tests compare it with the vectorised one)
+        def estimates(scores, func, batch, task_bootstrap):
+            if func is None:
+                return library.create_performance_profile(
+                    scores, taus, custom_profile_func=profile, task_bootstrap=task_bootstrap, reps=int(reps),
+                    confidence_interval_size=confidence)
+            return library.get_interval_estimates(scores, func, reps=int(reps), task_bootstrap=task_bootstrap,
+                                                  confidence_interval_size=confidence)
+    else:
+        def estimates(scores, func, batch, task_bootstrap):
+            if func is None:
+                func = lambda x: profile(x, taus)  # noqa: E731
+            return interval_estimates(scores, func, batch, int(reps), confidence, task_bootstrap)
+
     with _seeded_global_numpy(int(seed)):
-        point, ci = library.get_interval_estimates(mats, iqm, reps=int(reps), task_bootstrap=episode_bootstrap,
-                                                   confidence_interval_size=confidence)
+        point, ci = estimates(mats, iqm, _BATCH_AGGREGATES[aggregate], episode_bootstrap)
         improvement, improvement_ci = {}, {}
         if baseline is not None:
             pairs = {k: [sign * m, sign * mats[baseline]] for k, m in mats.items() if k != baseline}
@@ -320,13 +336,10 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
                 # The resamples use probability_of_improvement's formula vectorised (scipy's
                 # mannwhitneyu costs ~3 ms per episode and resample); the point estimate is
                 # rliable's own, and the tests check the two agree.
-                _, p_ci = library.get_interval_estimates(pairs, _poi, reps=int(reps),
-                                                         confidence_interval_size=confidence)
+                _, p_ci = estimates(pairs, _poi, _poi_batch, False)
                 improvement = {k: float(metrics.probability_of_improvement(*pairs[k])) for k in pairs}
                 improvement_ci = {k: (float(v[0, 0]), float(v[1, 0])) for k, v in p_ci.items()}
-        profiles, profile_ci = library.create_performance_profile(
-            mats, taus, custom_profile_func=profile, task_bootstrap=episode_bootstrap, reps=int(reps),
-            confidence_interval_size=confidence)
+        profiles, profile_ci = estimates(mats, None, lambda x: _profile_batch(x, taus, hib), episode_bootstrap)
     return SeedsReport(
         metric=metric, higher_is_better=hib, labels=list(mats), baseline=baseline,
         n_runs={k: int(m.shape[0]) for k, m in mats.items()}, n_episodes=widths,
@@ -337,6 +350,77 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
         profile_ci={k: np.asarray(v, float) for k, v in profile_ci.items()},
         reps=int(reps), seed=int(seed), episode_bootstrap=bool(episode_bootstrap),
         confidence=confidence, notes=list(notes), aggregate=aggregate)
+
+
+_RLIABLE_LOOP = False  # True: rliable's per-resample loop instead of interval_estimates (the same numbers)
+
+
+def interval_estimates(scores: Mapping, func, batch, reps: int, confidence: float, task_bootstrap: bool):
+    """rliable's ``get_interval_estimates(scores, func, method="percentile")``, the same numbers
+    from the same draws of numpy's global generator, with the resamples' statistic vectorised.
+
+    rliable (through ``arch``) draws, per resample, the runs of every episode
+    (``np.random.choice(n_runs, (n_runs, n_episodes))``, then the episodes with
+    ``task_bootstrap``) for a matrix, or each matrix's runs in turn for a list of matrices,
+    and calls ``func`` on each resample (~0.5 ms of overhead each). Here the draws are made in
+    that order, the resamples stacked, and ``batch`` (the stacked resamples → (reps, k))
+    computes ``func`` of all of them at once. Returns ({key: func(scores)}, {key: (2, k)
+    lower and upper percentiles}).
+    """
+    alpha = (1.0 - confidence) / 2
+    pct = list(np.array([100 * p for p in np.array([[alpha, 1.0 - alpha]])])[0])
+    point, ci = {}, {}
+    for key, x in scores.items():
+        arrays = [x] if isinstance(x, np.ndarray) else list(x)
+        point[key] = func(x) if isinstance(x, np.ndarray) else func(*x)
+        picks = [np.empty((reps,) + a.shape, np.intp) for a in arrays]
+        task = np.empty((reps, 1, arrays[0].shape[1]), np.intp)
+        grid = np.arange(arrays[0].shape[1])[None]  # the strata: every episode in place
+        for r in range(reps):
+            for a, p in zip(arrays, picks):
+                p[r] = np.random.choice(a.shape[0], a.shape, replace=True)
+            if task_bootstrap and isinstance(x, np.ndarray):
+                task[r] = np.random.choice(arrays[0].shape[1], (1, arrays[0].shape[1]), replace=True)
+            else:
+                task[r] = grid
+        stacked = [a[p, task if isinstance(x, np.ndarray) else grid[None]] for a, p in zip(arrays, picks)]
+        values = np.asarray(batch(*stacked), float).reshape(reps, -1)
+        lower, upper = np.zeros(values.shape[1]), np.zeros(values.shape[1])
+        for i in range(values.shape[1]):
+            lower[i], upper[i] = np.percentile(values[:, i], pct)
+        ci[key] = np.vstack((lower, upper))
+    return point, ci
+
+
+def _iqm_batch(x: np.ndarray) -> np.ndarray:
+    """(reps,) rliable's ``aggregate_iqm`` (scipy's ``trim_mean(·, 0.25, axis=None)``) of each
+    resample ``x`` (reps, n_runs, E): the same partition and mean, row by row."""
+    flat = x.reshape(x.shape[0], -1)
+    n = flat.shape[1]
+    lo = int(0.25 * n)
+    hi = n - lo
+    return np.mean(np.partition(flat, (lo, hi - 1), -1)[:, lo:hi], axis=-1)
+
+
+def _mean_batch(x: np.ndarray) -> np.ndarray:
+    """(reps,) rliable's ``aggregate_mean`` (the mean over episodes of the mean over runs) of each resample."""
+    return np.mean(np.mean(x, axis=1), axis=-1)
+
+
+_BATCH_AGGREGATES = {"iqm": _iqm_batch, "mean": _mean_batch}
+
+
+def _poi_batch(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(reps,) :func:`_poi` of each resample pair ``x`` (reps, n_x, E), ``y`` (reps, n_y, E)."""
+    gt = (x[:, :, None, :] > y[:, None, :, :]).mean((1, 2))
+    eq = (x[:, :, None, :] == y[:, None, :, :]).mean((1, 2))
+    return np.mean(gt + 0.5 * eq, axis=-1)
+
+
+def _profile_batch(x: np.ndarray, taus: np.ndarray, hib: bool) -> np.ndarray:
+    """(reps, len(taus)) the profile of each resample: the share of runs × episodes beyond each τ."""
+    flat = np.asarray(x, float).reshape(x.shape[0], -1, 1)
+    return ((flat > taus) if hib else (flat < taus)).mean(1)
 
 
 def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:

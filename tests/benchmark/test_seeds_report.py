@@ -80,6 +80,27 @@ def test_vectorised_improvement_matches_rliable():
 
 
 @needs_rliable
+@pytest.mark.parametrize("aggregate", ["iqm", "mean"])
+@pytest.mark.parametrize("zero_one", [False, True])
+def test_vectorised_bootstrap_gives_rliables_numbers(aggregate, zero_one, monkeypatch):
+    """The resamples stacked and their statistics vectorised: every CI, P(improvement) and
+    profile band equal to rliable's own per-resample loop, bit for bit."""
+    pytest.importorskip("rliable")
+    rng = np.random.default_rng(int(zero_one))
+    scores = {"baseline": rng.normal(size=(1, 40)), "entry": rng.normal(size=(3, 40)) + 0.2,
+              "other": np.round(rng.normal(size=(2, 40)), 1)}  # ties
+    if zero_one:
+        scores = {k: (v > 0).astype(float) for k, v in scores.items()}
+    fast = sr.seeds_report(scores, "final_distance_error", reps=200, aggregate=aggregate)
+    monkeypatch.setattr(sr, "_RLIABLE_LOOP", True)
+    slow = sr.seeds_report(scores, "final_distance_error", reps=200, aggregate=aggregate)
+    assert fast.iqm == slow.iqm and fast.iqm_ci == slow.iqm_ci
+    assert fast.improvement == slow.improvement and fast.improvement_ci == slow.improvement_ci
+    for k in slow.profiles:
+        assert np.array_equal(fast.profiles[k], slow.profiles[k]) and np.array_equal(fast.profile_ci[k], slow.profile_ci[k])
+    assert len({fast.iqm_ci["entry"], fast.iqm_ci["other"]}) == 2  # not one number for all
+
+
 def test_profiles_count_scores_beyond_tau():
     x = _ordered_set()
     rep = sr.seeds_report({"run": x}, "return", baseline=None, reps=100, taus=[0.0, 10.5, 30.0])
