@@ -259,7 +259,7 @@ def _fmt(x: float, digits: int = 4) -> str:
 def seeds_report(scores: Mapping[str, object], metric: str = "success", *, baseline: str | None = "baseline",
                  higher_is_better: bool | None = None, reps: int = REPS, seed: int = SEED,
                  episode_bootstrap: bool = True, taus=None, confidence: float = CONFIDENCE,
-                 notes: Sequence[str] = (), aggregate: str = "iqm") -> SeedsReport:
+                 notes: Sequence[str] = (), aggregate: str = "iqm", profiles: bool = True) -> SeedsReport:
     """Aggregate ``scores`` ({label: (n_runs, n_episodes)}) across runs (see the module docs).
 
     | argument | meaning |
@@ -272,6 +272,7 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
     | episode_bootstrap | resample the episodes too (rliable's ``task_bootstrap``) |
     | taus | thresholds of the profiles (default: 101 points over the scores' range) |
     | aggregate | ``"iqm"`` (default) or ``"mean"`` (e.g. for 0/1 success, whose IQM is 0 or 1): the estimate in ``iqm`` / ``iqm_ci`` |
+    | profiles | compute the performance profiles (False: ``profiles`` and ``profile_ci`` empty; they are drawn last, so nothing else changes) |
 
     Every label must have the same number of episodes (the same split episodes,
     in the same order: column k of every matrix is the same episode).
@@ -339,14 +340,15 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
                 _, p_ci = estimates(pairs, _poi, _poi_batch, False)
                 improvement = {k: float(metrics.probability_of_improvement(*pairs[k])) for k in pairs}
                 improvement_ci = {k: (float(v[0, 0]), float(v[1, 0])) for k, v in p_ci.items()}
-        profiles, profile_ci = estimates(mats, None, lambda x: _profile_batch(x, taus, hib), episode_bootstrap)
+        prof, profile_ci = (estimates(mats, None, lambda x: _profile_batch(x, taus, hib), episode_bootstrap)
+                            if profiles else ({}, {}))
     return SeedsReport(
         metric=metric, higher_is_better=hib, labels=list(mats), baseline=baseline,
         n_runs={k: int(m.shape[0]) for k, m in mats.items()}, n_episodes=widths,
         iqm={k: float(v[0]) for k, v in point.items()},
         iqm_ci={k: (float(v[0, 0]), float(v[1, 0])) for k, v in ci.items()},
         improvement=improvement, improvement_ci=improvement_ci, taus=taus,
-        profiles={k: np.asarray(v, float) for k, v in profiles.items()},
+        profiles={k: np.asarray(v, float) for k, v in prof.items()},
         profile_ci={k: np.asarray(v, float) for k, v in profile_ci.items()},
         reps=int(reps), seed=int(seed), episode_bootstrap=bool(episode_bootstrap),
         confidence=confidence, notes=list(notes), aggregate=aggregate)

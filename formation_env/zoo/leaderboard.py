@@ -116,8 +116,13 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
             out["metrics"][m] = None  # e.g. no goal: no tracking error
             continue
         # 0/1 success: the mean (an IQM of 0/1 values is 0 or 1); the rest: the IQM.
-        rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps,
-                           aggregate="mean" if m == "success" else "iqm")
+        agg = "mean" if m == "success" else "iqm"
+        rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps, aggregate=agg, profiles=False)
+
+        def alone(vals):  # a controller's own estimate and CI: the first label's draws, as beside the entry
+            r = seeds_report({"baseline": vals}, m, reps=reps, aggregate=agg, baseline=None, profiles=False)
+            return r.iqm["baseline"], list(r.iqm_ci["baseline"])
+
         b, x = rep.iqm["baseline"], rep.iqm["entry"]
         out["metrics"][m] = {
             "baseline": b, "baseline_ci": list(rep.iqm_ci["baseline"]), "entry": x,
@@ -129,9 +134,7 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
         for name, lab in hand_labels.items():  # the hand-made controllers on the same episodes
             vals = np.array([[e.metrics[m] for e in eps[lab]]], float)
             if np.all(np.isfinite(vals)):
-                rep_h = seeds_report({"baseline": vals, "entry": runs}, m, reps=reps,
-                                     aggregate="mean" if m == "success" else "iqm")
-                hand[name] = (rep_h.iqm["baseline"], list(rep_h.iqm_ci["baseline"]))
+                hand[name] = alone(vals)
         if hand:
             pick = max if m == "success" else min
             best = pick(hand, key=lambda k: hand[k][0])
@@ -140,12 +143,9 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
                                      best_handmade_value=h, best_handmade_ci=hand[best][1],
                                      ratio_to_handmade=x / h if h != 0 and math.isfinite(h) else None)
         if base_labels:  # the entry's base without the residual, on the same episodes
-            alone = np.array([[e.metrics[m] for e in eps[base_labels[0]]]], float)
-            rep_b = seeds_report({"baseline": alone, "entry": runs}, m, reps=reps,
-                                 aggregate="mean" if m == "success" else "iqm")
-            a = rep_b.iqm["baseline"]
+            a, a_ci = alone(np.array([[e.metrics[m] for e in eps[base_labels[0]]]], float))
             out["metrics"][m].update(
-                base_alone=a, base_alone_ci=list(rep_b.iqm_ci["baseline"]),
+                base_alone=a, base_alone_ci=a_ci,
                 ratio_to_base=x / a if a != 0 and math.isfinite(a) else None)
     return out
 

@@ -101,6 +101,20 @@ def test_vectorised_bootstrap_gives_rliables_numbers(aggregate, zero_one, monkey
     assert len({fast.iqm_ci["entry"], fast.iqm_ci["other"]}) == 2  # not one number for all
 
 
+def test_a_labels_ci_does_not_depend_on_the_labels_after_it():
+    """The leaderboard takes a hand-made controller's CI from a report of it alone: the same
+    numbers as beside an entry (its draws come first), with or without the profiles."""
+    pytest.importorskip("rliable")
+    rng = np.random.default_rng(3)
+    alone, runs = rng.normal(size=(1, 30)), rng.normal(size=(3, 30))
+    one = sr.seeds_report({"baseline": alone}, "final_distance_error", reps=100, baseline=None, profiles=False)
+    both = sr.seeds_report({"baseline": alone, "entry": runs}, "final_distance_error", reps=100)
+    assert one.iqm_ci["baseline"] == both.iqm_ci["baseline"] and one.iqm["baseline"] == both.iqm["baseline"]
+    assert not one.profiles and not one.improvement
+    lean = sr.seeds_report({"baseline": alone, "entry": runs}, "final_distance_error", reps=100, profiles=False)
+    assert lean.iqm_ci == both.iqm_ci and lean.improvement_ci == both.improvement_ci
+
+
 def test_profiles_count_scores_beyond_tau():
     x = _ordered_set()
     rep = sr.seeds_report({"run": x}, "return", baseline=None, reps=100, taus=[0.0, 10.5, 30.0])
