@@ -119,7 +119,7 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
         agg = "mean" if m == "success" else "iqm"
         rep = seeds_report({"baseline": base, "entry": runs}, m, reps=reps, aggregate=agg, profiles=False)
 
-        def alone(vals):  # a controller's own estimate and CI: the first label's draws, as beside the entry
+        def alone(vals, m=m, agg=agg):  # a controller's own estimate and CI: its draws come first, as beside the entry
             r = seeds_report({"baseline": vals}, m, reps=reps, aggregate=agg, baseline=None, profiles=False)
             return r.iqm["baseline"], list(r.iqm_ci["baseline"])
 
