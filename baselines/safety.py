@@ -11,14 +11,16 @@ dropped slot is not avoided. Per env it counts how often it changed an action an
 much (:meth:`SafetyFilter.row_stats`); the benchmark reports these as the episode metrics
 ``safety_interventions`` (the fraction of robot-decisions changed), ``safety_correction``
 (the mean ‖Δa‖ of the changed ones, normalised units) and ``safety_relaxed`` (robot-decisions
-at which no action met every barrier).
+at which no action met every barrier). With numba on (:mod:`formation_env.core.accel`) the
+barriers, the QP, the slide and the held-decision check of every robot run as one compiled
+pass (``_numba_kernels.cbf_filter``), the same numbers as numpy's, bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from formation_env.core import ObservationLayout, robot_model
+from formation_env.core import ObservationLayout, accel, atan2, robot_model
 from formation_env.core import dynamics as _dynamics
 from formation_env.core import safety as _cbf
 
@@ -72,19 +74,25 @@ class SafetyFilter(BatchPolicy):
         """The filtered actions (B, N, 2) of the nominal ones for observations ``obs`` (B, N, D)."""
         cfg, lay = self.config, self.layout
         o = lay.unpack(np.asarray(obs, dtype=float))
+        a_nom = np.asarray(a_nom, dtype=float)
         B, N = a_nom.shape[:2]
         R = B * N
         others = o["others"].reshape(R, -1, 2)
-        valid = np.any(others != 0.0, -1)
+        valid = (others[..., 0] != 0.0) | (others[..., 1] != 0.0)  # (np.any over 2 is slow)
         if "valid" in o:
             valid &= o["valid"].reshape(R, -1) > 0.5
         if "nearby" in o:  # the nearest robots, observed exactly (swarm variants)
             near = o["nearby"].reshape(R, -1, 2)
             others = np.concatenate([others, near], 1)
-            valid = np.concatenate([valid, np.any(near != 0.0, -1)], 1)
+            valid = np.concatenate([valid, (near[..., 0] != 0.0) | (near[..., 1] != 0.0)], 1)
         obst = o["obstacles"].reshape(R, -1, 3)
         heading = o["heading"].reshape(R, 2)
         vel = self._velocities(o, others, valid, heading, B, N)
+        if accel.numba_enabled():  # the same numbers from one compiled pass per robot
+            a, changed, relaxed = self._compiled(a_nom.reshape(R, 2), heading, others, valid, vel, obst)
+            a = a.reshape(B, N, 2)
+            self._count(B, N, changed.reshape(B, N), np.linalg.norm(a - a_nom, axis=-1), relaxed.reshape(B, N))
+            return a
         if self.unicycle:
             ell = self.params.lookahead
             v, w = a_nom[..., 0].reshape(R) * cfg.v_limit, a_nom[..., 1].reshape(R) * cfg.omega_limit
@@ -125,6 +133,20 @@ class SafetyFilter(BatchPolicy):
         self._count(B, N, changed.reshape(B, N), np.linalg.norm(a - a_nom, axis=-1), relaxed.reshape(B, N))
         return a
 
+    def _compiled(self, a_nom, heading, others, valid, vel, obst):
+        """The actions, changed and relaxed flags (R, ...) from ``_numba_kernels.cbf_filter``."""
+        cfg, p = self.config, self.params
+        ell = p.lookahead if self.unicycle else 0.0
+        d_r, d_o = 2 * cfg.robot_radius + p.margin + ell, cfg.robot_radius + p.margin + ell
+        h_r, h_o = 2 * cfg.robot_radius + p.margin, cfg.robot_radius + p.margin
+        f8 = np.ascontiguousarray
+        return accel.kernels().cbf_filter(
+            f8(a_nom, float), f8(heading, float), f8(others, float), f8(valid), f8(vel, float),
+            f8(obst[..., :2], float), f8(obst[..., 2] > 0.5), self.unicycle, float(cfg.v_limit),
+            float(cfg.omega_limit), float(cfg.offset), ell, p.gamma, d_r ** 2, d_o ** 2, p.activation ** 2, p.slide,
+            _cbf.TOL, cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0]), np.asarray(_cbf.HOLD_FACTORS, float),
+            h_r ** 2, h_o ** 2)
+
     def _hold(self, a, heading, others, valid, vel, obst):
         """The factor (R,) on each robot's speed that keeps its barriers over the whole decision
         (:func:`formation_env.core.safety.hold_check`), and whether none did. The command as it
@@ -145,7 +167,7 @@ class SafetyFilter(BatchPolicy):
         cfg = self.config
         taus = cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0])
         if self.unicycle:
-            theta = np.arctan2(heading[:, 1], heading[:, 0])
+            theta = atan2(heading[:, 1], heading[:, 0])  # the host-independent twin
             pose = np.zeros((len(a), len(k), len(taus), 3))
             pose[..., 2] = theta[:, None, None]
             v = (a[:, 0] * cfg.v_limit)[:, None, None] * k[None, :, None]

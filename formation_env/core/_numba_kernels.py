@@ -1160,3 +1160,211 @@ def pair_metrics(p, ei, ej, delta, ai, aj, two_r, sq, same):
                     m = r
         dmin[s] = m
     return over, dmin
+
+
+# ------------------------------------------------------------------ the CBF safety filter
+@njit(cache=_CACHE, inline="always")
+def _cbf_violates(Ax, Ay, b, act, K, ux, uy, tol):
+    """Whether (ux, uy) misses an active constraint A_k · u ≥ b_k by more than ``tol``."""
+    for k in range(K):
+        if act[k] and (Ax[k] * ux + Ay[k] * uy) - b[k] < -tol:
+            return True
+    return False
+
+
+@njit(cache=_CACHE, inline="always")
+def _cbf_project(Ax, Ay, b, act, K, ux, uy, tol, cand, usable, viol, cost):
+    """``safety.project_half_planes`` of one robot whose u_nom misses a constraint: (ux, uy, relaxed)."""
+    C = 1 + K + K * (K - 1) // 2
+    cand[0, 0], cand[0, 1] = ux, uy
+    usable[0] = True
+    for k in range(K):
+        n2 = Ax[k] * Ax[k] + Ay[k] * Ay[k]
+        ok = act[k] and n2 > 0
+        s = (Ax[k] * ux + Ay[k] * uy) - b[k]
+        step = max(-s, 0.0) / (n2 if n2 > 0 else 1.0) if ok else 0.0
+        cand[1 + k, 0] = ux + step * Ax[k]
+        cand[1 + k, 1] = uy + step * Ay[k]
+        usable[1 + k] = ok
+    j = 1 + K
+    for k in range(K):
+        for l in range(k + 1, K):
+            det = Ax[k] * Ay[l] - Ay[k] * Ax[l]
+            good = act[k] and act[l] and abs(det) > 1e-12
+            d = det if good else 1.0
+            cand[j, 0] = (b[k] * Ay[l] - b[l] * Ay[k]) / d
+            cand[j, 1] = (Ax[k] * b[l] - Ax[l] * b[k]) / d
+            usable[j] = good
+            j += 1
+    any_ok = False
+    best = np.inf
+    for j in range(C):
+        v = -np.inf
+        for k in range(K):
+            if act[k]:
+                g = b[k] - (Ax[k] * cand[j, 0] + Ay[k] * cand[j, 1])
+                if g > v:
+                    v = g
+        viol[j] = max(v, 0.0) if usable[j] else np.inf
+        dx, dy = cand[j, 0] - ux, cand[j, 1] - uy
+        cost[j] = dx * dx + dy * dy
+        if viol[j] <= tol:
+            any_ok = True
+        if viol[j] < best:
+            best = viol[j]
+    pick, low = 0, np.inf
+    for j in range(C):  # the first of the cheapest (numpy's argmin)
+        c = cost[j] if (viol[j] <= tol if any_ok else viol[j] <= best + tol) else np.inf
+        if j == 0 or c < low:
+            pick, low = j, c
+    return cand[pick, 0], cand[pick, 1], not any_ok
+
+
+@njit(cache=_CACHE)
+def cbf_filter(a_nom, heading, others, valid, vel, obst, obst_valid, unicycle, v_limit, omega_limit, offset,
+               ell, gamma, d_r2, d_o2, act2, gain, tol, taus, factors, h_r2, h_o2):
+    """``baselines.SafetyFilter.filter``'s actions, bit for bit, per robot in one pass: the
+    barriers (``safety.barrier_constraints``), the exact QP (``project_half_planes``), the slide,
+    the command, then the held-decision check (``hold_check``: the command as it is, the other
+    ``factors`` only where it fails). ``d_r2``, ``d_o2``: the squared barrier distances with the
+    lookahead, ``h_r2``, ``h_o2`` without (the held-decision check's centres). Returns the actions
+    (R, 2), changed (R,) and relaxed (R,)."""
+    R, M, O = a_nom.shape[0], others.shape[1], obst.shape[1]
+    K = M + O
+    T, NF = taus.shape[0], factors.shape[0]
+    out = np.empty((R, 2))
+    changed = np.zeros(R, np.bool_)
+    relaxed = np.zeros(R, np.bool_)
+    Ax, Ay, bb = np.empty(K), np.empty(K), np.empty(K)
+    act = np.empty(K, np.bool_)
+    C = 1 + K + K * (K - 1) // 2
+    cand, usable, viol, cost = np.empty((C, 2)), np.empty(C, np.bool_), np.empty(C), np.empty(C)
+    nx, ny = np.empty(O), np.empty(O)
+    dispx, dispy = np.empty(T), np.empty(T)
+    gaps_r, gaps_o = np.empty(T * M), np.empty(T * O)
+    for r in range(R):
+        c, s = heading[r, 0], heading[r, 1]
+        if unicycle:
+            v = a_nom[r, 0] * v_limit
+            w = a_nom[r, 1] * omega_limit
+            unx, uny = v * c - ell * w * s, v * s + ell * w * c
+            offx, offy = ell * c, ell * s
+        else:
+            unx, uny = a_nom[r, 0] * v_limit, a_nom[r, 1] * v_limit
+            offx, offy = 0.0, 0.0
+        for m in range(M):
+            rx, ry = offx - others[r, m, 0], offy - others[r, m, 1]
+            n_r = rx * rx + ry * ry
+            Ax[m], Ay[m] = 2 * rx, 2 * ry
+            bb[m] = -gamma * (n_r - d_r2) + 2 * (rx * vel[r, m, 0] + ry * vel[r, m, 1])
+            act[m] = valid[r, m] and n_r < act2
+        for o in range(O):
+            qx, qy = obst[r, o, 0], obst[r, o, 1]
+            norm = max(math.sqrt(qx * qx + qy * qy), 1e-12)
+            nx[o], ny[o] = -qx / norm, -qy / norm
+            proj = (offx - qx) * nx[o] + (offy - qy) * ny[o]
+            rx, ry = nx[o] * proj, ny[o] * proj
+            n_o = rx * rx + ry * ry
+            Ax[M + o], Ay[M + o] = 2 * rx, 2 * ry
+            bb[M + o] = -gamma * (n_o - d_o2)
+            act[M + o] = obst_valid[r, o] and n_o < act2
+        ux, uy, rel = unx, uny, False
+        if _cbf_violates(Ax, Ay, bb, act, K, unx, uny, tol):
+            ux, uy, rel = _cbf_project(Ax, Ay, bb, act, K, unx, uny, tol, cand, usable, viol, cost)
+            if not rel and gain != 0.0:  # the slide, for corrections by robots only
+                dx, dy = ux - unx, uy - uny
+                at_obstacle = False
+                for k in range(M, K):
+                    if act[k] and (Ax[k] * ux + Ay[k] * uy) - bb[k] <= 1e-7:
+                        at_obstacle = True
+                if (dx != 0.0 or dy != 0.0) and not at_obstacle:
+                    sx, sy = ux + gain * dy, uy + gain * -dx
+                    if not _cbf_violates(Ax, Ay, bb, act, K, sx, sy, tol):
+                        ux, uy = sx, sy
+        ch = ux != unx or uy != uny
+        a0, a1 = a_nom[r, 0], a_nom[r, 1]
+        if ch:
+            if unicycle:
+                a0 = (ux * c + uy * s) / v_limit
+                a1 = ((-ux * s + uy * c) / ell) / omega_limit
+            else:
+                cx, cy = ux / v_limit, uy / v_limit
+                sc = max(1.0, math.sqrt(cx * cx + cy * cy))
+                a0, a1 = cx / sc, cy / sc
+        a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
+        # The held decision: the command as it is, then the slower candidates if it fails.
+        th = atan2(s, c)
+        s0, c0 = sin_cos(th)
+        hx, hy = a0 * v_limit, a1 * v_limit  # holonomic: the velocity as the robot will move
+        if not unicycle:
+            hx, hy = min(max(a0, -1.0), 1.0) * v_limit, min(max(a1, -1.0), 1.0) * v_limit
+            sp = math.sqrt(hx * hx + hy * hy)
+            if sp > v_limit:
+                hx, hy = hx * (v_limit / sp), hy * (v_limit / sp)
+        pick, best_total, found = 0, np.inf, False
+        for f in range(NF):
+            k = factors[f]
+            violation = -np.inf
+            total = 0.0
+            for t in range(T):  # the displacements of this candidate
+                tau = taus[t]
+                if unicycle:
+                    vv = (a0 * v_limit) * k
+                    ww = a1 * omega_limit
+                    ax_, ay_ = 0.0 - offset * c0, 0.0 - offset * s0
+                    dth = ww * tau
+                    th1 = th + dth
+                    s1, c1 = sin_cos(th1)
+                    if abs(dth) < _SMALL_TURN:
+                        fx, fy = c0 - 0.5 * dth * s0, s0 + 0.5 * dth * c0
+                    else:
+                        fx, fy = (s1 - s0) / dth, (c0 - c1) / dth
+                    ax_ = ax_ + vv * tau * fx
+                    ay_ = ay_ + vv * tau * fy
+                    dx_ = ax_ + offset * c1
+                    dy_ = ay_ + offset * s1
+                else:
+                    dx_, dy_ = hx * k * tau, hy * k * tau
+                dispx[t], dispy[t] = dx_, dy_
+                for m in range(M):
+                    rx0, ry0 = -others[r, m, 0], -others[r, m, 1]
+                    vx, vy = vel[r, m, 0], vel[r, m, 1]
+                    if not vx * rx0 + vy * ry0 > 0.0:
+                        vx, vy = 0.0, 0.0
+                    mx, my = rx0 - tau * vx, ry0 - tau * vy
+                    px, py = 2.0 * dx_ + mx, 2.0 * dy_ + my
+                    h = (px * px + py * py) - h_r2
+                    need = min((rx0 * rx0 + ry0 * ry0) - h_r2, 0.0)
+                    g = need - h if valid[r, m] else -np.inf
+                    violation = max(violation, g)
+                    gaps_r[t * M + m] = max(g, 0.0)
+            total = _reduce_sum(gaps_r, T * M)  # numpy's sum over (T, M): one contiguous block
+            if O:
+                for t in range(T):
+                    gx, gy = dispx[t], dispy[t]
+                    for o in range(O):
+                        qx, qy = obst[r, o, 0], obst[r, o, 1]
+                        s_0 = -qx * nx[o] + -qy * ny[o]
+                        s_t = s_0 + (gx * nx[o] + gy * ny[o])
+                        h = s_t * abs(s_t) - h_o2
+                        need = min(s_0 * abs(s_0) - h_o2, 0.0)
+                        g = need - h if obst_valid[r, o] else -np.inf
+                        violation = max(violation, g)
+                        gaps_o[t * O + o] = max(g, 0.0)
+                total = total + _reduce_sum(gaps_o, T * O)
+            if violation <= tol:
+                pick, found = f, True
+                break
+            if f == 0 or total < best_total:  # none met: the smallest summed violation (argmin)
+                pick, best_total = f, total
+        factor = factors[pick]
+        if factor != 1.0:
+            if unicycle:
+                a0 = a0 * factor
+            else:
+                a0, a1 = a0 * factor, a1 * factor
+            ch = True
+        out[r, 0], out[r, 1] = a0, a1
+        changed[r] = ch
+        relaxed[r] = rel or not found
+    return out, changed, relaxed

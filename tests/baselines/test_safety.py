@@ -194,3 +194,44 @@ def test_bad_parameters_are_refused_by_name(bad):
         CBFParams(**bad)
     with pytest.raises(ValueError, match=f"CBF {name} must be"):
         SafetyFilter(PotentialFieldPolicy(make_config("Tracking")), make_config("Tracking"), **bad)
+
+
+@pytest.mark.parametrize("variant, overrides", [
+    ("Tracking", {}), ("holonomic", {}), ("ObstacleTracking", {}), ("UnlabelledSwarm", {}),
+    ("LossyComms", {}), ("Tracking", {"substeps": 20}),  # coarse decisions: relaxed checks too
+])
+def test_the_compiled_filter_gives_the_numpy_numbers(variant, overrides, restore_switch):
+    """``SafetyFilter`` on the compiled kernel and on numpy: the same actions, bit for bit, and the
+    same counts, over episodes that correct, slide, slow and relax."""
+    from baselines.potential_field import swarm_policy
+    from formation_env.core import accel
+
+    if not accel.numba_available():
+        pytest.skip("numba is not installed")
+    options = None
+    if variant == "holonomic":  # material points on a circle driving at their antipodes: all meet
+        cfg = _config(6, "holonomic").replace(substeps=10)
+        ang = np.linspace(0, 2 * np.pi, 6, endpoint=False)
+        start = 1.5 * np.stack([np.cos(ang), np.sin(ang)], -1)
+        options = {"initial_poses": np.concatenate([start, np.zeros((6, 1))], -1)}
+    else:
+        cfg = make_config(variant, **overrides)
+    runs = []
+    for numba in (False, True):
+        accel.use_numba(numba)
+        nominal = (Towards(cfg, -start) if variant == "holonomic" else
+                   swarm_policy(cfg) if "Swarm" in variant else PotentialFieldPolicy(cfg))
+        filt = SafetyFilter(nominal, cfg)
+        world = FormationWorld(cfg, 3, seed=1)
+        world.reset(options=options)
+        acts = []
+        for _ in range(150):
+            acts.append(filt.act_batch(world.observe()))
+            world.step(acts[-1])
+        runs.append((np.array(acts), filt.row_stats()))
+    (a, sa), (b, sb) = runs
+    assert np.array_equal(a, b)
+    assert all(np.array_equal(sa[k], sb[k]) for k in sa)
+    assert sa["changed"].sum() > 0
+    if overrides:
+        assert sa["relaxed"].sum() > 0
