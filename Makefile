@@ -84,7 +84,8 @@ browser:
 # glibc's FMA/AVX builds of its maths deselected. Every number must come out the same.
 PORTABLE_TESTS := tests/core/test_math.py tests/benchmark/test_reference.py \
                   tests/test_reproduce.py::test_the_stored_reproduction_table_is_reproduced_exactly \
-                  tests/core/test_fast_paths.py tests/baselines/test_numba_policy.py
+                  tests/core/test_fast_paths.py tests/baselines/test_numba_policy.py \
+                  tests/baselines/test_safety.py::test_the_compiled_filter_gives_the_numpy_numbers
 NPY_DISPATCHED = $$($(BIN)/python -c "import numpy._core._multiarray_umath as m; \
                    print(' '.join(f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)))")
 test-portable: $(STAMP)

@@ -18,6 +18,8 @@ pass (``_numba_kernels.cbf_filter``), the same numbers as numpy's, bit for bit.
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from formation_env.core import ObservationLayout, accel, atan2, robot_model
@@ -28,13 +30,18 @@ from ._base import BatchPolicy, _as_config
 
 
 def reset_inner(policy, seed) -> None:
-    """``policy.reset(seed=seed)``, or ``policy.reset()`` for a reset without a seed argument."""
+    """``policy.reset(seed=seed)``, or ``policy.reset()`` for a reset without a seed argument (by
+    its signature: a ``TypeError`` raised inside a seeded reset is not taken for a missing argument)."""
     reset = getattr(policy, "reset", None)
     if reset is None:
         return
     try:
+        params = inspect.signature(reset).parameters
+    except (TypeError, ValueError):  # builtins without a signature
+        params = {}
+    if "seed" in params or any(p.kind == p.VAR_KEYWORD for p in params.values()):
         reset(seed=seed)
-    except TypeError:
+    else:
         reset()
 
 

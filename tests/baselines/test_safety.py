@@ -235,3 +235,24 @@ def test_the_compiled_filter_gives_the_numpy_numbers(variant, overrides, restore
     assert sa["changed"].sum() > 0
     if overrides:
         assert sa["relaxed"].sum() > 0
+
+
+def test_reset_passes_the_seed_when_the_policy_takes_one_and_keeps_its_errors():
+    cfg = make_config("Tracking")
+
+    class Seeded(PotentialFieldPolicy):
+        def reset(self, seed=None):
+            self.seen = seed
+            if seed == 13:
+                raise TypeError("a bug inside the policy's reset")
+
+    class Plain(PotentialFieldPolicy):
+        def reset(self):
+            self.seen = "plain"
+
+    for cls, want in ((Seeded, 7), (Plain, "plain")):
+        f = SafetyFilter(cls(cfg), cfg)
+        f.reset(seed=7)
+        assert f.policy.seen == want
+    with pytest.raises(TypeError, match="a bug inside"):  # not retried without the seed
+        SafetyFilter(Seeded(cfg), cfg).reset(seed=13)
