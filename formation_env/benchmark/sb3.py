@@ -419,8 +419,34 @@ class SB3Policy:
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         B, N, D = obs.shape
-        act, _ = self.model.predict(obs.reshape(B * N, D), deterministic=True)
+        if self._gaussian_actor():
+            act = self._mean_actions(obs.reshape(B * N, D))
+        else:
+            act, _ = self.model.predict(obs.reshape(B * N, D), deterministic=True)
         return np.clip(np.asarray(act, dtype=np.float32).reshape(B, N, 2), -1.0, 1.0)
+
+    def _gaussian_actor(self) -> bool:
+        """Whether the model is an actor-critic with a Gaussian head (PPO, A2C): its deterministic
+        action is the head's mean, which :meth:`_mean_actions` computes without ``predict``."""
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        pol = getattr(self.model, "policy", self.model)  # an algorithm, or its policy network alone
+        return (isinstance(pol, ActorCriticPolicy) and isinstance(pol.action_dist, DiagGaussianDistribution)
+                and not pol.squash_output)
+
+    def _mean_actions(self, obs: np.ndarray) -> np.ndarray:
+        """``model.predict(obs, deterministic=True)`` of a Gaussian actor-critic: the same tensors
+        (features, the actor's latent, the head's mean, clipped to the action space) without
+        building the distribution or the checks of ``predict`` (a third of its time here)."""
+        import torch as th
+
+        pol = getattr(self.model, "policy", self.model)
+        with th.no_grad():
+            features = pol.extract_features(th.as_tensor(obs, device=pol.device), pol.pi_features_extractor)
+            mean = pol.action_net(pol.mlp_extractor.forward_actor(features))
+        act = mean.cpu().numpy().reshape((-1, *pol.action_space.shape))
+        return np.clip(act, pol.action_space.low, pol.action_space.high)
 
 
 __all__ = ["SB3Policy", "SB3_ALGORITHMS", "check_model_spaces", "guess_algorithm", "load_sb3_model",

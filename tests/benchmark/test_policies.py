@@ -169,6 +169,29 @@ def test_safe_load_acts_exactly_like_the_full_sb3_load(tmp_path, algo):
     np.testing.assert_array_equal(safe.act_batch(obs), full.act_batch(obs))
 
 
+@pytest.mark.parametrize("spec", ["zoo:Tracking/residual_smooth/seed0", "zoo:OrientedAggregation/ppo_scratch/seed0",
+                                  "PPO", "A2C", "SAC"])
+def test_the_mean_action_path_gives_predicts_actions(spec, tmp_path):
+    """SB3Policy takes a Gaussian actor-critic's deterministic action from its head's mean, without
+    ``predict``: the same actions bit for bit (a deep-sets extractor, a flat network, a safe load);
+    other algorithms go through ``predict``."""
+    pytest.importorskip("stable_baselines3")
+    algo = None if spec.startswith("zoo:") else spec
+    if algo:  # a flat network, safely loaded (the policy network alone)
+        cfg = _cfg()
+        spec = str(_save_model(tmp_path, FormationWorld(cfg).obs_dim, algo=algo))
+    else:
+        cfg = make_config(spec.split(":")[1].split("/")[0])
+    pol = load_policy(spec, cfg)
+    sb3 = pol if isinstance(pol, SB3Policy) else pol.residual
+    obs = np.asarray(_obs(cfg, seed=3), np.float32)
+    B, N, D = obs.shape
+    want, _ = sb3.model.predict(obs.reshape(B * N, D), deterministic=True)
+    want = np.clip(np.asarray(want, np.float32).reshape(B, N, 2), -1.0, 1.0)
+    assert sb3._gaussian_actor() == (algo != "SAC")
+    assert np.array_equal(sb3.act_batch(obs), want)
+
+
 def _craft(path, marker, entry="lr_schedule"):
     """Rewrite ``path``'s ``data`` so that unpickling ``entry`` writes ``marker`` (a harmless payload)."""
     import base64
