@@ -1,6 +1,6 @@
 variant: OrientedAggregation
 algo: ppo
-total_timesteps: 8000000
+total_timesteps: 24000000
 n_envs: 64
 env_overrides:
   substeps: 10
@@ -42,9 +42,9 @@ algo_kwargs:
   n_epochs: 5
   gae_lambda: 0.95
   clip_range: 0.2
-eval_freq: 1000000
+eval_freq: 2000000
 eval_episodes: 10
 best_metric: final_distance_error
 best_tiebreak: null
 best_constraints: {}
-checkpoint_freq: 1000000
+checkpoint_freq: 2000000
