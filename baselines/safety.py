@@ -60,6 +60,8 @@ class SafetyFilter(BatchPolicy):
         self.layout = ObservationLayout.from_config(cfg)
         self.unicycle = robot_model(cfg.dynamics).control == "kanayama"
         self.batch_rows = bool(getattr(policy, "batch_rows", False))
+        self._taus = cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0])  # the held-decision check's times [s]
+        self._factors = np.asarray(_cbf.HOLD_FACTORS, float)
         self._stats = None
         self._last = None  # the previous decision's observed offsets and slot ids, per row
 
@@ -151,14 +153,13 @@ class SafetyFilter(BatchPolicy):
             f8(a_nom, float), f8(heading, float), f8(others, float), f8(valid), f8(vel, float),
             f8(obst[..., :2], float), f8(obst[..., 2] > 0.5), self.unicycle, float(cfg.v_limit),
             float(cfg.omega_limit), float(cfg.offset), ell, p.gamma, d_r ** 2, d_o ** 2, p.activation ** 2, p.slide,
-            _cbf.TOL, cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0]), np.asarray(_cbf.HOLD_FACTORS, float),
-            h_r ** 2, h_o ** 2)
+            _cbf.TOL, self._taus, self._factors, h_r ** 2, h_o ** 2)
 
     def _hold(self, a, heading, others, valid, vel, obst):
         """The factor (R,) on each robot's speed that keeps its barriers over the whole decision
         (:func:`formation_env.core.safety.hold_check`), and whether none did. The command as it
         is is checked for every robot; the slower candidates only for the robots it fails."""
-        k = np.asarray(_cbf.HOLD_FACTORS)
+        k = self._factors
         factor, relaxed = np.ones(len(a)), np.zeros(len(a), bool)
         _, fails = self._hold_pick(a, heading, others, valid, vel, obst, k[:1])
         rows = np.flatnonzero(fails)
@@ -171,8 +172,7 @@ class SafetyFilter(BatchPolicy):
 
     def _hold_pick(self, a, heading, others, valid, vel, obst, k):
         """:func:`~formation_env.core.safety.hold_check` of the speed factors ``k`` for these robots."""
-        cfg = self.config
-        taus = cfg.decision_dt * np.array([0.25, 0.5, 0.75, 1.0])
+        cfg, taus = self.config, self._taus
         if self.unicycle:
             theta = atan2(heading[:, 1], heading[:, 0])  # the host-independent twin
             pose = np.zeros((len(a), len(k), len(taus), 3))

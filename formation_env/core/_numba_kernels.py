@@ -678,13 +678,12 @@ def _block(c, G, start, members, out):
 
 
 @njit(cache=_CACHE)
-def _closest_over_cells(x, N, x0, y0, span, h, cell, start, members, near):
-    """The smallest ‖x_i − x_j‖ over the pairs in adjacent cells of a grid of cells ``h`` wide:
-    exact when under ``h`` (a closer pair is in adjacent cells), else coarser grids (cells
-    twice as wide) until it is, all pairs at one cell."""
-    best = np.inf
+def _closest_over_cells(x, N, x0, y0, span, h, G0, cell, start, members, near):
+    """The smallest ‖x_i − x_j‖ over the pairs in adjacent cells of a grid of cells ``h`` wide
+    (at most G0 × G0 of them): exact when under ``h`` (a closer pair is in adjacent cells),
+    else coarser grids (cells twice as wide) until it is, all pairs at one cell."""
     while True:
-        G = max(1, min(int(span / h), int(math.sqrt(start.shape[0] - 1)))) if span > 0 else 1
+        G = max(1, min(int(span / h), G0)) if span > 0 else 1
         h = max(h, span / G) if span > 0 else 1.0
         _grid(x, N, h, G, x0, y0, cell, start, members)
         best = np.inf
@@ -747,7 +746,7 @@ def pair_summary(p, two_r, count):
                         codes[n] = i * N + j
                         n += 1
         if not (best < h * (1.0 - 1e-9) or G <= 2):  # a pair farther apart than a cell may be nearer
-            best = _closest_over_cells(x, N, x0, y0, span, 2.0 * h, cell, start, members, near)
+            best = _closest_over_cells(x, N, x0, y0, span, 2.0 * h, G0, cell, start, members, near)
         closest[t] = best
         if count:
             now = np.sort(codes[:n])
@@ -1241,6 +1240,7 @@ def cbf_filter(a_nom, heading, others, valid, vel, obst, obst_valid, unicycle, v
     cand, usable, viol, cost = np.empty((C, 2)), np.empty(C, np.bool_), np.empty(C), np.empty(C)
     nx, ny = np.empty(O), np.empty(O)
     dispx, dispy = np.empty(T), np.empty(T)
+    fx, fy, oc1, os1 = np.empty(T), np.empty(T), np.empty(T), np.empty(T)  # a unicycle's arc, per time
     gaps_r, gaps_o = np.empty(T * M), np.empty(T * O)
     for r in range(R):
         c, s = heading[r, 0], heading[r, 1]
@@ -1293,11 +1293,23 @@ def cbf_filter(a_nom, heading, others, valid, vel, obst, obst_valid, unicycle, v
                 a0, a1 = cx / sc, cy / sc
         a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
         # The held decision: the command as it is, then the slower candidates if it fails.
-        th = atan2(s, c)
-        s0, c0 = sin_cos(th)
-        hx, hy = a0 * v_limit, a1 * v_limit  # holonomic: the velocity as the robot will move
-        if not unicycle:
-            hx, hy = min(max(a0, -1.0), 1.0) * v_limit, min(max(a1, -1.0), 1.0) * v_limit
+        # ``dynamics.unicycle_step`` from the origin: the turn (the same for every speed factor)
+        # once per time; the holonomic velocity as the robot will move (a0, a1 already clipped).
+        if unicycle:
+            th = atan2(s, c)
+            s0, c0 = sin_cos(th)
+            ax0, ay0 = 0.0 - offset * c0, 0.0 - offset * s0
+            ww = a1 * omega_limit
+            for t in range(T):
+                dth = ww * taus[t]
+                s1, c1 = sin_cos(th + dth)
+                if abs(dth) < _SMALL_TURN:
+                    fx[t], fy[t] = c0 - 0.5 * dth * s0, s0 + 0.5 * dth * c0
+                else:
+                    fx[t], fy[t] = (s1 - s0) / dth, (c0 - c1) / dth
+                oc1[t], os1[t] = offset * c1, offset * s1
+        else:
+            hx, hy = a0 * v_limit, a1 * v_limit
             sp = math.sqrt(hx * hx + hy * hy)
             if sp > v_limit:
                 hx, hy = hx * (v_limit / sp), hy * (v_limit / sp)
@@ -1305,24 +1317,12 @@ def cbf_filter(a_nom, heading, others, valid, vel, obst, obst_valid, unicycle, v
         for f in range(NF):
             k = factors[f]
             violation = -np.inf
-            total = 0.0
             for t in range(T):  # the displacements of this candidate
                 tau = taus[t]
                 if unicycle:
                     vv = (a0 * v_limit) * k
-                    ww = a1 * omega_limit
-                    ax_, ay_ = 0.0 - offset * c0, 0.0 - offset * s0
-                    dth = ww * tau
-                    th1 = th + dth
-                    s1, c1 = sin_cos(th1)
-                    if abs(dth) < _SMALL_TURN:
-                        fx, fy = c0 - 0.5 * dth * s0, s0 + 0.5 * dth * c0
-                    else:
-                        fx, fy = (s1 - s0) / dth, (c0 - c1) / dth
-                    ax_ = ax_ + vv * tau * fx
-                    ay_ = ay_ + vv * tau * fy
-                    dx_ = ax_ + offset * c1
-                    dy_ = ay_ + offset * s1
+                    dx_ = (ax0 + vv * tau * fx[t]) + oc1[t]
+                    dy_ = (ay0 + vv * tau * fy[t]) + os1[t]
                 else:
                     dx_, dy_ = hx * k * tau, hy * k * tau
                 dispx[t], dispy[t] = dx_, dy_
