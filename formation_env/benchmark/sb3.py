@@ -399,6 +399,19 @@ def check_model_spaces(model, config: FormationConfig, name: str = "model") -> N
     _check_shapes(obs_shape, act_shape, config, name)
 
 
+def _gaussian_actor(model):
+    """The policy network of ``model`` (an algorithm, or its policy network alone) when it is an
+    actor-critic with a Gaussian head (PPO, A2C), whose deterministic action is the head's mean
+    (:meth:`SB3Policy._mean_actions`); else None (``predict`` acts)."""
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    pol = getattr(model, "policy", model)
+    gaussian = (isinstance(pol, ActorCriticPolicy) and isinstance(pol.action_dist, DiagGaussianDistribution)
+                and not pol.squash_output)
+    return pol if gaussian else None
+
+
 class SB3Policy:
     """A stable-baselines3 model (or its policy network) used as a shared per-robot policy.
 
@@ -412,6 +425,7 @@ class SB3Policy:
         self.model = model
         self.config = config
         self.name = name
+        self._actor = _gaussian_actor(model)
 
     def reset(self, seed: int | None = None) -> None:
         """Stateless (deterministic predict)."""
@@ -426,14 +440,8 @@ class SB3Policy:
         return np.clip(np.asarray(act, dtype=np.float32).reshape(B, N, 2), -1.0, 1.0)
 
     def _gaussian_actor(self) -> bool:
-        """Whether the model is an actor-critic with a Gaussian head (PPO, A2C): its deterministic
-        action is the head's mean, which :meth:`_mean_actions` computes without ``predict``."""
-        from stable_baselines3.common.distributions import DiagGaussianDistribution
-        from stable_baselines3.common.policies import ActorCriticPolicy
-
-        pol = getattr(self.model, "policy", self.model)  # an algorithm, or its policy network alone
-        return (isinstance(pol, ActorCriticPolicy) and isinstance(pol.action_dist, DiagGaussianDistribution)
-                and not pol.squash_output)
+        """Whether :meth:`act_batch` takes the head's mean (:func:`_gaussian_actor`) instead of ``predict``."""
+        return self._actor is not None
 
     def _mean_actions(self, obs: np.ndarray) -> np.ndarray:
         """``model.predict(obs, deterministic=True)`` of a Gaussian actor-critic: the same tensors
@@ -441,7 +449,7 @@ class SB3Policy:
         building the distribution or the checks of ``predict`` (a third of its time here)."""
         import torch as th
 
-        pol = getattr(self.model, "policy", self.model)
+        pol = self._actor
         with th.no_grad():
             features = pol.extract_features(th.as_tensor(obs, device=pol.device), pol.pi_features_extractor)
             mean = pol.action_net(pol.mlp_extractor.forward_actor(features))

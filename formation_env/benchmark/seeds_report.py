@@ -311,8 +311,7 @@ def seeds_report(scores: Mapping[str, object], metric: str = "success", *, basel
         return np.array([aggregate_fn(x)])
 
     def profile(x, t):  # x in the metric's own units
-        flat = np.asarray(x, float).reshape(-1, 1)
-        return ((flat > t) if hib else (flat < t)).mean(0)
+        return _profile_batch(np.asarray(x, float)[None], t, hib)[0]
 
     if _RLIABLE_LOOP:  # rliable's own bootstrap loop (the tests compare it with the vectorised one)
         def estimates(scores, func, batch, task_bootstrap):
@@ -385,7 +384,7 @@ def interval_estimates(scores: Mapping, func, batch, reps: int, confidence: floa
                 task[r] = np.random.choice(arrays[0].shape[1], (1, arrays[0].shape[1]), replace=True)
             else:
                 task[r] = grid
-        stacked = [a[p, task if isinstance(x, np.ndarray) else grid[None]] for a, p in zip(arrays, picks)]
+        stacked = [a[p, task] for a, p in zip(arrays, picks)]
         values = np.asarray(batch(*stacked), float).reshape(reps, -1)
         lower, upper = np.zeros(values.shape[1]), np.zeros(values.shape[1])
         for i in range(values.shape[1]):
@@ -431,9 +430,7 @@ def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     ``x`` (n_x, E), ``y`` (n_y, E); the Mann-Whitney U of x over y counts the pairs
     with x > y plus half the ties, which is what scipy's midranks give.
     """
-    gt = (x[:, None, :] > y[None, :, :]).mean((0, 1))
-    eq = (x[:, None, :] == y[None, :, :]).mean((0, 1))
-    return np.array([float(np.mean(gt + 0.5 * eq))])
+    return np.array([float(_poi_batch(x[None], y[None])[0])])
 
 
 # ------------------------------------------------------------- benchmark files
