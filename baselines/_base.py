@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 
@@ -22,6 +24,12 @@ class BatchPolicy:
 
     def reset(self, seed: int | None = None) -> None:
         """Forget internal state before a new episode."""
+
+    def relabel(self, order: np.ndarray) -> None:
+        """The slots of an unlabelled formation were re-assigned (``reassign_every``): in row b
+        slot i now holds the robot that held slot ``order[b, i]`` (``order`` (B, N) int, the
+        identity in rows that kept their slots). Move any per-robot state along; the default
+        keeps none."""
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -57,3 +65,27 @@ def _as_config(config):
     raise ValueError(
         f"Expected a FormationConfig or a formation env, got {type(config).__name__}."
     )
+
+
+def reset_policy(policy, seed: int | None) -> None:
+    """``policy.reset(seed=seed)``, or ``policy.reset()`` for a reset without a seed argument (by
+    its signature: a ``TypeError`` raised inside a seeded reset is not taken for a missing
+    argument); nothing for a policy without ``reset``."""
+    reset = getattr(policy, "reset", None)
+    if reset is None:
+        return
+    try:
+        params = inspect.signature(reset).parameters
+    except (TypeError, ValueError):  # builtins without a signature
+        params = {}
+    if "seed" in params or any(p.kind == p.VAR_KEYWORD for p in params.values()):
+        reset(seed=seed)
+    else:
+        reset()
+
+
+def relabel_policy(policy, order: np.ndarray) -> None:
+    """``policy.relabel(order)`` (:meth:`BatchPolicy.relabel`) for a policy that has it."""
+    relabel = getattr(policy, "relabel", None)
+    if relabel is not None:
+        relabel(order)

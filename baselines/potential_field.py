@@ -289,6 +289,14 @@ class PotentialFieldPolicy(BatchPolicy):
     def reset(self, seed: int | None = None) -> None:
         self.carts = None
 
+    def relabel(self, order: np.ndarray) -> None:
+        """Each robot keeps its reference cart (and its last v_r) when it takes another slot."""
+        rows = np.arange(order.shape[0])[:, None]
+        if self.carts is not None and self.carts.shape[:2] == order.shape:
+            self.carts = self.carts[rows, order]
+        if self.last_v_r is not None and np.shape(self.last_v_r)[:2] == order.shape:
+            self.last_v_r = np.asarray(self.last_v_r)[rows, order]
+
     # ------------------------------------------------------------ the task, observed
     def task(self, obs: dict) -> dict[str, np.ndarray]:
         """What this step's task is, per env, from the unpacked observation ``obs`` (see module docs).

@@ -18,31 +18,13 @@ pass (``_numba_kernels.cbf_filter``), the same numbers as numpy's, bit for bit.
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 
 from formation_env.core import ObservationLayout, accel, atan2, robot_model
 from formation_env.core import dynamics as _dynamics
 from formation_env.core import safety as _cbf
 
-from ._base import BatchPolicy, _as_config
-
-
-def reset_inner(policy, seed) -> None:
-    """``policy.reset(seed=seed)``, or ``policy.reset()`` for a reset without a seed argument (by
-    its signature: a ``TypeError`` raised inside a seeded reset is not taken for a missing argument)."""
-    reset = getattr(policy, "reset", None)
-    if reset is None:
-        return
-    try:
-        params = inspect.signature(reset).parameters
-    except (TypeError, ValueError):  # builtins without a signature
-        params = {}
-    if "seed" in params or any(p.kind == p.VAR_KEYWORD for p in params.values()):
-        reset(seed=seed)
-    else:
-        reset()
+from ._base import BatchPolicy, _as_config, relabel_policy, reset_policy
 
 
 class SafetyFilter(BatchPolicy):
@@ -66,9 +48,20 @@ class SafetyFilter(BatchPolicy):
         self._last = None  # the previous decision's observed offsets and slot ids, per row
 
     def reset(self, seed: int | None = None) -> None:
-        reset_inner(self.policy, seed)
+        reset_policy(self.policy, seed)
         self._stats = None
         self._last = None
+
+    def relabel(self, order: np.ndarray) -> None:
+        """The inner policy's state moves along; a re-assigned row's velocity estimates from the
+        change of the observed offsets start again (its slots hold other robots now)."""
+        relabel_policy(self.policy, order)
+        if self._last is not None:
+            moved = np.repeat((order != np.arange(order.shape[1])).any(-1), order.shape[1])
+            if moved.any():
+                valid = self._last[1].copy()
+                valid[moved] = False
+                self._last = (self._last[0], valid) + self._last[2:]
 
     def row_stats(self) -> dict:
         """Per env since the last reset: ``decisions`` (robot-decisions), ``changed``, ``correction`` (Σ ‖Δa‖), ``relaxed``."""

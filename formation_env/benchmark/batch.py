@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core import FormationConfig, FormationWorld, metrics
 from .outcome import ARRIVAL_TOL, CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
-from .policies import reset_policy
+from .policies import relabel_policy, reset_policy
 
 MEMORY_BUDGET = 512 * 2**20  # [bytes] per chunk of rows
 
@@ -85,6 +85,16 @@ def _actor(policy, policy_seeds):
                                for b, p in enumerate(copies)])
 
     return act, copies
+
+
+def _relabel(actors, order: np.ndarray) -> None:
+    """Tell the acting policies of a re-assignment (``world.relabelled``): one policy for the
+    batch takes ``order``, one copy per row its row's."""
+    if len(actors) == 1:
+        relabel_policy(actors[0], order)
+        return
+    for b, p in enumerate(actors):
+        relabel_policy(p, order[b:b + 1])
 
 
 def _safety_metrics(actors, B: int) -> list[dict]:
@@ -144,9 +154,13 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     reward = np.empty((T, B))
     contact = np.empty((T + 1, B, N, n_obst), bool)
     clearance = np.empty((T + 1, B))
+    # Which robot held each slot at each state (an unlabelled formation's re-assignment).
+    robots = np.empty((T + 1, B, N), np.int64) if config.reassign_every is not None else None
 
     def record(k):  # (the goals follow from the step counts, all rows' the same: after the loop)
         pose[k] = world.pose
+        if robots is not None:
+            robots[k] = world.robots
         if n_obst:
             d = world.sense()["obstacle_dist"]
             contact[k] = d < config.robot_radius
@@ -182,6 +196,8 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             if finished:
                 action = np.where(alive[:, None, None], action, 0.0)
             res = world.step(action)
+            if world.relabelled is not None:
+                _relabel(actors, world.relabelled)
             command[t] = world.command
             reward[t] = res.rewards.sum(-1)
             t += 1
@@ -199,7 +215,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     # Every row's step count is k·substeps at record k (rows that ended step on).
     goal[:t + 1] = world._goal_at(np.arange(t + 1) * config.substeps)[:, None]
     out = _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
-                 clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol)
+                 clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol, robots)
     ended(alive)
     for e, extra in zip(out, safety):
         e.metrics.update(extra or {})
@@ -243,10 +259,20 @@ def _pair_stats(config, p, sparse: bool):
     return dist, over, d.min(axis=(-1, -2))
 
 
+def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
+    """``x`` (S, N, ...) held in slot order as held by robot: row k's ``robots[k, i]`` gets ``x[k, i]``."""
+    out = np.empty_like(x)
+    np.put_along_axis(out, robots.reshape(robots.shape + (1,) * (x.ndim - 2)), x, axis=1)
+    return out
+
+
 def _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact, clearance,
-           ends, left, invalid, n_obst, shape_tol, orientation_tol) -> list[EpisodeResult]:
+           ends, left, invalid, n_obst, shape_tol, orientation_tol, robots=None) -> list[EpisodeResult]:
     """Each row's :class:`EpisodeResult`: the per-state errors over every row's states at once,
-    then each row's own over its states 0 … ends[b]."""
+    then each row's own over its states 0 … ends[b]. With ``robots`` (S, B, N: which robot held
+    each slot) the errors are of the slots, and what follows one robot through time (contact
+    onsets, path length) is counted per robot: a pair that swapped slots while touching has one
+    onset, not a new one."""
     T, B, N = command.shape[0], len(seeds), config.n_agents
     S = int(ends.max()) + 1  # states any row has
     p_all = pose[:S, ..., :2].reshape(S * B, N, 2)
@@ -277,11 +303,16 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
         orient_err, track_err = row.get("orient", nan), row.get("track", nan)
         p = np.ascontiguousarray(pose[:t + 1, b, :, :2])
         cmd = np.ascontiguousarray(command[:t, b])
-        if sparse:
+        touch = contact[:t + 1, b]
+        moved = robots is not None and bool((robots[:t + 1, b] != np.arange(N)).any())
+        if moved:  # the robots' own tracks
+            p = np.ascontiguousarray(_by_robot(p, robots[:t + 1, b]))
+            touch = _by_robot(touch, robots[:t + 1, b])
+        if sparse or moved:
             agent_coll, row_closest = metrics.contact_onsets_and_closest(p, config.robot_radius)
         else:
             agent_coll, row_closest = metrics.count_onsets(overlap[:t + 1, b]), closest[:t + 1, b]
-        obst_coll = metrics.count_onsets(contact[:t + 1, b])
+        obst_coll = metrics.count_onsets(touch)
         in_formation = fit_err[-1] <= shape_tol
         if config.theta_ref is not None:
             in_formation = in_formation and orient_err[-1] <= orientation_tol
@@ -327,6 +358,8 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             "appear_step": world.appear_step[b].copy(),
             "fail_step": world.fail_step[b].copy(),
         }
+        if robots is not None:  # (T+1, N) int64: which robot held each slot
+            trajectory["robots"] = robots[:t + 1, b].copy()
         out.append(EpisodeResult(policy_name, config.name, int(indices[b]), int(seeds[b]), m, curves, stride,
                                  trajectory))
     return out

@@ -35,7 +35,6 @@ callable, like any Python import; use it only for code you trust.
 from __future__ import annotations
 
 import importlib
-import inspect
 import os
 import re
 from collections.abc import Callable
@@ -98,18 +97,18 @@ def policy_label(spec) -> str:
 
 
 def reset_policy(policy, seed: int | None) -> None:
-    """``policy.reset(seed=seed)`` if it takes a seed, else ``policy.reset()``."""
-    reset = getattr(policy, "reset", None)
-    if reset is None:
-        return
-    try:
-        params = inspect.signature(reset).parameters
-    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
-        params = {}
-    if "seed" in params or any(p.kind == p.VAR_KEYWORD for p in params.values()):
-        reset(seed=seed)
-    else:
-        reset()
+    """``policy.reset(seed=seed)`` if it takes a seed, else ``policy.reset()``
+    (:func:`baselines._base.reset_policy`)."""
+    from baselines._base import reset_policy as reset
+
+    reset(policy, seed)
+
+
+def relabel_policy(policy, order) -> None:
+    """``policy.relabel(order)`` for a policy that has it (:func:`baselines._base.relabel_policy`)."""
+    from baselines._base import relabel_policy as relabel
+
+    relabel(policy, order)
 
 
 def load_policy(spec, config: FormationConfig, seed: int | None = None, trust_pickle: bool = False):
@@ -232,6 +231,10 @@ class ResidualPolicy:
     def reset(self, seed: int | None = None) -> None:
         reset_policy(self.base, seed)
         reset_policy(self.residual, seed)
+
+    def relabel(self, order) -> None:
+        relabel_policy(self.base, order)
+        relabel_policy(self.residual, order)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         a = self.base.act_batch(obs) + self.scale * self.residual.act_batch(obs)

@@ -109,6 +109,7 @@ class FormationConfig:
     | spawn_heading_range | initial headings uniform in (lo, hi) | rad, (−π, π) |
     | anchored | agents held still (their actions are ignored) | indices |
     | unlabelled | the robots are alike and take the formation's slots by an optimal assignment at reset: robot i is the one whose drawn start the assignment gives slot i (``scipy.optimize.linear_sum_assignment`` on the squared distances from the starts to the shape placed on their centroid, turned by θ_ref when set); the observations, rewards and metrics then hold as for a labelled formation | False |
+    | reassign_every | with ``unlabelled``: every T seconds (at the first decision at or after each multiple of T) the slots are assigned again, on the shape fitted to the fleet as it stands (best rotation, and reflection without θ_ref, turned by θ_ref when set); the robots then swap slots, so agent i is always whoever holds slot i (``FormationWorld.robots`` and the ``robot`` info name which robot that is); None: only at reset | s, None |
     | terminate_on_collision | end the episode on any collision | False |
     | sensor_noise | std of Gaussian noise on observed positions | m, 0 |
     | actuator_noise | std of multiplicative noise on (v, ω) | 1, 0 |
@@ -146,6 +147,7 @@ class FormationConfig:
     spawn_heading_range: tuple[float, float] = (-math.pi, math.pi)
     anchored: tuple[int, ...] = ()
     unlabelled: bool = False
+    reassign_every: float | None = None
     terminate_on_collision: bool = False
     sensor_noise: float = 0.0
     actuator_noise: float = 0.0
@@ -185,6 +187,12 @@ class FormationConfig:
         if self.unlabelled and self.anchored:
             raise ValueError(f"{own}.unlabelled cannot hold robots still (anchored={self.anchored!r}): "
                              "an assignment may give an anchored robot's slot to another; drop one of the two.")
+        if self.reassign_every is not None:
+            if not self.unlabelled:
+                raise ValueError(f"{own}.reassign_every={self.reassign_every!r} re-assigns the slots of an "
+                                 "unlabelled formation; set unlabelled=True or reassign_every=None.")
+            put("reassign_every", check_number(own, "reassign_every", self.reassign_every, positive=True,
+                                               upper=1e9))
         if not isinstance(self.observe_velocities, bool):
             raise ValueError(f"{own}.observe_velocities must be True or False, got {self.observe_velocities!r}.")
         if self.observe_velocities and self.dynamics != "unicycle":

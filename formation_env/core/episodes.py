@@ -185,15 +185,8 @@ def sample_near_formation(rng, config, noise: float) -> np.ndarray:
     return np.concatenate([pts, th[:, None]], -1)
 
 
-def assign_slots(poses: np.ndarray, config) -> np.ndarray:
-    """The start poses (N, 3) reordered for an unlabelled formation: row i is the pose that the
-    optimal assignment of the poses to the formation's slots gives slot i.
-
-    The slots are the shape's coordinates about their mean, turned by θ_ref when set, placed on
-    the poses' centroid; the cost is the squared distance (``linear_sum_assignment``, exact).
-    """
-    from scipy.optimize import linear_sum_assignment
-
+def _slot_shape(config) -> np.ndarray:
+    """(N, 2) the formation's coordinates about their mean, turned by θ_ref when set [m]."""
     from ._math import sin_cos
 
     c = np.asarray(config.formation.coords, float)
@@ -201,13 +194,64 @@ def assign_slots(poses: np.ndarray, config) -> np.ndarray:
     if config.theta_ref is not None:
         s, co = sin_cos(np.float64(config.theta_ref))
         c = np.stack([co * c[:, 0] - s * c[:, 1], s * c[:, 0] + co * c[:, 1]], -1)
-    p = poses[:, :2]
-    target = p.mean(0) + c
-    cost = ((p[:, None, :] - target[None, :, :]) ** 2).sum(-1)  # start k → slot s
+    return c
+
+
+def _optimal_order(p: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(N,) ``order[s]`` = the index of the point of ``p`` (N, 2) that the optimal assignment
+    to the slots ``target`` (N, 2) gives slot s (squared distances, ``linear_sum_assignment``)."""
+    from scipy.optimize import linear_sum_assignment
+
+    cost = ((p[:, None, :] - target[None, :, :]) ** 2).sum(-1)  # point k → slot s
     starts, slots = linear_sum_assignment(cost)
-    out = np.empty_like(poses)
-    out[slots] = poses[starts]
-    return out
+    order = np.empty(len(p), np.intp)
+    order[slots] = starts
+    return order
+
+
+def assign_slots(poses: np.ndarray, config) -> np.ndarray:
+    """The start poses (N, 3) reordered for an unlabelled formation: row i is the pose that the
+    optimal assignment of the poses to the formation's slots gives slot i.
+
+    The slots are the shape's coordinates about their mean, turned by θ_ref when set, placed on
+    the poses' centroid; the cost is the squared distance (``linear_sum_assignment``, exact).
+    """
+    p = poses[:, :2]
+    return poses[_optimal_order(p, p.mean(0) + _slot_shape(config))]
+
+
+def reassigned_order(positions: np.ndarray, config, rounds: int = 20) -> np.ndarray:
+    """(N,) ``order[i]`` = which of the robots at ``positions`` (N, 2), held in slot order, takes
+    slot i in the re-assignment (``reassign_every``); the identity when the fleet keeps its slots.
+
+    The slots are the shape fitted to the fleet: placed on its centroid, turned by θ_ref when set,
+    else by the best rotation under the assignment (or, when its mirror image fits better, the
+    mirrored shape: the same distances δ_ij). Then the optimal assignment to those slots (squared
+    distances, exact), and without θ_ref fit and assignment again in turn (each round lowers the
+    fit's residual) until the assignment stays, at most ``rounds`` times.
+    """
+    from ._math import sin_cos
+    from .metrics import _procrustes
+
+    p = np.asarray(positions, float)
+    c = _slot_shape(config)
+    centre = p.mean(0)
+    if config.theta_ref is not None:
+        return _optimal_order(p, centre + c)
+    shapes = (c, c * np.array([1.0, -1.0]))
+    order = np.arange(len(p))
+    for _ in range(rounds):
+        q = p[order][None]
+        fits = [_procrustes(q, shape[None]) for shape in shapes]
+        k = 1 if fits[1][1][0] < fits[0][1][0] else 0
+        s, co = sin_cos(np.float64(fits[k][0][0]))
+        shape = shapes[k]
+        turned = np.stack([co * shape[:, 0] - s * shape[:, 1], s * shape[:, 0] + co * shape[:, 1]], -1)
+        new = _optimal_order(p, centre + turned)
+        if np.array_equal(new, order):
+            break
+        order = new
+    return order
 
 
 def place_random_obstacles(rng, config, goal: GoalTable, parts, mask, appear, first: int) -> None:

@@ -46,6 +46,7 @@ from .episodes import (
     obstacle_rows,
     parse_options,
     place_random_obstacles,
+    reassigned_order,
     row_generator,
     sample_failure,
     sample_near_formation,
@@ -127,6 +128,12 @@ class FormationWorld:
         self.steps = np.zeros(B, np.int64)
         self.cycles = np.zeros(B, np.int64)
         self.fail_step = np.full((B, N), NEVER, np.int64)
+        # Which robot holds each slot (its slot at reset); only an unlabelled formation's
+        # re-assignment (config.reassign_every) changes it.
+        self.robots = np.tile(np.arange(N, dtype=np.int64), (B, 1))
+        self.relabelled = None  # (B, N) the last step's re-assignment order, or None
+        self._reassign_period = 0 if config.reassign_every is None else max(
+            1, int(round(config.reassign_every / config.dt)))  # [integration steps]
         self._static_cap = len(config.obstacles)
         self.parts, self.part_mask, self.appear_step = obstacle_rows(
             [config.obstacles] * B, self._static_cap, max_parts(config.obstacles),
@@ -275,6 +282,7 @@ class FormationWorld:
         self._n_obstacles = self._static_cap + cfg.random_obstacles
         self.pose[ids] = poses
         self.fail_step[ids] = fail
+        self.robots[ids] = np.arange(N)
         self.command[ids] = 0.0
         self.steps[ids] = 0
         self.cycles[ids] = 0
@@ -336,20 +344,49 @@ class FormationWorld:
         return StepResult(*self._step(self._check_action(action)), plan.names)
 
     def _step(self, a: np.ndarray):
-        """``plan.step``; with a registered reward term (user code, which may raise after the
-        dynamics ran), the state and the generator are restored when the step raises."""
+        """``plan.step``, then the slots' re-assignment where one is due; with a registered reward
+        term (user code, which may raise after the dynamics ran), the state and the generator are
+        restored when the step raises."""
         plan = self.plan
         if not plan.numpy_terms:  # only the built-in terms: nothing here can raise after the dynamics
-            return plan.step(self, a)
-        saved = (self.pose.copy(), self.command.copy(), self.steps.copy(), self.cycles.copy(),
-                 self.rng.bit_generator.state)
-        try:
-            return plan.step(self, a)
-        except BaseException:
-            self.pose[...], self.command[...], self.steps[...], self.cycles[...] = saved[:4]
-            self.rng.bit_generator.state = saved[4]
+            out = plan.step(self, a)
+        else:
+            saved = (self.pose.copy(), self.command.copy(), self.steps.copy(), self.cycles.copy(),
+                     self.rng.bit_generator.state)
+            try:
+                out = plan.step(self, a)
+            except BaseException:
+                self.pose[...], self.command[...], self.steps[...], self.cycles[...] = saved[:4]
+                self.rng.bit_generator.state = saved[4]
+                self._cache = self._ready_obs = None
+                raise
+        if self._reassign_period:
+            self._reassign()
+        return out
+
+    def _reassign(self) -> None:
+        """Re-assign the slots of the rows whose clock passed a multiple of ``reassign_every``
+        in this step (:func:`~.episodes.reassigned_order`): each robot's pose, last command and
+        failure step move to its new slot, in place. The step's rewards and contacts stay those
+        of the slots the robots acted in; the observation after it is taken in the new ones.
+        ``relabelled`` holds each row's order (identity where nothing changed), None if no row
+        changed."""
+        P, s = self._reassign_period, self.steps
+        due = np.flatnonzero(s // P > (s - self.config.substeps) // P)
+        self.relabelled = None
+        changed = None
+        for b in due:
+            order = reassigned_order(self.pose[b, :, :2], self.config)
+            if np.array_equal(order, np.arange(self.n_agents)):
+                continue
+            if changed is None:
+                changed = np.tile(np.arange(self.n_agents), (self.batch_size, 1))
+            changed[b] = order
+            for state in (self.pose, self.command, self.fail_step, self.robots):
+                state[b] = state[b][order]
+        if changed is not None:
+            self.relabelled = changed
             self._cache = self._ready_obs = None
-            raise
 
     def step_arrays(self, a: np.ndarray):
         """:meth:`step` for an adapter that builds the action array itself: ``a`` must be a

@@ -76,7 +76,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
     ``agents``.
 
     ## Infos
-    ``reset`` gives an empty dict per agent; ``step`` gives, per agent:
+    ``reset`` gives an empty dict per agent (with ``reassign_every``: ``robot``); ``step`` gives, per agent:
 
     | key | meaning | type, unit |
     |---|---|---|
@@ -85,6 +85,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
     | obstacle_contacts | obstacles this robot touches now (distance < robot_radius) | int, count |
     | failed | this robot has failed (stopped) | bool |
     | left_arena | a robot of the team has left the arena | bool |
+    | robot | with ``reassign_every`` only: which robot (its slot at reset) holds this agent's slot now | int |
 
     Contacts are states ("touching now"), not collisions: the benchmark's
     ``agent_collisions`` / ``obstacle_collisions`` count contact onsets
@@ -132,6 +133,10 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self.state_space = spaces.Box(-np.inf, np.inf, (self.world.state_dim,), dtype=np.float32)
         self._last_obs: np.ndarray | None = None
 
+    @property
+    def _relabels(self) -> bool:
+        return self.world.config.reassign_every is not None
+
     def _fast_paths(self) -> None:
         """The step's generated helpers (rebuilt after unpickling, not pickled)."""
         # The agents' actions in order, as a tuple (np.array's ndmin=3 makes it (1, N, 2)).
@@ -174,7 +179,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self._reset_renderer()
         return (
             {a: obs[i] for i, a in enumerate(self.agents)},
-            {a: {} for a in self.agents},
+            {a: {"robot": i} if self._relabels else {} for i, a in enumerate(self.agents)},
         )
 
     def step(self, actions: dict):
@@ -204,6 +209,9 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         (left,), (term,), (trunc,) = flags.tolist()
         out = self._post(obs, table.tolist(), contacts.tolist(), world.fail_step.tolist(),
                          world.steps.tolist()[0], left, term, trunc)
+        if self._relabels:  # which robot holds each slot from now on
+            for info, robot in zip(out[4].values(), world.robots[0].tolist()):
+                info["robot"] = robot
         if term or trunc:
             self.agents = []
         return out
