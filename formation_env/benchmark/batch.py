@@ -259,6 +259,44 @@ def _pair_stats(config, p, sparse: bool):
     return dist, over, d.min(axis=(-1, -2))
 
 
+#: States per block of the per-state errors, times the robots: each block's temporaries take a few MB,
+#: so they stay in the cache and in memory the allocator reuses (a block as large as a whole chunk
+#: is mapped afresh, page by page, for every temporary).
+BLOCK_POINTS = 2**17
+
+
+def _per_state(config, poses: np.ndarray, goals: np.ndarray):
+    """The errors of every state of ``poses`` (M, N, 3) (the leader's goal ``goals`` (M, 2)):
+    ({"dist", "shape", "fit"[, "orient"][, "track"]: (M,)}, overlapping pairs (M, P) or None,
+    closest distance (M,) or None), in blocks of states of at least ``BLOCK_POINTS / N`` (64 at
+    least; each block contiguous as the whole was, so every number is the one the whole gives)."""
+    M, N = poses.shape[0], poses.shape[1]
+    f = config.formation
+    sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
+    size = max(64, BLOCK_POINTS // N)
+    cuts = np.linspace(0, M, max(1, M // size) + 1).round().astype(int)
+    names = ["dist", "shape", "fit"] + ["orient"] * (config.theta_ref is not None) + [
+        "track"] * (config.trajectory is not None)
+    out = {k: np.empty(M) for k in names}
+    overlap = closest = None
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        p = np.ascontiguousarray(poses[lo:hi, :, :2])
+        dist, over, near = _pair_stats(config, p, sparse)
+        # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too
+        # (metrics.shape_error_up_to_reflection); with it, the heading of the fit gives the orientation.
+        heading, shape, fit = metrics.shape_fit(p, f.coords, mirror=config.theta_ref is None)
+        out["dist"][lo:hi], out["shape"][lo:hi], out["fit"][lo:hi] = dist, shape, fit
+        if config.theta_ref is not None:  # metrics.orientation_error from the same fit
+            out["orient"][lo:hi] = np.abs(metrics.wrap_angle(heading - config.theta_ref))
+        if config.trajectory is not None:
+            out["track"][lo:hi] = metrics.tracking_error(p, goals[lo:hi])
+        if over is not None:
+            if overlap is None:
+                overlap, closest = np.empty((M,) + over.shape[1:], bool), np.empty(M)
+            overlap[lo:hi], closest[lo:hi] = over, near
+    return out, overlap, closest
+
+
 def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
     """``x`` (S, N, ...) held in slot order as held by robot: row k's ``robots[k, i]`` gets ``x[k, i]``."""
     out = np.empty_like(x)
@@ -275,18 +313,8 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
     onset, not a new one."""
     T, B, N = command.shape[0], len(seeds), config.n_agents
     S = int(ends.max()) + 1  # states any row has
-    p_all = pose[:S, ..., :2].reshape(S * B, N, 2)
-    f = config.formation
     sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
-    dist, overlap, closest = _pair_stats(config, p_all, sparse)
-    # Without θ_ref only the distances δ_ij are asked for, and the mirror image meets them too
-    # (metrics.shape_error_up_to_reflection); with it, the heading of the fit gives the orientation.
-    heading, shape, fit = metrics.shape_fit(p_all, f.coords, mirror=config.theta_ref is None)
-    per_state = {"dist": dist, "shape": shape, "fit": fit}
-    if config.theta_ref is not None:  # metrics.orientation_error from the same fit
-        per_state["orient"] = np.abs(metrics.wrap_angle(heading - config.theta_ref))
-    if config.trajectory is not None:
-        per_state["track"] = metrics.tracking_error(p_all, goal[:S].reshape(S * B, 2))
+    per_state, overlap, closest = _per_state(config, pose[:S].reshape(S * B, N, 3), goal[:S].reshape(S * B, 2))
     if overlap is not None:
         overlap = overlap.reshape((S, B) + overlap.shape[1:])
     if closest is not None:

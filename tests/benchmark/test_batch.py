@@ -7,7 +7,7 @@ from baselines import PotentialFieldPolicy, RandomPolicy
 from formation_env.benchmark.batch import chunk_rows, row_bytes, run_episodes
 from formation_env.benchmark.policies import load_policy
 from formation_env.benchmark.splits import make_split
-from formation_env.core import accel
+from formation_env.core import FormationWorld, accel
 from formation_env.variants import VARIANTS
 
 
@@ -128,3 +128,27 @@ def test_benchmarks_in_a_shared_pool_reuse_it_and_give_the_same_numbers():
         assert all(a.metrics[m] == b.metrics[m] or (np.isnan(a.metrics[m]) and np.isnan(b.metrics[m]))
                    for m in a.metrics)
     assert len(second.episodes) == 4
+
+
+@pytest.mark.parametrize("variant", ["OrientedTracking", "ObstacleTracking", "Aggregation", "Swarm"])
+def test_the_errors_in_blocks_of_states_are_those_of_the_whole(variant, monkeypatch):
+    """``_per_state`` cuts the states into blocks (uneven ones here, 64 states and up): every
+    number equals the one a single block of all states gives."""
+    from formation_env.benchmark import batch
+
+    cfg = VARIANTS[variant]()
+    world = FormationWorld(cfg, 3, seed=1)
+    world.reset()
+    rng = np.random.default_rng(0)
+    poses = np.ascontiguousarray(world.pose[None] + rng.normal(0, 0.3, (130, 3, cfg.n_agents, 3))).reshape(
+        390, cfg.n_agents, 3)
+    goals = rng.normal(0, 1, (390, 2))
+    monkeypatch.setattr(batch, "BLOCK_POINTS", 10**9)
+    whole = batch._per_state(cfg, poses, goals)
+    monkeypatch.setattr(batch, "BLOCK_POINTS", 70 * cfg.n_agents)  # 5 blocks of 78 states
+    blocks = batch._per_state(cfg, poses, goals)
+    assert whole[0].keys() == blocks[0].keys()
+    for k in whole[0]:
+        assert np.array_equal(whole[0][k], blocks[0][k], equal_nan=True), k
+    for a, b in zip(whole[1:], blocks[1:]):
+        assert (a is None and b is None) or np.array_equal(a, b)
