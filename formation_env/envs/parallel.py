@@ -133,12 +133,9 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self.state_space = spaces.Box(-np.inf, np.inf, (self.world.state_dim,), dtype=np.float32)
         self._last_obs: np.ndarray | None = None
 
-    @property
-    def _relabels(self) -> bool:
-        return self.world.config.reassign_every is not None
-
     def _fast_paths(self) -> None:
         """The step's generated helpers (rebuilt after unpickling, not pickled)."""
+        self._relabels = self.world.config.reassign_every is not None  # the infos name each slot's robot
         # The agents' actions in order, as a tuple (np.array's ndmin=3 makes it (1, N, 2)).
         self._in_order = operator.itemgetter(*self.possible_agents)
         self._post = _post_step(tuple(self.world.plan.names), tuple(self.possible_agents))
@@ -179,7 +176,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         self._reset_renderer()
         return (
             {a: obs[i] for i, a in enumerate(self.agents)},
-            {a: {"robot": i} if self._relabels else {} for i, a in enumerate(self.agents)},
+            {a: {"robot": i} for i, a in enumerate(self.agents)} if self._relabels else {a: {} for a in self.agents},
         )
 
     def step(self, actions: dict):
