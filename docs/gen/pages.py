@@ -165,6 +165,11 @@ def entry_page(entry) -> str:
              + (f" with constraints {json.dumps(recipe.get('best_constraints'))}" if recipe.get("best_constraints") else "")
              + f" at the settings `{json.dumps(side['settings']['overrides'])}` on split episodes "
              f"{side['settings'].get('selected_on')}; the [leaderboard](../zoo.md) scores it on the episodes after those.", ""]
+    trained_on = side["settings"].get("variant")
+    if trained_on and trained_on != entry.variant:
+        lines += [f"Trained and selected on {trained_on} (the split episodes above are {trained_on}'s), scored "
+                  f"here on {entry.variant} as it is, at its recorded settings; the curves are those of the "
+                  f"{trained_on} run.", ""]
     if recipe.get("init_from"):
         lines += [f"Fine-tuned: every seed started from the weights of `{recipe['init_from']}` (the recipe's "
                   "`init_from`); the agent-steps below are this run's, on top of that model's.", ""]

@@ -27,7 +27,8 @@ def _recipe(entry, seed: str) -> dict:
 
 
 def reference_lines(entry, metric: str) -> dict[str, float]:
-    """The paper's controller, detour_policy and the entry's base on the selection episodes, at the model's settings."""
+    """The paper's controller, detour_policy and the entry's base on the selection episodes, at the model's
+    settings (on the variant the run was evaluated on: for an entry taken to another variant, its own)."""
     from ..benchmark.batch import run_episodes
     from ..benchmark.policies import load_policy
     from ..benchmark.splits import make_split
@@ -37,8 +38,9 @@ def reference_lines(entry, metric: str) -> dict[str, float]:
     side = json.loads((entry.folder(entry.seeds[0]) / "model.json").read_text())
     settings = side["settings"]
     lo, hi = settings.get("selected_on") or [0, 10]
-    config = make_config(entry.variant, **settings["overrides"])
-    split = make_split(entry.variant, hi)
+    variant = settings.get("variant") or entry.variant  # where the run evaluated (another, for a transfer)
+    config = make_config(variant, **settings["overrides"])
+    split = make_split(variant, hi)
     base = entry_base(entry)
     policies = {"paper's controller": lambda: load_policy("baseline", config),
                 "detour_policy": lambda: load_policy("baselines.potential_field:detour_policy", config)}
