@@ -35,11 +35,13 @@ HEADLINE = ("success", "final_shape_error", "mean_distance_error", "settling_tim
 
 # ------------------------------------------------------------ trajectories
 def save_trajectory(path, episode, overrides: dict | None = None) -> str:
-    """Write ``episode.trajectory`` plus what is needed to rebuild its config (compressed npz, atomically)."""
+    """Write ``episode.trajectory`` plus what is needed to rebuild its config (npz, atomically)."""
     meta = {"variant": episode.variant, "policy": episode.policy, "index": episode.index,
             "seed": str(episode.seed), "overrides": overrides or {}}
     arrays = dict(episode.trajectory, meta=np.array(json.dumps(meta)))
-    return str(atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays)))
+    # Stored, not deflated: the float32 tracks shrink by about 12 % under zlib, which costs ~25 times
+    # the writing (30 ms against 1.2 ms for a 6-robot, 60 s episode).
+    return str(atomic_write(path, lambda tmp: np.savez(tmp, **arrays)))
 
 
 def load_trajectory(path) -> tuple[dict, dict]:
@@ -241,6 +243,12 @@ def episodes_json(result) -> dict:
 
 
 # ------------------------------------------------------------------- plots
+def _margins(fig, left: float, right: float, bottom: float, top: float, wspace: float = 0.2) -> None:
+    """Fixed margins [in] around the axes (``tight_layout`` would draw every figure twice)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, wspace=wspace)
+
+
 def plot_bars(result, out_dir) -> list[str]:
     """One grouped bar chart per metric (mean, 95 % CI whiskers)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -269,7 +277,7 @@ def plot_bars(result, out_dir) -> list[str]:
         ax.grid(True, axis="y", alpha=0.3)
         if len(P) > 1:
             ax.legend(fontsize=8)
-        fig.tight_layout()
+        _margins(fig, left=0.75, right=0.15, bottom=1.25, top=0.15)
         path = out_dir / f"{m}.png"
         fig.savefig(path)
         paths.append(str(path))
@@ -314,7 +322,7 @@ def plot_curves(result, out_dir) -> list[str]:
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         fig.suptitle(v, fontsize=10)
-        fig.tight_layout()
+        _margins(fig, left=0.6, right=0.15, bottom=0.5, top=0.55, wspace=0.3)
         path = out_dir / f"curves_{v}.png"
         fig.savefig(path)
         paths.append(str(path))
