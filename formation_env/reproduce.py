@@ -82,6 +82,7 @@ def run_episodes(config, seeds, policy=None) -> list[Rollout]:
     (per-row generators: each row is the episode of its seed alone, bit for bit); ``policy``
     must act per row (``batch_rows``, as the paper's controller, the default, does)."""
     from baselines import PotentialFieldPolicy
+    from baselines._base import relabel_policy
 
     from .core import FormationWorld
 
@@ -107,6 +108,8 @@ def run_episodes(config, seeds, policy=None) -> list[Rollout]:
     for t in range(1, T + 1):
         action = policy.act_batch(world.observe())
         res = world.step(np.where(alive[:, None, None], action, 0.0) if not alive.all() else action)
+        if world.relabelled is not None:
+            relabel_policy(policy, world.relabelled)
         record(t)
         ends[alive & res.terminated] = t
         alive &= ~res.terminated

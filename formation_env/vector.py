@@ -191,8 +191,19 @@ class _BatchedRows:
 
     def step_worlds(self, actions):
         res = self.world.step(self._unclipped_action(actions))  # the world clips to [-1, 1]
+        self.relabel()
         self.obs = self.world.observe()
         return res
+
+    def relabel(self) -> None:
+        """After a step: tell the base policy and the safety filter of a re-assignment of an
+        unlabelled formation's slots (``world.relabelled``), so their per-robot state follows."""
+        order = self.world.relabelled
+        if order is not None:
+            from baselines._base import relabel_policy
+
+            relabel_policy(self.baseline, order)
+            relabel_policy(self.action_filter, order)
 
     def rows(self, obs: np.ndarray) -> np.ndarray:
         """(B·N, D) observations to return from (B, N, D) ``obs`` (a fresh array every step).
@@ -368,6 +379,7 @@ class FormationVecEnv(_SB3VecEnv):
         # the whole batch after the auto-reset; ~8 % faster at B = 1024 than observing right
         # after the step (see benchmarks/throughput.py).
         res = self.world.step(core._unclipped_action(self._actions))
+        core.relabel()
         self._actions = None
         self._count_contacts(res.contacts[0], res.contacts[1])
         done = res.terminated | res.truncated

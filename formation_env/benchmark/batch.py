@@ -386,8 +386,9 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             "appear_step": world.appear_step[b].copy(),
             "fail_step": world.fail_step[b].copy(),
         }
-        if robots is not None:  # (T+1, N) int64: which robot held each slot
+        if robots is not None:  # (T+1, N) int64: which robot held each slot; failures per robot
             trajectory["robots"] = robots[:t + 1, b].copy()
+            trajectory["fail_step"][world.robots[b]] = world.fail_step[b]
         out.append(EpisodeResult(policy_name, config.name, int(indices[b]), int(seeds[b]), m, curves, stride,
                                  trajectory))
     return out

@@ -69,6 +69,8 @@ def replay_episode(path, out_path, n_frames: int = 60, fps: int = 20) -> str:
     every = max(1, len(pose) // max(1, n_frames))
     frames = []
     for t in range(len(pose)):
+        if "robots" in a:  # re-assigned slots: each slot's failure step is its robot's
+            world.set_state(fail_step=a["fail_step"][a["robots"][t]][None])
         world.set_state(pose=pose[t][None], steps=[t * cfg.substeps])
         if t == 0:
             renderer.reset(world)

@@ -283,6 +283,7 @@ class FormationWorld:
         self.pose[ids] = poses
         self.fail_step[ids] = fail
         self.robots[ids] = np.arange(N)
+        self.relabelled = None
         self.command[ids] = 0.0
         self.steps[ids] = 0
         self.cycles[ids] = 0
@@ -331,6 +332,7 @@ class FormationWorld:
         if fail_step is not None:
             self.fail_step[...] = np.asarray(fail_step, np.int64)
         self._cache = self._ready_obs = None
+        self.relabelled = None
 
     # -------------------------------------------------------------- step
     def step(self, action) -> StepResult:
@@ -370,7 +372,9 @@ class FormationWorld:
         failure step move to its new slot, in place. The step's rewards and contacts stay those
         of the slots the robots acted in; the observation after it is taken in the new ones.
         ``relabelled`` holds each row's order (identity where nothing changed), None if no row
-        changed."""
+        changed. The re-assigned rows are observed again (their noise and dropouts drawn from
+        their generators as the row alone would draw them); the others keep the step's
+        observation."""
         P, s = self._reassign_period, self.steps
         due = np.flatnonzero(s // P > (s - self.config.substeps) // P)
         self.relabelled = None
@@ -384,9 +388,17 @@ class FormationWorld:
             changed[b] = order
             for state in (self.pose, self.command, self.fail_step, self.robots):
                 state[b] = state[b][order]
-        if changed is not None:
-            self.relabelled = changed
-            self._cache = self._ready_obs = None
+        if changed is None:
+            return
+        self.relabelled = changed
+        ready = self._ready_obs
+        self._cache = self._ready_obs = None
+        if ready is not None:  # the step's observation (and its noise draws) stands for the other rows
+            obs = ready[1]
+            moved = np.flatnonzero((changed != np.arange(self.n_agents)).any(-1))
+            obs[moved] = self.observe(moved)
+            self._cache = SenseRecord(self._compute_sense(None))
+            self._ready_obs = (self._cache, obs)
 
     def step_arrays(self, a: np.ndarray):
         """:meth:`step` for an adapter that builds the action array itself: ``a`` must be a

@@ -85,7 +85,7 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
     | obstacle_contacts | obstacles this robot touches now (distance < robot_radius) | int, count |
     | failed | this robot has failed (stopped) | bool |
     | left_arena | a robot of the team has left the arena | bool |
-    | robot | with ``reassign_every`` only: which robot (its slot at reset) holds this agent's slot now | int |
+    | robot | with ``reassign_every`` only: which robot (its slot at reset) acted in this agent's slot (at reset: holds it); after a re-assignment the next step's infos name the new one (``world.robots`` holds it now) | int |
 
     Contacts are states ("touching now"), not collisions: the benchmark's
     ``agent_collisions`` / ``obstacle_collisions`` count contact onsets
@@ -204,10 +204,15 @@ class FormationParallelEnv(RenderMixin, ParallelEnv):
         # whole B = 1 array: no views), not from N·(terms + 4) numpy scalar conversions;
         # agents are always all N (they end together).
         (left,), (term,), (trunc,) = flags.tolist()
-        out = self._post(obs, table.tolist(), contacts.tolist(), world.fail_step.tolist(),
+        fail, robots = world.fail_step, world.robots
+        if self._relabels and world.relabelled is not None:  # the infos are of the slots as they acted
+            order = world.relabelled[0]
+            fail, robots = np.empty_like(fail), np.empty_like(robots)
+            fail[0, order], robots[0, order] = world.fail_step[0], world.robots[0]
+        out = self._post(obs, table.tolist(), contacts.tolist(), fail.tolist(),
                          world.steps.tolist()[0], left, term, trunc)
-        if self._relabels:  # which robot holds each slot from now on
-            for info, robot in zip(out[4].values(), world.robots[0].tolist()):
+        if self._relabels:
+            for info, robot in zip(out[4].values(), robots[0].tolist()):
                 info["robot"] = robot
         if term or trunc:
             self.agents = []

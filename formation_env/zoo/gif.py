@@ -20,7 +20,13 @@ import numpy as np
 def side_by_side(variant: str, specs: list, episode: int, out, n_frames: int = 80, fps: int = 15,
                  settings: dict | None = None) -> str:
     """Write the GIF/MP4 of split episode ``episode`` of ``variant`` under each of ``specs``; returns its path."""
-    from ..benchmark.policies import load_policy, policy_label, recorded_settings, reset_policy
+    from ..benchmark.policies import (
+        load_policy,
+        policy_label,
+        recorded_settings,
+        relabel_policy,
+        reset_policy,
+    )
     from ..benchmark.settings import merge_overrides
     from ..benchmark.splits import make_split
     from ..core import FormationWorld
@@ -49,6 +55,8 @@ def side_by_side(variant: str, specs: list, episode: int, out, n_frames: int = 8
             for _, cfg, policy, world, renderer in runs:
                 if t <= cfg.max_cycles:
                     world.step(policy.act_batch(world.observe()))
+                    if world.relabelled is not None:
+                        relabel_policy(policy, world.relabelled)
                     renderer.record(world)
         else:
             for _, _, _, world, renderer in runs:

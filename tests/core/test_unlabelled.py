@@ -48,15 +48,20 @@ def test_unlabelled_is_checked():
 
 
 # ------------------------------------------------------------------ re-assignment every T seconds
-def _swapped_formation(cfg, swap=(1, 4), offset=(1.0, 0.5)):
-    """(N, 3) poses: the shape (turned by θ_ref) with the robots of ``swap`` in each other's slots."""
+CYCLE = [0, 4, 1, 3, 2, 5]  # robot 1 in slot 4's place, 2 in 1's, 4 in 2's: a 3-cycle, not its own inverse
+
+
+def _swapped_formation(cfg, swap=(1, 4), offset=(1.0, 0.5), order=None):
+    """(N, 3) poses: the shape (turned by θ_ref) with robot i in the place of slot ``order[i]``
+    (default: the robots of ``swap`` in each other's slots)."""
     c = cfg.formation.coords - cfg.formation.coords.mean(0)
     if cfg.theta_ref is not None:
         t = cfg.theta_ref
         c = c @ np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]).T
-    order = np.arange(len(c))
-    order[list(swap)] = order[list(swap[::-1])]
-    return np.concatenate([c[order] + np.asarray(offset), np.zeros((len(c), 1))], -1)
+    if order is None:
+        order = np.arange(len(c))
+        order[list(swap)] = order[list(swap[::-1])]
+    return np.concatenate([c[np.asarray(order)] + np.asarray(offset), np.zeros((len(c), 1))], -1)
 
 
 def test_reassign_every_is_checked():
@@ -124,7 +129,7 @@ def _swap_world(fast: bool, period: float = 0.5, substeps: int = 5):
     cfg = make_config("UnlabelledAggregation", theta_ref=0.3, reassign_every=period, substeps=substeps,
                       failure_time=None)
     world = FormationWorld(cfg, 2, seed=0)
-    start = _swapped_formation(cfg)
+    start = _swapped_formation(cfg, order=CYCLE)
     world.reset(options={"initial_poses": start})
     world.fail_step[0, 4] = 10_000  # robot 4's failure moves with it
     return cfg, world, start
@@ -140,16 +145,19 @@ def test_the_world_moves_each_robots_state_to_its_new_slot(fast, restore_switch)
         world.step(a)
         assert world.relabelled is None
         assert world.robots.tolist() == [list(range(cfg.n_agents))] * 2
-    before = (world.pose.copy(), world.command.copy(), world.fail_step.copy())
     world.step(a)
-    moved = [0, 4, 2, 3, 1, 5]
+    moved = np.argsort(CYCLE).tolist()  # slot s now holds the robot that stood in slot s's place
+    assert moved == [0, 2, 4, 3, 1, 5] and moved != CYCLE
     assert world.relabelled.tolist() == [moved] * 2 and world.robots.tolist() == [moved] * 2
     world2 = _swap_world(fast)[1]
     for _ in range(due):
         world2.plan.step(world2, a)  # the same step without the re-assignment
     assert np.array_equal(world.pose, world2.pose[:, moved])
     assert np.array_equal(world.command, world2.command[:, moved])
-    assert world.fail_step[0, 1] == 10_000 and world.fail_step[0, 4] == before[2][0, 1]
+    assert world.fail_step[0, 2] == 10_000 and (world.fail_step[0, [0, 1, 3, 4, 5]] != 10_000).all()  # robot 4 holds slot 2
+    # each slot's robot stands in that slot's place of the shape
+    slots = _swapped_formation(cfg, order=range(6))[:, :2]
+    assert np.abs(world.pose[0, :, :2] - world.pose[0, :, :2].mean(0) - (slots - slots.mean(0))).max() < 0.05
     world.step(a)  # the next decision: no re-assignment due
     assert world.relabelled is None and world.robots.tolist() == [moved] * 2
 
@@ -193,8 +201,8 @@ def test_a_pair_touching_across_a_reassignment_is_one_contact_onset():
     from formation_env.benchmark.batch import run_episodes
 
     cfg = make_config("UnlabelledAggregation", theta_ref=0.0, reassign_every=0.2, max_cycles=60)
-    start = _swapped_formation(cfg, offset=(0.0, 0.0))
-    start[2, :2] = start[4, :2] + [-0.15, 0.0]  # robot 2 touches robot 4 (in slot 1's place)
+    start = _swapped_formation(cfg, offset=(0.0, 0.0), order=CYCLE)
+    start[3, :2] = start[1, :2] + [0.0, 0.15]  # robot 3 touches robot 1 (in slot 4's place)
     e = run_episodes(cfg, ZeroPolicy(cfg), [0], options={"initial_poses": start})[0]
     robots = e.trajectory["robots"]
     assert (robots[-1] != np.arange(cfg.n_agents)).any()  # the slots were re-assigned
@@ -217,5 +225,60 @@ def test_the_parallel_env_names_the_robot_in_each_slot():
     _, infos = env.reset(seed=0, options={"initial_poses": start})
     assert [infos[a]["robot"] for a in env.agents] == list(range(6))
     obs, _, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
-    assert [infos[a]["robot"] for a in env.possible_agents] == [0, 4, 2, 3, 1, 5]
+    assert [infos[a]["robot"] for a in env.possible_agents] == list(range(6))  # who acted in each slot
+    assert env.world.robots[0].tolist() == [0, 4, 2, 3, 1, 5]  # who holds it now
     assert np.array_equal(np.stack([obs[a] for a in env.possible_agents]), env.world.observe()[0])
+    _, _, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    assert [infos[a]["robot"] for a in env.possible_agents] == [0, 4, 2, 3, 1, 5]
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_a_row_that_keeps_its_slots_draws_what_it_draws_alone(fast, restore_switch):
+    """Row 0 re-assigns its slots, rows 1 and 2 keep theirs: with sensor noise and dropout every
+    row's observations are those of the same row in a world of its own."""
+    from formation_env.core import accel
+
+    accel.use_numba(fast)
+    cfg = make_config("UnlabelledAggregation", theta_ref=0.3, reassign_every=0.05, sensor_noise=0.02,
+                      dropout=0.2)
+    start = {"initial_poses": _swapped_formation(cfg, order=CYCLE)}
+    seeds = [5, 6, 7]
+    batch = FormationWorld(cfg, 3, row_seeds=seeds)
+    batch.reset()
+    batch.reset(env_ids=[0], options=start)
+    alone = [FormationWorld(cfg, 1, row_seeds=[s]) for s in seeds]
+    for k, w in enumerate(alone):
+        w.reset()
+        if k == 0:
+            w.reset(options=start)
+    rng = np.random.default_rng(0)
+    changed = 0
+    for _ in range(12):
+        a = rng.uniform(-0.3, 0.3, (3, 6, 2))
+        batch.step(a)
+        changed += batch.relabelled is not None and batch.relabelled[1:].tolist() == [list(range(6))] * 2
+        obs = batch.observe()
+        for k, w in enumerate(alone):
+            w.step(a[k:k + 1])
+            assert np.array_equal(obs[k], w.observe()[0])
+            assert np.array_equal(batch.pose[k], w.pose[0])
+    assert changed >= 1  # a step where row 0 re-assigned and the others did not
+
+
+def test_the_policies_move_their_state_with_the_robots():
+    from baselines import PotentialFieldPolicy, SafetyFilter
+
+    cfg = make_config("UnlabelledAggregation", reassign_every=1.0)
+    world = FormationWorld(cfg, 2, seed=0)
+    world.reset()
+    inner = PotentialFieldPolicy(cfg)
+    policy = SafetyFilter(inner, cfg)
+    policy.act_batch(world.observe())
+    world.step(np.zeros((2, 6, 2)))
+    policy.act_batch(world.observe())
+    carts, last = inner.carts.copy(), policy._last
+    order = np.array([list(range(6)), CYCLE])
+    policy.relabel(order)
+    assert np.array_equal(inner.carts[0], carts[0]) and np.array_equal(inner.carts[1], carts[1][CYCLE])
+    valid = policy._last[1].reshape(2, 6, -1)
+    assert np.array_equal(valid[0], last[1].reshape(2, 6, -1)[0]) and not valid[1].any()
