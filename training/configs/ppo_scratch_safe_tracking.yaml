@@ -6,10 +6,6 @@
 # With the filter keeping the robots apart, the clearance hinge that pushed them apart before contact is
 # dropped (in ppo_scratch_tracking.yaml it competes with the formation term); contacts still weigh x50.
 # Rewards: formation x10, the leader's tracking x20, contacts x50.
-# Training only: the arena's half-size is 100 m (the variant's is 12 m, its edge 2-3 m from the spawn).
-# Every reward term is a cost, so an episode that ends early is a gain: with the variant's arena a
-# policy can learn to drive a robot out of it within about a second, which ends the episode (one seed in
-# three did so before, and never formed). Evaluations and the benchmark use the variant's arena.
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
 # Design figure (30 min): 29 M agent-steps in 30 min on one core (16.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24); total_timesteps is 20 M.
 variant: Tracking
@@ -28,6 +24,6 @@ algo_kwargs: {n_steps: 128, batch_size: 8192, n_epochs: 5, gae_lambda: 0.95, cli
 eval_freq: 2000000
 eval_episodes: 10
 checkpoint_freq: 2000000
-env_overrides: {substeps: 10, max_cycles: 600, arena_half_size: 100.0, rewards: {formation: 10.0, tracking: 20.0, collision: 50.0}}
+env_overrides: {substeps: 10, max_cycles: 600, rewards: {formation: 10.0, tracking: 20.0, collision: 50.0}}
 eval_overrides: {substeps: 10, max_cycles: 600}
 best_metric: final_distance_error
