@@ -200,10 +200,10 @@ class _BatchedRows:
         unlabelled formation's slots (``world.relabelled``), so their per-robot state follows."""
         order = self.world.relabelled
         if order is not None:
-            from baselines._base import relabel_policy
-
-            relabel_policy(self.baseline, order)
-            relabel_policy(self.action_filter, order)
+            for policy in (self.baseline, self.action_filter):
+                relabel = getattr(policy, "relabel", None)  # (BatchPolicy.relabel; any policy may have it)
+                if relabel is not None:
+                    relabel(order)
 
     def rows(self, obs: np.ndarray) -> np.ndarray:
         """(B·N, D) observations to return from (B, N, D) ``obs`` (a fresh array every step).

@@ -484,3 +484,34 @@ def test_the_vector_envs_run_residual_mode_without_the_baselines_package():
     root = Path(__file__).resolve().parents[1]
     subprocess.run([sys.executable, "-c", code], check=True, cwd=root,
                    env={"PYTHONPATH": str(root), "FORMATION_ENV_NUMBA": "0", "PATH": ""})
+
+
+def test_the_vector_core_tells_its_base_policy_and_filter_of_a_reassignment():
+    """With ``reassign_every`` the base policy's carts and the filter's velocity estimates follow
+    the robots (``relabel``) when the slots change."""
+    from baselines import PotentialFieldPolicy, SafetyFilter
+    from formation_env.registration import make_config
+    from formation_env.vector import _BatchedRows
+
+    cfg = make_config("UnlabelledAggregation", theta_ref=0.3)
+    cfg = cfg.replace(reassign_every=cfg.decision_dt)
+    seen = []
+
+    class Recording(PotentialFieldPolicy):
+        def relabel(self, order):
+            seen.append(order.copy())
+            super().relabel(order)
+
+    base = Recording(cfg)
+    core = _BatchedRows(cfg, 2, 0, base_policy=base, action_filter=SafetyFilter(PotentialFieldPolicy(cfg), cfg))
+    c = cfg.formation.coords - cfg.formation.coords.mean(0)
+    rot = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+    start = np.concatenate([(c @ rot.T)[[0, 4, 1, 3, 2, 5]], np.zeros((6, 1))], -1)
+    core.reset_all(0, {"initial_poses": start})
+    core.step_worlds(np.zeros((12, 2)))
+    carts = base.carts.copy()
+    assert core.world.relabelled is not None and len(seen) == 1
+    assert np.array_equal(seen[0], core.world.relabelled)
+    assert not core.action_filter._last[1].any()  # both rows re-assigned: their estimates restart
+    core.step_worlds(np.zeros((12, 2)))
+    assert len(seen) == 1 and carts.shape == base.carts.shape
