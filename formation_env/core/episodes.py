@@ -187,14 +187,11 @@ def sample_near_formation(rng, config, noise: float) -> np.ndarray:
 
 def _slot_shape(config) -> np.ndarray:
     """(N, 2) the formation's coordinates about their mean, turned by θ_ref when set [m]."""
-    from ._math import sin_cos
+    from .formations import _rotate
 
     c = np.asarray(config.formation.coords, float)
     c = c - c.mean(0)
-    if config.theta_ref is not None:
-        s, co = sin_cos(np.float64(config.theta_ref))
-        c = np.stack([co * c[:, 0] - s * c[:, 1], s * c[:, 0] + co * c[:, 1]], -1)
-    return c
+    return c if config.theta_ref is None else _rotate(c, np.float64(config.theta_ref))
 
 
 def _optimal_order(p: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -230,7 +227,7 @@ def reassigned_order(positions: np.ndarray, config, rounds: int = 20) -> np.ndar
     distances, exact), and without θ_ref fit and assignment again in turn (each round lowers the
     fit's residual) until the assignment stays, at most ``rounds`` times.
     """
-    from ._math import sin_cos
+    from .formations import _rotate
     from .metrics import _procrustes
 
     p = np.asarray(positions, float)
@@ -244,10 +241,7 @@ def reassigned_order(positions: np.ndarray, config, rounds: int = 20) -> np.ndar
         q = p[order][None]
         fits = [_procrustes(q, shape[None]) for shape in shapes]
         k = 1 if fits[1][1][0] < fits[0][1][0] else 0
-        s, co = sin_cos(np.float64(fits[k][0][0]))
-        shape = shapes[k]
-        turned = np.stack([co * shape[:, 0] - s * shape[:, 1], s * shape[:, 0] + co * shape[:, 1]], -1)
-        new = _optimal_order(p, centre + turned)
+        new = _optimal_order(p, centre + _rotate(shapes[k], np.float64(fits[k][0][0])))
         if np.array_equal(new, order):
             break
         order = new

@@ -378,25 +378,25 @@ class FormationWorld:
         P, s = self._reassign_period, self.steps
         due = np.flatnonzero(s // P > (s - self.config.substeps) // P)
         self.relabelled = None
-        changed = None
+        keep = np.arange(self.n_agents)
+        moved = []
         for b in due:
             order = reassigned_order(self.pose[b, :, :2], self.config)
-            if np.array_equal(order, np.arange(self.n_agents)):
+            if np.array_equal(order, keep):
                 continue
-            if changed is None:
-                changed = np.tile(np.arange(self.n_agents), (self.batch_size, 1))
-            changed[b] = order
+            if not moved:
+                self.relabelled = np.tile(keep, (self.batch_size, 1))
+            moved.append(b)
+            self.relabelled[b] = order
             for state in (self.pose, self.command, self.fail_step, self.robots):
                 state[b] = state[b][order]
-        if changed is None:
+        if not moved:
             return
-        self.relabelled = changed
         ready = self._ready_obs
         self._cache = self._ready_obs = None
         if ready is not None:  # the step's observation (and its noise draws) stands for the other rows
             obs = ready[1]
-            moved = np.flatnonzero((changed != np.arange(self.n_agents)).any(-1))
-            obs[moved] = self.observe(moved)
+            obs[moved] = self.observe(np.asarray(moved, np.intp))
             self._cache = SenseRecord(self._compute_sense(None))
             self._ready_obs = (self._cache, obs)
 
