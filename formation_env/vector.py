@@ -276,6 +276,7 @@ class FormationVecEnv(_SB3VecEnv):
     |---|---|---|
     | distance_error | the world's final distance error | m |
     | contact_steps | robot pairs touching plus robot-obstacle pairs touching, summed over the episode's steps (a contact lasting 5 steps counts 5; not collisions, which are contact onsets) | count |
+    | left_arena | whether the episode ended because a robot left the arena | bool |
 
     ## What is fresh each step
     | returned | each step |
@@ -399,7 +400,8 @@ class FormationVecEnv(_SB3VecEnv):
             d_err = metrics.distance_error(self.world.pose[ids, :, :2], self.config.formation.distances,
                                            self.config.formation.edges)
             for k, b in enumerate(ids):
-                ep = {"distance_error": float(d_err[k]), "contact_steps": self._episode_contact_steps(b)}
+                ep = {"distance_error": float(d_err[k]), "contact_steps": self._episode_contact_steps(b),
+                      "left_arena": bool(res.left_arena[b])}
                 trunc = bool(res.truncated[b] and not res.terminated[b])
                 for i in range(N):
                     infos[b * N + i] = {"terminal_observation": obs[b, i].copy(),

@@ -2,7 +2,7 @@
 
 | function | builds |
 |---|---|
-| :func:`make_vec_env` | a recipe's training VecEnv: the native ``FormationVecEnv`` (residual: the recipe's ``baseline`` controller as its base policy), residual scale / effort cost, ``VecMonitor``, reward-only ``VecNormalize`` |
+| :func:`make_vec_env` | a recipe's training VecEnv: the native ``FormationVecEnv`` (residual: the recipe's ``baseline`` controller as its base policy), residual scale / effort cost / exit penalty, ``VecMonitor``, reward-only ``VecNormalize`` |
 | :func:`zero_mean_action` | a residual policy's start: the layer producing the mean action zeroed |
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 
 def make_vec_env(recipe, seed: int | None = None):
-    """The training VecEnv of a recipe (residual scale / effort cost, monitored, reward-normalised if asked)."""
+    """The training VecEnv of a recipe (its shaping, monitored, reward-normalised if asked)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from formation_env.vector import FormationVecEnv
@@ -21,10 +21,12 @@ def make_vec_env(recipe, seed: int | None = None):
                           base_policy=recipe.baseline_policy if recipe.residual else None,
                           seed=recipe.seed if seed is None else seed,
                           action_filter=recipe.safety_filter(recipe.train_config()))
-    if recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)) or recipe.residual_cost:
+    if (recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)) or recipe.residual_cost
+            or recipe.exit_penalty):
         from .shaping import ResidualShaping
 
-        env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost, recipe.residual_cost)
+        env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost, recipe.residual_cost,
+                              recipe.exit_penalty)
     env = VecMonitor(env)
     if recipe.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)

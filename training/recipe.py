@@ -17,6 +17,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
+| exit_penalty | extra reward −P for every robot of a world on the decision one of them leaves the arena (that ends the episode): with every reward term a cost, leaving would otherwise end the costs early and pay | 0.0 |
 | safety | the CBF safety filter's parameters (``{}``: its defaults; see :mod:`formation_env.core.safety`, e.g. ``{gamma: 5.0}``): every action the training env applies passes through the filter, and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; null: none | null |
 | init_from | a trained model whose network weights start this run (fine-tuning): ``zoo:<Variant>/<entry>/<seed>`` or a ``model.zip`` path, read as tensors only, its log std too (so a residual starts from that model's correction instead of 0); the recipe must build the same network (``net_arch``, ``extractor``, ``extractor_hidden``) | null |
 | near_starts | a curriculum of starts in the formation: ``{noise: σ [m], share: p, until: f}``: for the first fraction f of ``total_timesteps``, a share p of the training env's resets place the robots in the desired shape (turned by θ_ref or at random, the leader anywhere in the spawn square) with N(0, σ²) on each position; then every reset as the variant's; evaluations always start as the variant's (:attr:`formation_env.core.FormationWorld.near_starts`) | null |
@@ -209,6 +210,7 @@ class Recipe:
     residual_scale: float = 1.0
     effort_cost: float | tuple[float, float] = 0.0
     residual_cost: float = 0.0
+    exit_penalty: float = 0.0
     safety: dict | None = None
     init_from: str | None = None
     near_starts: dict | None = None
@@ -261,7 +263,8 @@ class Recipe:
             if len(costs) != 2:
                 raise ValueError(f"recipe effort_cost must be a number or a pair [c_v, c_omega], got {costs!r}.")
             object.__setattr__(self, "effort_cost", tuple(costs))
-        for name, v in [("residual_scale", self.residual_scale), ("residual_cost", self.residual_cost)] + [
+        for name, v in [("residual_scale", self.residual_scale), ("residual_cost", self.residual_cost),
+                        ("exit_penalty", self.exit_penalty)] + [
                 ("effort_cost", c) for c in (costs if isinstance(costs, (list, tuple)) else [costs])]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost a pair "

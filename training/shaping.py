@@ -1,4 +1,4 @@
-"""Training-only wrappers of :class:`~formation_env.vector.FormationVecEnv`: residual scale, effort cost.
+"""Training-only wrappers of :class:`~formation_env.vector.FormationVecEnv`: residual scale, effort cost, exit penalty.
 
 :class:`ResidualShaping` sits directly on the native VecEnv:
 
@@ -6,6 +6,7 @@
 |---|---|
 | ``residual_scale`` s | the policy's action a ∈ [-1, 1] reaches the env as s · a, so a residual policy moves the baseline's normalised action by at most ± s |
 | ``residual_cost`` r | each robot's reward gets −r · ‖a‖² of the policy's own action a ∈ [-1, 1]² (before the scale): a residual pays for moving its base, so it moves it only where that earns more |
+| ``exit_penalty`` P | every robot of a world gets −P on the decision one of its robots leaves the arena (the step that ends that episode; read from the row's ``episode_metrics`` info) |
 | ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort``. A pair (c_v, c_ω) charges −(c_v · v² + c_ω · ω²) · Δt |
 
 The world's own effort term penalises the *normalised* action (ω / ω_max
@@ -25,8 +26,12 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 class ResidualShaping(VecEnvWrapper):
     """Scale the policy's action and/or charge the applied command's effort (see module docs)."""
 
-    def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0, residual_cost: float = 0.0):
+    def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0, residual_cost: float = 0.0,
+                 exit_penalty: float = 0.0):
         super().__init__(venv)
+        if not (np.isfinite(exit_penalty) and exit_penalty >= 0):
+            raise ValueError(f"exit_penalty must be a finite number >= 0, got {exit_penalty!r}.")
+        self.exit_penalty = float(exit_penalty)
         if not (np.isfinite(residual_cost) and residual_cost >= 0):
             raise ValueError(f"residual_cost must be a finite number >= 0, got {residual_cost!r}.")
         self.residual_cost = float(residual_cost)
@@ -58,4 +63,9 @@ class ResidualShaping(VecEnvWrapper):
             rewards = (rewards - cost).astype(np.float32)
         if self.residual_cost:
             rewards = (rewards - self._cost_of_action).astype(np.float32)
+        if self.exit_penalty and dones.any():
+            left = [i for i in np.flatnonzero(dones) if infos[i].get("episode_metrics", {}).get("left_arena")]
+            if left:
+                rewards = rewards.astype(np.float32, copy=True)
+                rewards[left] -= np.float32(self.exit_penalty)
         return obs, rewards, dones, infos

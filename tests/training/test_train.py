@@ -212,6 +212,43 @@ def test_residual_cost_charges_the_learned_action_before_its_scale():
     assert Recipe(variant="Tracking", residual=True, residual_cost=0.2).residual_cost == 0.2
 
 
+def test_exit_penalty_charges_every_robot_of_a_world_that_leaves_the_arena():
+    from formation_env.vector import FormationVecEnv
+    from training.shaping import ResidualShaping
+
+    kw = {"substeps": 5, "max_cycles": 400, "arena_half_size": 6.0}
+    plain = FormationVecEnv("Tracking", 2, seed=1, **kw)
+    shaped = ResidualShaping(FormationVecEnv("Tracking", 2, seed=1, **kw), exit_penalty=100.0)
+    plain.reset(), shaped.reset()
+    full = np.tile(np.float32([1.0, 0.0]), (12, 1))  # everyone straight ahead at full speed
+    for _ in range(400):
+        plain.step_async(full)
+        _, r_plain, d_plain, infos = plain.step_wait()
+        shaped.step_async(full)
+        _, r_shaped, d_shaped, _ = shaped.step_wait()
+        np.testing.assert_array_equal(d_plain, d_shaped)
+        if d_plain.any():
+            break
+        np.testing.assert_array_equal(r_shaped, r_plain)  # no exit: the rewards untouched
+    assert d_plain.any(), "no world left the 6 m arena in 400 decisions"
+    left = np.array([bool(i.get("episode_metrics", {}).get("left_arena")) for i in infos])
+    assert left.any() and np.array_equal(left, d_plain)  # the episodes ended by leaving
+    np.testing.assert_allclose(r_shaped, r_plain - 100.0 * left, rtol=1e-6)
+    # a time limit is no exit: a world whose episode is truncated is not charged
+    short = {"substeps": 5, "max_cycles": 3}
+    plain = FormationVecEnv("Tracking", 1, seed=2, **short)
+    shaped = ResidualShaping(FormationVecEnv("Tracking", 1, seed=2, **short), exit_penalty=100.0)
+    plain.reset(), shaped.reset()
+    zero = np.zeros((6, 2), np.float32)
+    for _ in range(3):
+        r_plain, r_shaped = _step_both(plain, shaped, zero, zero)
+        np.testing.assert_array_equal(r_shaped, r_plain)
+    with pytest.raises(ValueError, match="exit_penalty must be a finite number >= 0"):
+        Recipe(variant="Tracking", exit_penalty=-1.0)
+    with pytest.raises(ValueError, match="exit_penalty must be a finite number >= 0"):
+        ResidualShaping(FormationVecEnv("Tracking", 1, seed=2, **short), exit_penalty=float("nan"))
+
+
 def test_effort_cost_pair_weighs_v_and_omega_separately():
     plain, shaped = _plain_and_shaped("ObstacleTracking", 1, 4, effort_cost=[0.0, 0.2])
     zero = np.zeros((6, 2), np.float32)
