@@ -15,8 +15,8 @@ curves and trajectory are those of running it alone, bit for bit
 | ``batch_rows = True`` (the baseline family, the zero policy, SB3 models, exported BenchMARL actors) | one ``act_batch`` call per decision on all rows: row b's actions depend only on row b's observations and on the policy's state for row b |
 | anything else (a stochastic policy, a user's callable) | one copy per row (``copy.deepcopy``), each reset with its row's policy seed and called on its row |
 
-Rows are run in chunks that fit :data:`MEMORY_BUDGET` (the recorded states and the
-metrics' temporaries of one row: :func:`row_bytes`).
+Rows are run in chunks that fit :data:`MEMORY_BUDGET` (what one row holds over its horizon:
+:func:`row_bytes`; the metrics' temporaries come in blocks of states, whatever the rows).
 """
 
 from __future__ import annotations
@@ -39,11 +39,13 @@ class Abandoned(Exception):
 
 
 def row_bytes(config: FormationConfig) -> int:
-    """About how many bytes one row of a batch needs: its records over the horizon and the
-    per-state temporaries of the metrics (pairwise distances below ``SPARSE_PAIRS_MIN_AGENTS``)."""
+    """About how many bytes one row of a batch needs (an upper bound): its records over the
+    horizon, its per-state errors and, below ``SPARSE_PAIRS_MIN_AGENTS``, its overlapping pairs
+    (one bool per pair and state) and closest distances. The metrics' other temporaries come in
+    blocks of states (:data:`BLOCK_POINTS`) whatever the rows, so they are not counted per row."""
     T, N = config.max_cycles + 1, config.n_agents
     O = len(config.obstacles) + config.random_obstacles
-    pairs = 3 * N * N * 8 if N < metrics.SPARSE_PAIRS_MIN_AGENTS else 0
+    pairs = N * (N - 1) // 2 + 8 if N < metrics.SPARSE_PAIRS_MIN_AGENTS else 0
     return T * (N * 3 * 8 * 3 + N * 2 * 8 + 40 + N * O * 2 + pairs)
 
 

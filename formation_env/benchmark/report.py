@@ -286,6 +286,23 @@ def plot_bars(result, out_dir) -> list[str]:
     return paths
 
 
+def nan_percentiles(Y: np.ndarray, qs) -> np.ndarray:
+    """``np.nanpercentile(Y, qs, axis=0)`` (linear interpolation) for ``Y`` (E, T) whose every
+    column has a finite value, from one sort (numpy's takes a Python loop over the columns
+    as soon as one holds a NaN: about 0.1 s per curve of 50 one-minute episodes)."""
+    S = np.sort(Y, axis=0)  # NaN last
+    cols = np.arange(S.shape[1])
+    top = np.isfinite(S).sum(0) - 1  # index of each column's largest finite value
+    out = []
+    for q in qs:
+        pos = top * (q / 100.0)
+        lo = np.floor(pos).astype(np.intp)
+        hi = np.minimum(lo + 1, top)
+        a, b, t = S[lo, cols], S[hi, cols], pos - lo
+        out.append(np.where(t >= 0.5, b - (b - a) * (1 - t), a + (b - a) * t))  # numpy's _lerp
+    return np.array(out)
+
+
 def plot_curves(result, out_dir) -> list[str]:
     """Per variant, the errors over time: mean per policy and the 10-90 % band over episodes."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -315,7 +332,7 @@ def plot_curves(result, out_dir) -> list[str]:
                 t = np.arange(Y.shape[1]) * mine[0].curve_stride * result_dt(result, v, p)
                 # Every kept column has a finite value, so these raise no all-NaN warnings.
                 mean = np.nanmean(Y[:, ok], 0)
-                lo, hi = np.nanpercentile(Y[:, ok], [10, 90], axis=0)
+                lo, hi = nan_percentiles(Y[:, ok], (10, 90))
                 (line,) = ax.plot(t[ok], mean, lw=1.2, label=p)
                 ax.fill_between(t[ok], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
             ax.set_title(c.replace("_", " "), fontsize=9)

@@ -107,6 +107,28 @@ def test_chunks_bound_the_memory():
         _same(a, b)
 
 
+@pytest.mark.parametrize("variant", ["Swarm", "ObstacleTracking"])
+def test_row_bytes_bound_what_each_further_row_takes(variant, monkeypatch):
+    import tracemalloc
+
+    from formation_env.benchmark import batch
+
+    cfg = VARIANTS[variant](max_cycles=300)
+    monkeypatch.setattr(batch, "BLOCK_POINTS", 64 * cfg.n_agents)  # blocks of about 64 states either way
+    run_episodes(cfg.replace(max_cycles=3), PotentialFieldPolicy(cfg), [0])  # compiled, warm
+
+    def peak(rows):
+        tracemalloc.start()
+        try:
+            run_episodes(cfg, PotentialFieldPolicy(cfg), list(range(rows)))
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    grown = peak(8) - peak(4)  # the blocks' temporaries are about the same for both
+    assert 0 < grown <= 4 * row_bytes(cfg), (grown / 4, row_bytes(cfg))
+
+
 def test_mismatched_seed_lists_are_refused():
     cfg = VARIANTS["Aggregation"](max_cycles=5)
     with pytest.raises(ValueError, match="as many policy seeds and indices as seeds"):
