@@ -269,9 +269,10 @@ class BenchmarkResult:
     def markdown(self) -> str:
         return markdown_report(self)
 
-    def save(self, out, render: int = 0) -> dict:
-        """Write tables, JSON, plots (and ``render`` GIFs per policy and variant) under ``out``."""
-        return write_all(self, out, render=render)
+    def save(self, out, render: int = 0, pool=None) -> dict:
+        """Write tables, JSON, plots (and ``render`` GIFs per policy and variant) under ``out``
+        (``pool``: a ``multiprocessing`` pool that draws the plots side by side)."""
+        return write_all(self, out, render=render, pool=pool)
 
 
 MAX_SPLIT_EPISODES = 1_000_000  # the split episodes a run may reach (their seeds are derived one by one)
@@ -416,7 +417,9 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
            "safety": safety}
     # The output directory only now, once everything above was checked: a refused run creates none.
     out_dir = check_out_dir(out) if out is not None else None
-    with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext():  # one run per folder
+    # Workers of a local run stay up until its plots are drawn: they draw them side by side.
+    keep_pool = shared_pool(workers) if backend == "local" and workers > 1 else contextlib.nullcontext()
+    with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext(), keep_pool:  # one run per folder
         journal = Journal(out_dir, run) if out_dir is not None else None
         done = journal.start(resume) if journal is not None else {}
         tasks = []
@@ -467,7 +470,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
         result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
                                  settings)
         if out_dir is not None:
-            result.save(out_dir, render=render)
+            result.save(out_dir, render=render, pool=_SHARED.get("pool"))
         return result
 
 

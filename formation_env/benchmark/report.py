@@ -251,27 +251,67 @@ def _margins(fig, left: float, right: float, bottom: float, top: float, wspace: 
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, wspace=wspace)
 
 
-def plot_bars(result, out_dir) -> list[str]:
-    """One grouped bar chart per metric (mean, 95 % CI whiskers)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
+def _bar_jobs(result, out_dir: Path) -> list[tuple]:
+    """One job per metric with any value: what :func:`draw_figure` needs to draw its bars."""
+    jobs = []
     V, P = result.variants, result.policies
-    x = np.arange(len(V))
-    width = 0.8 / len(P)
     for m in METRICS:
         if all(result.summary[(p, v)][m]["n"] == 0 for p in P for v in V):
             continue
+        means, errs = [], []
+        for p in P:
+            s = [result.summary[(p, v)][m] for v in V]
+            mean = np.array([q["mean"] for q in s])
+            means.append(mean)
+            errs.append(np.array([[q["mean"] - q["ci_low"] for q in s], [q["ci_high"] - q["mean"] for q in s]]))
+        jobs.append(("bars", str(out_dir / f"{m}.png"), m, list(V), list(P), means, errs))
+    return jobs
+
+
+def _curve_jobs(result, out_dir: Path) -> list[tuple]:
+    """One job per variant with a finite curve: the time axes, means and 10-90 % bands to draw."""
+    jobs = []
+    units = {"distance_error": "m", "shape_error": "m", "orientation_error": "rad", "tracking_error": "m"}
+    for v in result.variants:
+        eps = [e for e in result.episodes if e.variant == v]
+        names = [c for c in CURVES if any(np.isfinite(e.curves[c]).any() for e in eps)]
+        if not names:
+            continue
+        panels = []
+        for c in names:
+            lines = []
+            for p in result.policies:
+                mine = [e for e in eps if e.policy == p]
+                if not mine:
+                    continue
+                Y = np.stack([e.curves[c] for e in mine]).astype(float)
+                ok = np.isfinite(Y).any(0)
+                if not ok.any():
+                    continue
+                t = np.arange(Y.shape[1]) * mine[0].curve_stride * result_dt(result, v, p)
+                # Every kept column has a finite value, so these raise no all-NaN warnings.
+                lo, hi = nan_percentiles(Y[:, ok], (10, 90))
+                lines.append((p, t[ok], np.nanmean(Y[:, ok], 0), lo, hi))
+            panels.append((c, units[c], lines))
+        jobs.append(("curves", str(out_dir / f"curves_{v}.png"), v, panels))
+    return jobs
+
+
+def draw_figure(job: tuple) -> str:
+    """Draw one job of :func:`_bar_jobs` or :func:`_curve_jobs` to its PNG; returns the path
+    (a pure function of the job: the benchmark's worker processes draw them side by side)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    kind, path = job[0], job[1]
+    if kind == "bars":
+        _, _, m, V, P, means, errs = job
+        x = np.arange(len(V))
+        width = 0.8 / len(P)
         fig = Figure(figsize=(max(5.0, 0.9 * len(V) + 2), 3.6), dpi=100)
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
-        for i, p in enumerate(P):
-            s = [result.summary[(p, v)][m] for v in V]
-            mean = np.array([q["mean"] for q in s])
-            err = np.array([[q["mean"] - q["ci_low"] for q in s], [q["ci_high"] - q["mean"] for q in s]])
+        for i, (p, mean, err) in enumerate(zip(P, means, errs)):
             ax.bar(x + (i - (len(P) - 1) / 2) * width, np.nan_to_num(mean), width,
                    yerr=np.nan_to_num(err), capsize=2, label=p)
         ax.set_xticks(x, V, rotation=30, ha="right", fontsize=8)
@@ -280,10 +320,38 @@ def plot_bars(result, out_dir) -> list[str]:
         if len(P) > 1:
             ax.legend(fontsize=8)
         _margins(fig, left=0.75, right=0.15, bottom=1.25, top=0.15)
-        path = out_dir / f"{m}.png"
-        fig.savefig(path)
-        paths.append(str(path))
-    return paths
+    else:
+        _, _, v, panels = job
+        fig = Figure(figsize=(4.0 * len(panels), 3.2), dpi=100)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(1, len(panels), squeeze=False)[0]
+        for ax, (c, unit, lines) in zip(axes, panels):
+            for p, t, mean, lo, hi in lines:
+                (line,) = ax.plot(t, mean, lw=1.2, label=p)
+                ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+            ax.set_title(c.replace("_", " "), fontsize=9)
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(unit)
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(v, fontsize=10)
+        _margins(fig, left=0.6, right=0.15, bottom=0.5, top=0.55, wspace=0.3)
+    fig.savefig(path)
+    return path
+
+
+def _draw_all(jobs: list[tuple], pool=None) -> list[str]:
+    """The jobs drawn in this process, or by ``pool`` (a ``multiprocessing`` pool) side by side."""
+    if pool is not None and len(jobs) > 1:
+        return pool.map(draw_figure, jobs, chunksize=1)
+    return [draw_figure(j) for j in jobs]
+
+
+def plot_bars(result, out_dir, pool=None) -> list[str]:
+    """One grouped bar chart per metric (mean, 95 % CI whiskers)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return _draw_all(_bar_jobs(result, out_dir), pool)
 
 
 def nan_percentiles(Y: np.ndarray, qs) -> np.ndarray:
@@ -303,49 +371,11 @@ def nan_percentiles(Y: np.ndarray, qs) -> np.ndarray:
     return np.array(out)
 
 
-def plot_curves(result, out_dir) -> list[str]:
+def plot_curves(result, out_dir, pool=None) -> list[str]:
     """Per variant, the errors over time: mean per policy and the 10-90 % band over episodes."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    units = {"distance_error": "m", "shape_error": "m", "orientation_error": "rad", "tracking_error": "m"}
-    for v in result.variants:
-        eps = [e for e in result.episodes if e.variant == v]
-        names = [c for c in CURVES if any(np.isfinite(e.curves[c]).any() for e in eps)]
-        if not names:
-            continue
-        fig = Figure(figsize=(4.0 * len(names), 3.2), dpi=100)
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(1, len(names), squeeze=False)[0]
-        for ax, c in zip(axes, names):
-            for p in result.policies:
-                mine = [e for e in eps if e.policy == p]
-                if not mine:
-                    continue
-                Y = np.stack([e.curves[c] for e in mine]).astype(float)
-                ok = np.isfinite(Y).any(0)
-                if not ok.any():
-                    continue
-                t = np.arange(Y.shape[1]) * mine[0].curve_stride * result_dt(result, v, p)
-                # Every kept column has a finite value, so these raise no all-NaN warnings.
-                mean = np.nanmean(Y[:, ok], 0)
-                lo, hi = nan_percentiles(Y[:, ok], (10, 90))
-                (line,) = ax.plot(t[ok], mean, lw=1.2, label=p)
-                ax.fill_between(t[ok], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
-            ax.set_title(c.replace("_", " "), fontsize=9)
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(units[c])
-            ax.grid(True, alpha=0.3)
-        axes[0].legend(fontsize=8)
-        fig.suptitle(v, fontsize=10)
-        _margins(fig, left=0.6, right=0.15, bottom=0.5, top=0.55, wspace=0.3)
-        path = out_dir / f"curves_{v}.png"
-        fig.savefig(path)
-        paths.append(str(path))
-    return paths
+    return _draw_all(_curve_jobs(result, out_dir), pool)
 
 
 def result_dt(result, variant: str, policy: str) -> float:
@@ -354,8 +384,9 @@ def result_dt(result, variant: str, policy: str) -> float:
     return float(row["decision_dt"]) if row else make_config(variant).decision_dt
 
 
-def write_all(result, out, render: int = 0) -> dict:
-    """Write every output file under ``out``; returns {kind: path or list of paths}."""
+def write_all(result, out, render: int = 0, pool=None) -> dict:
+    """Write every output file under ``out``; returns {kind: path or list of paths}. ``pool``
+    (a ``multiprocessing`` pool, e.g. the benchmark's workers) draws the plots side by side."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -364,8 +395,10 @@ def write_all(result, out, render: int = 0) -> dict:
     paths["csv"] = write_csv(result, out / "summary.csv")
     atomic_write_text(out / "episodes.json", json.dumps(episodes_json(result), indent=1))
     paths["json"] = str(out / "episodes.json")
-    paths["bars"] = plot_bars(result, out / "plots")
-    paths["curves"] = plot_curves(result, out / "plots")
+    (out / "plots").mkdir(parents=True, exist_ok=True)
+    bars, curves = _bar_jobs(result, out / "plots"), _curve_jobs(result, out / "plots")
+    drawn = _draw_all(bars + curves, pool)  # one map: the two kinds share the pool's processes
+    paths["bars"], paths["curves"] = drawn[:len(bars)], drawn[len(bars):]
     gifs = []
     for p in result.policies:
         for v in result.variants:

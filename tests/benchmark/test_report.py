@@ -15,3 +15,19 @@ def test_nan_percentiles_equal_numpys_bit_for_bit(E, T):
     Y[1:, 0] = np.nan  # a column with one finite value
     qs = (0, 10, 50, 90, 100)
     np.testing.assert_array_equal(nan_percentiles(Y, qs), np.nanpercentile(Y, qs, axis=0))
+
+
+def test_plots_drawn_by_a_pool_are_the_plots_drawn_here(tmp_path):
+    import multiprocessing as mp
+
+    from formation_env.benchmark import benchmark
+    from formation_env.benchmark.report import plot_bars, plot_curves
+
+    res = benchmark(["baseline", "zero"], variants=["Aggregation", "ObstacleTracking"], episodes=2,
+                    horizon=3.0, workers=1, progress=False)
+    here = plot_bars(res, tmp_path / "here") + plot_curves(res, tmp_path / "here")
+    with mp.get_context("spawn").Pool(2) as pool:
+        there = plot_bars(res, tmp_path / "pool", pool) + plot_curves(res, tmp_path / "pool", pool)
+    assert [p.replace("/pool/", "/here/") for p in there] == here and len(here) > 3
+    for a, b in zip(here, there):
+        assert open(a, "rb").read() == open(b, "rb").read(), a
