@@ -1,0 +1,30 @@
+# PPO from scratch (no base controller) on Tracking (6 unicycles, the leader on a moving goal), trained through the
+# CBF safety filter as ppo_scratch_safe_tracking.yaml (one policy shared by the six unicycles, robot-centric deep-sets
+# features, decisions every 0.1 s, 600 decisions = the variant's 60 s; formation x10, the leader's tracking x20,
+# contacts x50), plus exit_penalty: a robot leaving the arena costs every robot of its world 2000 (about the leader's
+# tracking cost of 1 m over the 100 decisions gamma = 0.99 looks ahead). Every reward term is a cost, so without it
+# an episode that ends early is a gain: the seed of ppo_scratch_safe_tracking that never formed drives a robot out
+# of the arena within about 1.2 s (Tracking's spawn lies 2-3 m from the edge).
+# Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
+# Design figure (30 min): 29 M agent-steps in 30 min on one core (16.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, measured for ppo_scratch_safe_tracking at the same settings); total_timesteps is 20 M.
+
+variant: Tracking
+algo: ppo
+extractor: formation
+total_timesteps: 20000000
+n_envs: 64
+net_arch: [64, 64]
+learning_rate: 0.0003
+seed: 0
+torch_threads: 1
+gamma: 0.99
+log_std_init: -1.0
+safety: {}
+exit_penalty: 2000.0
+algo_kwargs: {n_steps: 128, batch_size: 8192, n_epochs: 5, gae_lambda: 0.95, clip_range: 0.2}
+eval_freq: 2000000
+eval_episodes: 10
+checkpoint_freq: 2000000
+env_overrides: {substeps: 10, max_cycles: 600, rewards: {formation: 10.0, tracking: 20.0, collision: 50.0}}
+eval_overrides: {substeps: 10, max_cycles: 600}
+best_metric: final_distance_error
