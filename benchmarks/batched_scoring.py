@@ -8,8 +8,8 @@ Three parts, each timed in this process (torch on one thread), nothing else runn
 | part | what is timed |
 |---|---|
 | per variant | one policy row of the standard split (``--episodes``; 2 for the 1000-robot variants) scored as one batch (``run_episodes``), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
-| the split | ``formation-env benchmark`` of the baseline on the variants with ≤ 24 robots (or ``--variants``), ``--workers 2``, batched and per episode (``--batch 1``, the path every evaluation took before) |
-| an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched and per episode (``--sb3``) |
+| the split | ``formation-env benchmark`` of the baseline on the variants with ≤ 24 robots (or ``--variants``), ``--workers 2``, batched and per episode (``--batch 1``, the path every evaluation took before), and the same command on one episode per row: the fixed cost (imports, process starts, plots) that neither path batches |
+| an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched, per episode and on one episode (``--sb3``) |
 
 The figures go to the performance page with the date, the commit and the machine.
 """
@@ -96,21 +96,34 @@ def _cli(args):
 
 def batched_and_single(args, out: Path, name: str):
     """``formation-env benchmark ARGS`` batched and with ``--batch 1``: (batched [s], per episode [s],
-    whether every episode's metrics are equal)."""
+    whether every episode's metrics are equal, the fixed cost [s]: the same command with one
+    episode per row, its imports, process starts and plots, which neither path can batch)."""
     batched = _cli([*args, "--out", str(out / f"{name}_batched")])
     single = _cli([*args, "--batch", "1", "--out", str(out / f"{name}_single")])
     a, b = (json.loads((out / f"{name}_{k}" / "episodes.json").read_text())["episodes"]
             for k in ("batched", "single"))
-    return batched, single, _same(a, b)
+    one = list(args)
+    if "--episodes" in one:
+        one[one.index("--episodes") + 1] = "1"
+    else:
+        one += ["--episodes", "1"]
+    fixed = _cli([*one, "--out", str(out / f"{name}_one")])
+    return batched, single, _same(a, b), fixed
+
+
+def _line(batched, single, fixed) -> str:
+    beyond = f"{(single - fixed) / (batched - fixed):.1f}x" if batched > fixed else "batched within it"
+    return (f"batched {batched:.1f} s, per episode {single:.1f} s, {single / batched:.1f}x; one episode per row "
+            f"{fixed:.1f} s (beyond it: {single - fixed:.1f} s against {batched - fixed:.1f} s, {beyond})")
 
 
 def split_runs(variants, out):
-    batched, single, same = batched_and_single(
+    batched, single, same, fixed = batched_and_single(
         ["benchmark", "--policy", "baseline", "--variants", ",".join(variants), "--workers", "2"], out, "split")
-    print(f"the split ({len(variants)} variants, 2 workers): batched {batched:.1f} s, per episode {single:.1f} s, "
-          f"{single / batched:.1f}x; every episode's metrics equal: {same}", flush=True)
+    print(f"the split ({len(variants)} variants, 2 workers): {_line(batched, single, fixed)}; every episode's "
+          f"metrics equal: {same}", flush=True)
     return {"variants": variants, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
-            "identical": same}
+            "identical": same, "one_episode_s": fixed}
 
 
 def sb3_runs(entry, out):
@@ -118,13 +131,13 @@ def sb3_runs(entry, out):
     from formation_env.zoo.leaderboard import held_out_start
 
     e, _ = find(entry.removeprefix("zoo:"))
-    batched, single, same = batched_and_single(
+    batched, single, same, fixed = batched_and_single(
         ["benchmark", "--policy", entry, "--variants", e.variant, "--start", str(held_out_start(e)),
          "--episodes", "50", "--workers", "2"], out, "sb3")
-    print(f"{entry} ({len(e.seeds)} seeds + baseline, 50 held-out episodes, 2 workers): batched {batched:.1f} s, "
-          f"per episode {single:.1f} s, {single / batched:.1f}x; equal: {same}", flush=True)
+    print(f"{entry} ({len(e.seeds)} seeds + baseline, 50 held-out episodes, 2 workers): "
+          f"{_line(batched, single, fixed)}; equal: {same}", flush=True)
     return {"entry": entry, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
-            "identical": same}
+            "identical": same, "one_episode_s": fixed}
 
 
 def eval_share(entry):
