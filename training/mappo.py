@@ -10,6 +10,7 @@ PettingZoo env, a user's loop). Two pieces:
 |---|---|
 | :class:`CentralStateVecEnv` | a ``VecEnvWrapper`` that appends ``[state of the row's world, one-hot robot index]`` to every row |
 | :class:`CentralCriticPolicy` | an ``ActorCriticPolicy`` whose actor MLP reads the first D dims of a row and whose value MLP reads all of it |
+| :class:`CentralFeatures` | with a recipe's ``extractor`` (e.g. ``formation``): the extractor on the robot's observation, the state and index after its features; the actor reads the extractor's features, the critic all |
 
 Row layout of the wrapped env (one row per robot, env-major like the native env):
 
@@ -66,7 +67,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import MlpExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from formation_env.core import FormationConfig
@@ -199,6 +200,35 @@ class SplitMlpExtractor(torch.nn.Module):
         return self.value_net(features)
 
 
+class CentralFeatures(BaseFeaturesExtractor):
+    """Features of a row for the centralised critic with a named extractor (``extractor: formation``).
+
+    The extractor (:mod:`formation_env.benchmark.extractors`) reads the robot's own
+    observation (the row's first ``actor_dim`` dims); the state and the one-hot index
+    follow its features unchanged: ``[extractor(obs), state, index]``. The actor reads
+    the extractor's features only (``actor_features`` of them), the critic all, so the
+    exported actor is a plain policy with that extractor on the D-dim observation.
+    """
+
+    def __init__(self, observation_space, actor_dim: int, extractor: str = "formation",
+                 extractor_kwargs: dict | None = None):
+        from formation_env.benchmark.extractors import extractor_class
+
+        full = int(observation_space.shape[0])
+        if isinstance(actor_dim, bool) or not isinstance(actor_dim, (int, np.integer)) or not 0 < actor_dim < full:
+            raise ValueError(f"actor_dim must be an integer in [1, {full - 1}] (the robot's own "
+                             f"observation size D), got {actor_dim!r}.")
+        own = spaces.Box(observation_space.low[:actor_dim], observation_space.high[:actor_dim], dtype=np.float32)
+        inner = extractor_class(extractor)(own, **dict(extractor_kwargs or {}))
+        super().__init__(observation_space, features_dim=int(inner.features_dim) + full - int(actor_dim))
+        self.actor_dim, self.extractor, self.extractor_kwargs = int(actor_dim), extractor, dict(extractor_kwargs or {})
+        self.inner = inner
+        self.actor_features = int(inner.features_dim)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.cat((self.inner(obs[..., :self.actor_dim]), obs[..., self.actor_dim:]), -1)
+
+
 class CentralCriticPolicy(ActorCriticPolicy):
     """PPO policy: actor on the robot's observation (first ``actor_dim`` dims), critic on the whole row.
 
@@ -222,7 +252,9 @@ class CentralCriticPolicy(ActorCriticPolicy):
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = SplitMlpExtractor(self.features_dim, self.actor_dim, self.net_arch,
+        # With CentralFeatures the actor reads the extractor's features; else the raw D dims.
+        actor = getattr(self.features_extractor, "actor_features", self.actor_dim)
+        self.mlp_extractor = SplitMlpExtractor(self.features_dim, actor, self.net_arch,
                                                self.activation_fn, self.device)
 
     def _get_constructor_parameters(self) -> dict:
@@ -266,6 +298,11 @@ def make_model(recipe: Recipe, env: CentralStateVecEnv, tensorboard_log: str | N
     kwargs.setdefault("batch_size", 2048)
     policy_kwargs = dict(net_arch=list(recipe.net_arch), log_std_init=recipe.log_std_init,
                          actor_dim=env.obs_dim)
+    if recipe.extractor is not None:
+        extractor = recipe.policy_kwargs()
+        policy_kwargs.update(features_extractor_class=CentralFeatures, features_extractor_kwargs=dict(
+            actor_dim=env.obs_dim, extractor=extractor["features_extractor_class"],
+            extractor_kwargs=extractor["features_extractor_kwargs"]))
     model = PPO(CentralCriticPolicy, env, learning_rate=recipe.learning_rate, gamma=recipe.gamma,
                 seed=recipe.seed, device="cpu", verbose=0, tensorboard_log=tensorboard_log,
                 policy_kwargs=policy_kwargs, **kwargs)
@@ -296,12 +333,19 @@ def export_actor(model, config: FormationConfig):
                          f"has observations of shape {env.observation_space.shape}.")
     arch = pol.net_arch
     pi = list(arch.get("pi", [])) if isinstance(arch, dict) else list(arch)
+    kwargs = dict(net_arch=dict(pi=pi, vf=pi), activation_fn=pol.activation_fn, log_std_init=0.0)
+    features = pol.features_extractor
+    if isinstance(features, CentralFeatures):  # the same extractor, on the robot's observation
+        from formation_env.benchmark.extractors import extractor_class
+
+        kwargs.update(features_extractor_class=extractor_class(features.extractor),
+                      features_extractor_kwargs=features.extractor_kwargs)
     plain = PPO("MlpPolicy", env, device="cpu", seed=0, verbose=0, n_steps=8, batch_size=8 * env.num_envs,
-                gamma=model.gamma, policy_kwargs=dict(net_arch=dict(pi=pi, vf=pi),
-                                                      activation_fn=pol.activation_fn,
-                                                      log_std_init=0.0))
+                gamma=model.gamma, policy_kwargs=kwargs)
     new = plain.policy
     with torch.no_grad():
+        if isinstance(features, CentralFeatures):
+            new.features_extractor.load_state_dict(features.inner.state_dict())
         new.mlp_extractor.policy_net.load_state_dict(pol.mlp_extractor.policy_net.state_dict())
         new.action_net.load_state_dict(pol.action_net.state_dict())
         new.log_std.copy_(pol.log_std)

@@ -294,8 +294,7 @@ class Recipe:
         if self.critic not in CRITICS:
             raise ValueError(f"recipe critic must be one of {CRITICS}, got {self.critic!r}.")
         if self.critic == "central":
-            for bad, why in ((self.algo != "ppo", "algo: ppo"), (self.bc_steps != 0, "bc_steps: 0"),
-                             (self.extractor is not None, "extractor: null")):
+            for bad, why in ((self.algo != "ppo", "algo: ppo"), (self.bc_steps != 0, "bc_steps: 0")):
                 if bad:
                     raise ValueError(f"recipe critic: central (MAPPO) needs {why}.")
         for name in ("env_overrides", "algo_kwargs", "best_constraints", "baseline"):

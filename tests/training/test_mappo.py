@@ -239,3 +239,38 @@ def test_critic_central_recipe_trains_through_formation_train_and_resumes(tmp_pa
     assert PPO.load(run / "final_mappo.zip", device="cpu").num_timesteps >= 400 and final.is_file()
     with pytest.raises(ValueError, match="critic: central .* needs algo: ppo"):
         recipe.replace(algo="sac")
+
+
+def test_the_central_critic_reads_deep_sets_features_and_exports_them(tmp_path):
+    """``critic: central`` with ``extractor: formation``: the actor reads the extractor's features of
+    the robot's observation alone, the critic those plus state and index; the exported actor (the
+    same extractor on D dims) acts bit-identically in the benchmark."""
+    torch.set_num_threads(1)
+    recipe = _recipe(extractor="formation", extractor_hidden=8, critic="central")
+    env = mappo.make_env(recipe)
+    model = mappo.make_model(recipe, env)
+    model.learn(recipe.total_timesteps)
+    pol = model.policy
+    assert isinstance(pol.features_extractor, mappo.CentralFeatures)
+    D = env.obs_dim
+    F = pol.features_extractor.actor_features
+    assert pol.features_dim == F + env.state_dim + env.n_agents
+    assert pol.mlp_extractor.actor_dim == F
+    obs = env.reset()
+    perturbed = obs.copy()
+    perturbed[:, D:] += np.random.default_rng(1).normal(0.0, 3.0, perturbed[:, D:].shape).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
+                                  model.predict(perturbed, deterministic=True)[0])
+    with torch.no_grad():
+        assert not torch.allclose(pol.predict_values(torch.as_tensor(obs)),
+                                  pol.predict_values(torch.as_tensor(perturbed)))
+    config = recipe.train_config()
+    path = mappo.save_actor(model, tmp_path / "actor.zip", config, recipe)
+    side = json.loads(path.with_suffix(".json").read_text())
+    assert side["policy_kwargs"]["features_extractor_class"] == "formation"
+    policy = load_sb3_policy(str(path), config)  # the safe loader: tensors only
+    for _ in range(3):
+        obs, _, _, _ = env.step(model.predict(obs, deterministic=True)[0])
+    want, _ = model.predict(obs, deterministic=True)
+    got = policy.act_batch(obs[:, :D].reshape(env.n_worlds, env.n_agents, D))
+    np.testing.assert_array_equal(got.reshape(-1, 2), np.clip(want, -1, 1))
