@@ -368,110 +368,122 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     from .ray_backend import check_backend
 
     check_backend(backend, address)
-    start = _check_int("start", start, 0)
-    if start + episodes > MAX_SPLIT_EPISODES:
-        raise ValueError(f"start + episodes = {start + episodes} goes past split episode {MAX_SPLIT_EPISODES} "
-                         "(each episode's seeds are derived one by one; the standard split is 0-49).")
-    sets = sets_to_overrides(settings or {})
-    if out is not None:
-        check_out_dir(out, create=False)  # (created below, once everything else was checked)
-    recorded = [recorded_settings(spec) for spec in policies]
-    rows = plan_rows(list(policies), _unique_labels(policies), recorded, sets)
-    labels = _unique_labels([r.label + ("+cbf" if safety is not None else "") for r in rows],
-                            name_of=_safe_label)
-    ref_spec = policies[reference_spec_index(list(policies), recorded)]
-    overrides: dict[tuple[str, str], dict] = {}
-    for row, label in zip(rows, labels):
-        row.label = label
-        for v in names:
-            overrides[(label, v)] = merge_overrides(row.group, horizon_overrides(v, horizon, row.group))
-    # The reference row of each settings group: the reference policy's row with the same overrides.
-    ref_of = {}
-    for row in rows:
-        for v in names:
-            key = canonical(overrides[(row.label, v)])
-            if row.spec is ref_spec:
-                ref_of.setdefault((key, v), row.label)
-    # Fail fast, in this process, on a bad spec, bad settings or a model that does not fit a variant.
-    configs = {}
-    for row in rows:
-        for v in names:
-            try:
-                cfg = make_config(v, **overrides[(row.label, v)])
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"Policy {row.label!r} on {v}: its settings "
-                                 f"{overrides[(row.label, v)]!r} do not make a config ({exc}).") from None
-            configs[(row.label, v)] = cfg
-            load_policy(row.spec if isinstance(row.spec, str) else copy.deepcopy(row.spec), cfg, seed=0,
-                        trust_pickle=trust_pickle)
-    infos = {row.label: {v: row_info(row, v, overrides[(row.label, v)], start, episodes,
-                                     ref_of.get((canonical(overrides[(row.label, v)]), v)))
-                         for v in names} for row in rows}
-    max_cycles = {v: infos[rows[0].label][v]["max_cycles"] for v in names}
-    run = {"version": VERSION, "policies": [_spec_identity(s, lab) for s, lab in
-                                            zip(policies, _unique_labels(policies))],
-           "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
-           "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
-           "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
-           "configs": {f"{lab}/{v}": config_digest(cfg) for (lab, v), cfg in configs.items()},
-           "safety": safety}
-    # The output directory only now, once everything above was checked: a refused run creates none.
-    out_dir = check_out_dir(out) if out is not None else None
-    # Workers of a local run stay up until its plots are drawn: they draw them side by side.
-    keep_pool = shared_pool(workers) if backend == "local" and workers > 1 else contextlib.nullcontext()
-    with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext(), keep_pool:  # one run per folder
-        journal = Journal(out_dir, run) if out_dir is not None else None
-        done = journal.start(resume) if journal is not None else {}
-        tasks = []
+    # A local run with workers keeps one pool from here to its plots: started before any policy is
+    # loaded in this process (so it can fork), it checks the policy files, runs the episodes and
+    # draws the plots.
+    with shared_pool(workers) if backend == "local" and workers > 1 else contextlib.nullcontext():
+        start = _check_int("start", start, 0)
+        if start + episodes > MAX_SPLIT_EPISODES:
+            raise ValueError(f"start + episodes = {start + episodes} goes past split episode {MAX_SPLIT_EPISODES} "
+                             "(each episode's seeds are derived one by one; the standard split is 0-49).")
+        sets = sets_to_overrides(settings or {})
+        if out is not None:
+            check_out_dir(out, create=False)  # (created below, once everything else was checked)
+        recorded = [recorded_settings(spec) for spec in policies]
+        rows = plan_rows(list(policies), _unique_labels(policies), recorded, sets)
+        labels = _unique_labels([r.label + ("+cbf" if safety is not None else "") for r in rows],
+                                name_of=_safe_label)
+        ref_spec = policies[reference_spec_index(list(policies), recorded)]
+        overrides: dict[tuple[str, str], dict] = {}
+        for row, label in zip(rows, labels):
+            row.label = label
+            for v in names:
+                overrides[(label, v)] = merge_overrides(row.group, horizon_overrides(v, horizon, row.group))
+        # The reference row of each settings group: the reference policy's row with the same overrides.
+        ref_of = {}
         for row in rows:
             for v in names:
-                split = make_split(v, start + episodes)
-                for k in range(start, start + episodes):
-                    traj = None
-                    if out_dir is not None:
-                        traj = str(inside(out_dir, out_dir / "trajectories" / row.label / v / f"episode_{k:04d}.npz"))
-                    tasks.append(Task(row.spec, row.label, v, overrides[(row.label, v)], k, int(split.seeds[k]),
-                                      int(split.policy_seeds[k]), float(shape_tol), float(orientation_tol),
-                                      traj, keep_trajectories, bool(trust_pickle), safety))
+                key = canonical(overrides[(row.label, v)])
+                if row.spec is ref_spec:
+                    ref_of.setdefault((key, v), row.label)
+        # Fail fast, before any episode, on a bad spec, bad settings or a model that does not fit a
+        # variant: a spec string is loaded by the pool's processes when there is a pool (this one
+        # then never imports torch for it), anything else here.
+        configs, checks = {}, []
+        for row in rows:
+            for v in names:
+                try:
+                    cfg = make_config(v, **overrides[(row.label, v)])
+                except (TypeError, ValueError) as exc:
+                    raise ValueError(f"Policy {row.label!r} on {v}: its settings "
+                                     f"{overrides[(row.label, v)]!r} do not make a config ({exc}).") from None
+                configs[(row.label, v)] = cfg
+                if isinstance(row.spec, str):
+                    checks.append((row.spec, v, overrides[(row.label, v)], bool(trust_pickle)))
+                else:
+                    load_policy(copy.deepcopy(row.spec), cfg, seed=0, trust_pickle=trust_pickle)
+        pool = _shared_pool_instance(mp_context) if _SHARED and checks else None
+        if pool is not None:
+            pool.map(_check_spec, checks, chunksize=1)
+        else:
+            for check in checks:
+                _check_spec(check)
+        infos = {row.label: {v: row_info(row, v, overrides[(row.label, v)], start, episodes,
+                                         ref_of.get((canonical(overrides[(row.label, v)]), v)))
+                             for v in names} for row in rows}
+        max_cycles = {v: infos[rows[0].label][v]["max_cycles"] for v in names}
+        run = {"version": VERSION, "policies": [_spec_identity(s, lab) for s, lab in
+                                                zip(policies, _unique_labels(policies))],
+               "rows": [row.label for row in rows], "variants": names, "max_cycles": max_cycles,
+               "overrides": {f"{lab}/{v}": o for (lab, v), o in overrides.items()}, "start": start,
+               "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
+               "configs": {f"{lab}/{v}": config_digest(cfg) for (lab, v), cfg in configs.items()},
+               "safety": safety}
+        # The output directory only now, once everything above was checked: a refused run creates none.
+        out_dir = check_out_dir(out) if out is not None else None
+        with OutLock(out_dir) if out_dir is not None else contextlib.nullcontext():  # one run per folder
+            journal = Journal(out_dir, run) if out_dir is not None else None
+            done = journal.start(resume) if journal is not None else {}
+            tasks = []
+            for row in rows:
+                for v in names:
+                    split = make_split(v, start + episodes)
+                    for k in range(start, start + episodes):
+                        traj = None
+                        if out_dir is not None:
+                            traj = str(inside(out_dir, out_dir / "trajectories" / row.label / v / f"episode_{k:04d}.npz"))
+                        tasks.append(Task(row.spec, row.label, v, overrides[(row.label, v)], k, int(split.seeds[k]),
+                                          int(split.policy_seeds[k]), float(shape_tol), float(orientation_tol),
+                                          traj, keep_trajectories, bool(trust_pickle), safety))
 
-        def finished(t: Task):
-            e = done.get((t.label, t.variant, t.index))
-            ok = e is not None and e.seed == t.seed and (t.traj_path is None or os.path.isfile(t.traj_path))
-            return e if ok and not t.keep_trajectory else None
+            def finished(t: Task):
+                e = done.get((t.label, t.variant, t.index))
+                ok = e is not None and e.seed == t.seed and (t.traj_path is None or os.path.isfile(t.traj_path))
+                return e if ok and not t.keep_trajectory else None
 
-        results = {i: finished(t) for i, t in enumerate(tasks)}
-        pending = [i for i, r in results.items() if r is None]
-        record = journal.record if journal is not None else None
-        try:
-            todo = [tasks[i] for i in pending]
-            if backend == "ray":
-                from .ray_backend import MAX_BATCH, run_tasks_ray
+            results = {i: finished(t) for i, t in enumerate(tasks)}
+            pending = [i for i, r in results.items() if r is None]
+            record = journal.record if journal is not None else None
+            try:
+                todo = [tasks[i] for i in pending]
+                if backend == "ray":
+                    from .ray_backend import MAX_BATCH, run_tasks_ray
 
-                fresh = run_tasks_ray(todo, run_chunk, workers, address, _progress(len(todo), progress),
-                                      on_result=record, max_batch=batch or MAX_BATCH)
-            else:
-                fresh = run_tasks(todo, workers, progress, mp_context, on_result=record, batch=batch)
-        except BenchmarkInterrupted as exc:
-            n_done = len(tasks) - len(pending) + exc.done
-            where = f"; they are journalled in {str(out_dir)!r}: run the same command with --resume to finish" \
-                if out_dir is not None else " (pass out=... to keep finished episodes)"
-            raise BenchmarkInterrupted(f"Interrupted: {n_done} of {len(tasks)} episodes finished{where}.",
-                                       n_done, len(tasks)) from None
-        for i, r in zip(pending, fresh):
-            results[i] = r
-        settings = {
-            "package_versions": package_versions(),
-            "episodes": int(episodes), "start": start, "horizon": horizon, "set": sets,
-            "max_cycles": max_cycles, "rows": infos,
-            "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
-            "version": VERSION, "policy_specs": [s if isinstance(s, str) else repr(s) for s in policies],
-            "workers": int(workers), "backend": backend, "safety": safety,
-        }
-        result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
-                                 settings)
-        if out_dir is not None:
-            result.save(out_dir, render=render, pool=_SHARED.get("pool"))
-        return result
+                    fresh = run_tasks_ray(todo, run_chunk, workers, address, _progress(len(todo), progress),
+                                          on_result=record, max_batch=batch or MAX_BATCH)
+                else:
+                    fresh = run_tasks(todo, workers, progress, mp_context, on_result=record, batch=batch)
+            except BenchmarkInterrupted as exc:
+                n_done = len(tasks) - len(pending) + exc.done
+                where = f"; they are journalled in {str(out_dir)!r}: run the same command with --resume to finish" \
+                    if out_dir is not None else " (pass out=... to keep finished episodes)"
+                raise BenchmarkInterrupted(f"Interrupted: {n_done} of {len(tasks)} episodes finished{where}.",
+                                           n_done, len(tasks)) from None
+            for i, r in zip(pending, fresh):
+                results[i] = r
+            settings = {
+                "package_versions": package_versions(),
+                "episodes": int(episodes), "start": start, "horizon": horizon, "set": sets,
+                "max_cycles": max_cycles, "rows": infos,
+                "shape_tol": float(shape_tol), "orientation_tol": float(orientation_tol),
+                "version": VERSION, "policy_specs": [s if isinstance(s, str) else repr(s) for s in policies],
+                "workers": int(workers), "backend": backend, "safety": safety,
+            }
+            result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
+                                     settings)
+            if out_dir is not None:
+                result.save(out_dir, render=render, pool=_SHARED.get("pool"))
+            return result
 
 
 def _safe_label(text: str) -> str:
@@ -590,18 +602,36 @@ def shared_pool(workers: int):
             pool.join()
 
 
-def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
+def _check_spec(check) -> None:
+    """Load the policy of a spec string on a variant at some settings, and drop it: ValueError
+    (or the loader's error) when it cannot act there. Runs in a pool's process or here."""
+    spec, variant, overrides, trust_pickle = check
+    load_policy(spec, make_config(variant, **overrides), seed=0, trust_pickle=trust_pickle)
+
+
+def _context(mp_context):
     import multiprocessing as mp
 
     if mp_context is None:
         # fork needs no import guard in user scripts; torch's thread pools are not fork-safe.
         forkable = "fork" in mp.get_all_start_methods() and "torch" not in sys.modules
         mp_context = "fork" if forkable else "spawn"
-    ctx = mp.get_context(mp_context)
+    return mp.get_context(mp_context)
+
+
+def _shared_pool_instance(mp_context):
+    """The pool of the active :func:`shared_pool`, started on first use."""
+    if _SHARED["pool"] is None:
+        _SHARED["pool"] = _context(mp_context).Pool(_SHARED["workers"], initializer=_init_worker)
+    return _SHARED["pool"]
+
+
+def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
+    import multiprocessing as mp
+
     shared = bool(_SHARED) and _SHARED["workers"] == workers
-    if shared and _SHARED["pool"] is None:
-        _SHARED["pool"] = ctx.Pool(workers, initializer=_init_worker)
-    pool = _SHARED["pool"] if shared else ctx.Pool(min(workers, len(chunks)), initializer=_init_worker)
+    pool = _shared_pool_instance(mp_context) if shared else _context(mp_context).Pool(
+        min(workers, len(chunks)), initializer=_init_worker)
     try:
         it = pool.imap(run_chunk, chunks, chunksize=1)
         for _ in range(len(chunks)):

@@ -242,3 +242,27 @@ def test_resume_refuses_another_run_and_reuses_finished_episodes(tmp_path):
         benchmark("random", episodes=3, resume=True, **{**kw, "horizon": 5})
     with pytest.raises(ValueError, match="different benchmark run.*policies"):
         benchmark("zero", episodes=3, resume=True, **kw)
+
+
+@pytest.mark.parametrize("spec, variant", [("nope", "Aggregation"), ("zoo:Tracking/no_such_entry", "Tracking"),
+                                           ("damaged.zip", "Tracking")])
+def test_a_bad_policy_is_refused_alike_with_a_pool_and_without(spec, variant, tmp_path):
+    """With workers the policy files are checked by the pool's processes: the same error as here,
+    before any episode runs (no output directory made)."""
+    if spec.endswith(".zip"):  # a sound sidecar beside a damaged model: only loading the model fails
+        pytest.importorskip("stable_baselines3")
+        from formation_env import zoo
+
+        side = zoo.model_path("Tracking/residual_smooth/seed0").with_suffix(".json")
+        (tmp_path / spec).with_suffix(".json").write_text(side.read_text())
+        (tmp_path / spec).write_bytes(b"not a zip")
+        spec = str(tmp_path / spec)
+    messages = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        with pytest.raises(ValueError) as err:
+            benchmark(spec, variants=variant, episodes=2, horizon=2, workers=workers, out=out, progress=False)
+        messages.append(str(err.value))
+        assert not out.exists()
+    # (the names known may differ: a spawned process knows no name registered at run time here)
+    assert messages[0].split(";")[0] == messages[1].split(";")[0], messages
