@@ -7,7 +7,7 @@
 # drive a robot out within about a second. In the 100 m arena the robots stayed in, but the leader wandered up to 16 m
 # from its goal before learning to track it (two seeds in three learned it after about 12 M agent-steps, one never).
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
-# Design figure (30 min): 29 M agent-steps in 30 min on one core (16.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, measured for ppo_scratch_safe_tracking at the same settings); total_timesteps is 30 M.
+# Design figure (30 min): 27 M agent-steps in 30 min on one core (15.3 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25); total_timesteps is 30 M.
 
 variant: ObstacleTracking
 algo: ppo

@@ -6,7 +6,7 @@
 # an episode that ends early is a gain: the seed of ppo_scratch_safe_tracking that never formed drives a robot out
 # of the arena within about 1.2 s (Tracking's spawn lies 2-3 m from the edge).
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
-# Design figure (30 min): 29 M agent-steps in 30 min on one core (16.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, measured for ppo_scratch_safe_tracking at the same settings); total_timesteps is 20 M.
+# Design figure (30 min): 17-29 M agent-steps in 30 min on one core (9.2 and 16.4 k agent-steps/s end to end without evaluations in two runs of benchmarks/recipe_budgets.py, 2026-12-25, on a host whose speed varied); total_timesteps is 20 M.
 
 variant: Tracking
 algo: ppo

@@ -7,7 +7,7 @@
 # Selected on the lowest control effort among evaluations whose final distance error and mean tracking
 # error stay within 1.1x the base's and whose contacts stay at the base's, on split episodes 0-9;
 # the leaderboard scores it on 10-59.
-# Design figure (30 min): 29 M agent-steps in 30 min on one core (16.1 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-24, measured for residual_smooth_narrow_gap_finetune at the same settings); total_timesteps is 4 M.
+# Design figure (30 min): 22 M agent-steps in 30 min on one core (12.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25); total_timesteps is 4 M.
 
 variant: RandomObstacles
 algo: ppo
