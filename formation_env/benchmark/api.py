@@ -397,9 +397,10 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                 if row.spec is ref_spec:
                     ref_of.setdefault((key, v), row.label)
         # Fail fast, before any episode, on a bad spec, bad settings or a model that does not fit a
-        # variant: a spec string is loaded by the pool's processes when there is a pool (this one
-        # then never imports torch for it), anything else here.
-        configs, checks = {}, []
+        # variant: a model file or zoo entry is loaded by this run's pool when it has one (started
+        # first, so it forks, and this process never imports torch for it); anything else here
+        # (policy objects, registered names: a spawned process would not know a name registered here).
+        configs, checks, here = {}, [], []
         for row in rows:
             for v in names:
                 try:
@@ -408,13 +409,18 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                     raise ValueError(f"Policy {row.label!r} on {v}: its settings "
                                      f"{overrides[(row.label, v)]!r} do not make a config ({exc}).") from None
                 configs[(row.label, v)] = cfg
-                if isinstance(row.spec, str):
+                if isinstance(row.spec, str) and _is_model_file(row.spec):
                     checks.append((row.spec, v, overrides[(row.label, v)], bool(trust_pickle)))
                 else:
-                    load_policy(copy.deepcopy(row.spec), cfg, seed=0, trust_pickle=trust_pickle)
-        pool = _shared_pool_instance(mp_context) if _SHARED and checks else None
-        if pool is not None:
-            pool.map(_check_spec, checks, chunksize=1)
+                    here.append((row.spec, cfg))
+        own_pool = backend == "local" and workers > 1 and _SHARED.get("workers") == workers
+        pending = (_shared_pool_instance(mp_context).map_async(_check_spec, checks, chunksize=1)
+                   if own_pool and checks else None)
+        for spec, cfg in here:
+            load_policy(spec if isinstance(spec, str) else copy.deepcopy(spec), cfg, seed=0,
+                        trust_pickle=trust_pickle)
+        if pending is not None:
+            pending.get()
         else:
             for check in checks:
                 _check_spec(check)
@@ -482,7 +488,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
             result = BenchmarkResult([results[i] for i in range(len(tasks))], [row.label for row in rows], names,
                                      settings)
             if out_dir is not None:
-                result.save(out_dir, render=render, pool=_SHARED.get("pool"))
+                result.save(out_dir, render=render, pool=_SHARED.get("pool") if own_pool else None)
             return result
 
 
@@ -600,6 +606,11 @@ def shared_pool(workers: int):
         if pool is not None:
             pool.terminate()
             pool.join()
+
+
+def _is_model_file(spec: str) -> bool:
+    """Whether a spec string names a zoo entry or a model file (loading it may import torch)."""
+    return spec.startswith("zoo:") or spec.endswith(".zip") or "/" in spec or os.sep in spec
 
 
 def _check_spec(check) -> None:

@@ -356,18 +356,19 @@ def plot_bars(result, out_dir, pool=None) -> list[str]:
 
 def nan_percentiles(Y: np.ndarray, qs) -> np.ndarray:
     """``np.nanpercentile(Y, qs, axis=0)`` (linear interpolation) for ``Y`` (E, T) whose every
-    column has a finite value, from one sort (numpy's takes a Python loop over the columns
+    column has a value that is not NaN, from one sort (numpy's takes a Python loop over the columns
     as soon as one holds a NaN: about 0.1 s per curve of 50 one-minute episodes)."""
     S = np.sort(Y, axis=0)  # NaN last
     cols = np.arange(S.shape[1])
-    top = np.isfinite(S).sum(0) - 1  # index of each column's largest finite value
+    top = (~np.isnan(S)).sum(0) - 1  # index of each column's largest value that is not NaN
     out = []
-    for q in qs:
-        pos = top * (q / 100.0)
-        lo = np.floor(pos).astype(np.intp)
-        hi = np.minimum(lo + 1, top)
-        a, b, t = S[lo, cols], S[hi, cols], pos - lo
-        out.append(np.where(t >= 0.5, b - (b - a) * (1 - t), a + (b - a) * t))  # numpy's _lerp
+    with np.errstate(invalid="ignore"):  # inf - inf where a column holds ±inf: NaN, as numpy gives
+        for q in qs:
+            pos = top * (q / 100.0)
+            lo = np.floor(pos).astype(np.intp)
+            hi = np.minimum(lo + 1, top)
+            a, b, t = S[lo, cols], S[hi, cols], pos - lo
+            out.append(np.where(t >= 0.5, b - (b - a) * (1 - t), a + (b - a) * t))  # numpy's _lerp
     return np.array(out)
 
 

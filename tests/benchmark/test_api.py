@@ -266,3 +266,18 @@ def test_a_bad_policy_is_refused_alike_with_a_pool_and_without(spec, variant, tm
         assert not out.exists()
     # (the names known may differ: a spawned process knows no name registered at run time here)
     assert messages[0].split(";")[0] == messages[1].split(";")[0], messages
+
+
+def test_a_run_inside_a_shared_pool_of_another_size_does_not_start_it():
+    from formation_env.benchmark import api
+
+    with api.shared_pool(2):
+        benchmark("zoo:Tracking/residual_smooth" if _has_sb3() else "baseline", variants="Tracking",
+                  episodes=1, horizon=2, workers=1, progress=False)
+        assert api._SHARED["pool"] is None  # workers=1 runs in this process, checks included
+
+
+def _has_sb3() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("stable_baselines3") is not None

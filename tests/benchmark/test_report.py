@@ -12,9 +12,13 @@ def test_nan_percentiles_equal_numpys_bit_for_bit(E, T):
     Y = rng.random((E, T))
     for k in range(E // 2):  # episodes that ended early: NaN from their end on
         Y[k, rng.integers(0, T):] = np.nan
-    Y[1:, 0] = np.nan  # a column with one finite value
+    Y[1:, 0] = np.nan  # a column with one value
+    if E > 2:
+        Y[2, 1] = np.inf  # an infinite value counts, as in numpy
     qs = (0, 10, 50, 90, 100)
-    np.testing.assert_array_equal(nan_percentiles(Y, qs), np.nanpercentile(Y, qs, axis=0))
+    with np.errstate(invalid="ignore"):
+        want = np.nanpercentile(Y, qs, axis=0)
+    np.testing.assert_array_equal(nan_percentiles(Y, qs), want)
 
 
 def test_plots_drawn_by_a_pool_are_the_plots_drawn_here(tmp_path):
