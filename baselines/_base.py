@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
+
+from formation_env.core import relabel_policy, reset_policy  # noqa: F401  (re-exported)
 
 
 class BatchPolicy:
@@ -67,25 +67,3 @@ def _as_config(config):
     )
 
 
-def reset_policy(policy, seed: int | None) -> None:
-    """``policy.reset(seed=seed)``, or ``policy.reset()`` for a reset without a seed argument (by
-    its signature: a ``TypeError`` raised inside a seeded reset is not taken for a missing
-    argument); nothing for a policy without ``reset``."""
-    reset = getattr(policy, "reset", None)
-    if reset is None:
-        return
-    try:
-        params = inspect.signature(reset).parameters
-    except (TypeError, ValueError):  # builtins without a signature
-        params = {}
-    if "seed" in params or any(p.kind == p.VAR_KEYWORD for p in params.values()):
-        reset(seed=seed)
-    else:
-        reset()
-
-
-def relabel_policy(policy, order: np.ndarray) -> None:
-    """``policy.relabel(order)`` (:meth:`BatchPolicy.relabel`) for a policy that has it."""
-    relabel = getattr(policy, "relabel", None)
-    if relabel is not None:
-        relabel(order)

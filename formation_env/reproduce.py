@@ -82,9 +82,8 @@ def run_episodes(config, seeds, policy=None) -> list[Rollout]:
     (per-row generators: each row is the episode of its seed alone, bit for bit); ``policy``
     must act per row (``batch_rows``, as the paper's controller, the default, does)."""
     from baselines import PotentialFieldPolicy
-    from baselines._base import relabel_policy
 
-    from .core import FormationWorld
+    from .core import FormationWorld, relabel_policy
 
     seeds = [int(s) for s in seeds]
     B = len(seeds)

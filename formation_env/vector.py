@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .core import FormationConfig, FormationWorld
+from .core import FormationConfig, FormationWorld, relabel_policy
 from .core.validation import check_seed
 
 try:  # SB3 is the optional ``train`` extra.
@@ -201,9 +201,7 @@ class _BatchedRows:
         order = self.world.relabelled
         if order is not None:
             for policy in (self.baseline, self.action_filter):
-                relabel = getattr(policy, "relabel", None)  # (BatchPolicy.relabel; any policy may have it)
-                if relabel is not None:
-                    relabel(order)
+                relabel_policy(policy, order)
 
     def rows(self, obs: np.ndarray) -> np.ndarray:
         """(B·N, D) observations to return from (B, N, D) ``obs`` (a fresh array every step).

@@ -2,7 +2,7 @@
 
 | function | builds |
 |---|---|
-| :func:`make_vec_env` | a recipe's training VecEnv: the native ``FormationVecEnv`` (residual: the recipe's ``baseline`` controller as its base policy), residual scale / effort cost / exit penalty, ``VecMonitor``, reward-only ``VecNormalize`` |
+| :func:`make_vec_env` | a recipe's training VecEnv: the native ``FormationVecEnv`` (residual: the recipe's ``baseline`` controller as its base policy), residual scale / effort cost / exit penalty / team reward, ``VecMonitor``, reward-only ``VecNormalize`` |
 | :func:`zero_mean_action` | a residual policy's start: the layer producing the mean action zeroed |
 """
 
@@ -22,11 +22,11 @@ def make_vec_env(recipe, seed: int | None = None):
                           seed=recipe.seed if seed is None else seed,
                           action_filter=recipe.safety_filter(recipe.train_config()))
     if (recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)) or recipe.residual_cost
-            or recipe.exit_penalty):
+            or recipe.exit_penalty or recipe.team_reward):
         from .shaping import ResidualShaping
 
         env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost, recipe.residual_cost,
-                              recipe.exit_penalty)
+                              recipe.exit_penalty, recipe.team_reward)
     env = VecMonitor(env)
     if recipe.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)

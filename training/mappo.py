@@ -169,6 +169,14 @@ class CentralStateVecEnv(VecEnvWrapper):
         return self.augment(obs, state), rewards, dones, infos
 
 
+def _check_actor_dim(actor_dim, full: int) -> None:
+    """``ValueError`` unless ``actor_dim`` (D, the robot's own observation size) is an integer in
+    [1, full − 1] of a row of ``full`` features."""
+    if isinstance(actor_dim, bool) or not isinstance(actor_dim, (int, np.integer)) or not 0 < actor_dim < full:
+        raise ValueError(f"actor_dim must be an integer in [1, {full - 1}] (the robot's own "
+                         f"observation size D), got {actor_dim!r}.")
+
+
 # ---------------------------------------------------------------- policy
 class SplitMlpExtractor(torch.nn.Module):
     """Actor MLP on the first ``actor_dim`` features, value MLP on all of them.
@@ -215,9 +223,7 @@ class CentralFeatures(BaseFeaturesExtractor):
         from formation_env.benchmark.extractors import extractor_class
 
         full = int(observation_space.shape[0])
-        if isinstance(actor_dim, bool) or not isinstance(actor_dim, (int, np.integer)) or not 0 < actor_dim < full:
-            raise ValueError(f"actor_dim must be an integer in [1, {full - 1}] (the robot's own "
-                             f"observation size D), got {actor_dim!r}.")
+        _check_actor_dim(actor_dim, full)
         own = spaces.Box(observation_space.low[:actor_dim], observation_space.high[:actor_dim], dtype=np.float32)
         inner = extractor_class(extractor)(own, **dict(extractor_kwargs or {}))
         super().__init__(observation_space, features_dim=int(inner.features_dim) + full - int(actor_dim))
@@ -241,10 +247,7 @@ class CentralCriticPolicy(ActorCriticPolicy):
 
     def __init__(self, observation_space, action_space, lr_schedule, *args, actor_dim: int, **kwargs):
         full = int(observation_space.shape[0])
-        if isinstance(actor_dim, bool) or not isinstance(actor_dim, (int, np.integer)) \
-                or not 0 < actor_dim < full:
-            raise ValueError(f"actor_dim must be an integer in [1, {full - 1}] (the robot's own "
-                             f"observation size D), got {actor_dim!r}.")
+        _check_actor_dim(actor_dim, full)
         self.actor_dim = int(actor_dim)
         if kwargs.get("share_features_extractor") is False:
             raise ValueError("CentralCriticPolicy slices the shared (flattened) features; "

@@ -18,6 +18,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
 | residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
 | exit_penalty | extra reward −P for every robot of a world on the decision one of them leaves the arena (that ends the episode): with every reward term a cost, leaving would otherwise end the costs early and pay | 0.0 |
+| team_reward | a share α in [0, 1]: each robot's reward becomes (1 − α) · its own + α · the mean over its world's robots, so the followers are paid for the leader's tracking too (:mod:`training.shaping`) | 0.0 |
 | safety | the CBF safety filter's parameters (``{}``: its defaults; see :mod:`formation_env.core.safety`, e.g. ``{gamma: 5.0}``): every action the training env applies passes through the filter, and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; null: none | null |
 | init_from | a trained model whose network weights start this run (fine-tuning): ``zoo:<Variant>/<entry>/<seed>`` or a ``model.zip`` path, read as tensors only, its log std too (so a residual starts from that model's correction instead of 0); the recipe must build the same network (``net_arch``, ``extractor``, ``extractor_hidden``) | null |
 | near_starts | a curriculum of starts in the formation: ``{noise: σ [m], share: p, until: f}``: for the first fraction f of ``total_timesteps``, a share p of the training env's resets place the robots in the desired shape (turned by θ_ref or at random, the leader anywhere in the spawn square) with N(0, σ²) on each position; then every reset as the variant's; evaluations always start as the variant's (:attr:`formation_env.core.FormationWorld.near_starts`) | null |
@@ -211,6 +212,7 @@ class Recipe:
     effort_cost: float | tuple[float, float] = 0.0
     residual_cost: float = 0.0
     exit_penalty: float = 0.0
+    team_reward: float = 0.0
     safety: dict | None = None
     init_from: str | None = None
     near_starts: dict | None = None
@@ -269,6 +271,7 @@ class Recipe:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost a pair "
                                  f"of them), got {v!r}.")
+        _number("team_reward", self.team_reward, "a share in [0, 1]", lambda v: 0.0 <= v <= 1.0)
         if not self.residual_scale > 0:
             raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
         if self.residual_cost and not self.residual:

@@ -1,4 +1,4 @@
-"""Training-only wrappers of :class:`~formation_env.vector.FormationVecEnv`: residual scale, effort cost, exit penalty.
+"""Training-only wrappers of :class:`~formation_env.vector.FormationVecEnv`: residual scale, effort cost, exit penalty, team reward.
 
 :class:`ResidualShaping` sits directly on the native VecEnv:
 
@@ -7,6 +7,7 @@
 | ``residual_scale`` s | the policy's action a ∈ [-1, 1] reaches the env as s · a, so a residual policy moves the baseline's normalised action by at most ± s |
 | ``residual_cost`` r | each robot's reward gets −r · ‖a‖² of the policy's own action a ∈ [-1, 1]² (before the scale): a residual pays for moving its base, so it moves it only where that earns more |
 | ``exit_penalty`` P | every robot of a world gets −P on the decision one of its robots leaves the arena (the step that ends that episode; read from the row's ``episode_metrics`` info) |
+| ``team_reward`` α | each robot's reward becomes (1 − α) · its own + α · the mean over its world's robots (after the terms above): at α = 1 every robot is paid for the leader's tracking and every robot's formation error, at 0 (the default) each for its own terms |
 | ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort``. A pair (c_v, c_ω) charges −(c_v · v² + c_ω · ω²) · Δt |
 
 The world's own effort term penalises the *normalised* action (ω / ω_max
@@ -27,8 +28,12 @@ class ResidualShaping(VecEnvWrapper):
     """Scale the policy's action and/or charge the applied command's effort (see module docs)."""
 
     def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0, residual_cost: float = 0.0,
-                 exit_penalty: float = 0.0):
+                 exit_penalty: float = 0.0, team_reward: float = 0.0):
         super().__init__(venv)
+        if not (np.isfinite(team_reward) and 0.0 <= team_reward <= 1.0):
+            raise ValueError(f"team_reward must be a share in [0, 1], got {team_reward!r}.")
+        self.team_reward = float(team_reward)
+        self.n_agents = int(venv.config.n_agents)  # rows are world-major: (B · N,)
         if not (np.isfinite(exit_penalty) and exit_penalty >= 0):
             raise ValueError(f"exit_penalty must be a finite number >= 0, got {exit_penalty!r}.")
         self.exit_penalty = float(exit_penalty)
@@ -68,4 +73,8 @@ class ResidualShaping(VecEnvWrapper):
             if left:
                 rewards = rewards.astype(np.float32, copy=True)
                 rewards[left] -= np.float32(self.exit_penalty)
+        if self.team_reward:
+            r = rewards.reshape(-1, self.n_agents).astype(np.float64)
+            r = (1.0 - self.team_reward) * r + self.team_reward * r.mean(axis=1, keepdims=True)
+            rewards = r.reshape(-1).astype(np.float32)
         return obs, rewards, dones, infos

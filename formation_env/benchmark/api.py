@@ -371,7 +371,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
     # A local run with workers keeps one pool from here to its plots: started before any policy is
     # loaded in this process (so it can fork), it checks the policy files, runs the episodes and
     # draws the plots.
-    with shared_pool(workers) if backend == "local" and workers > 1 else contextlib.nullcontext():
+    with shared_pool(workers) if _wants_pool(backend, workers) else contextlib.nullcontext():
         start = _check_int("start", start, 0)
         if start + episodes > MAX_SPLIT_EPISODES:
             raise ValueError(f"start + episodes = {start + episodes} goes past split episode {MAX_SPLIT_EPISODES} "
@@ -413,7 +413,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                     checks.append((row.spec, v, overrides[(row.label, v)], bool(trust_pickle)))
                 else:
                     here.append((row.spec, cfg))
-        own_pool = backend == "local" and workers > 1 and _SHARED.get("workers") == workers
+        own_pool = _wants_pool(backend, workers) and _serves(workers)
         pending = (_shared_pool_instance(mp_context).map_async(_check_spec, checks, chunksize=1)
                    if own_pool and checks else None)
         for spec, cfg in here:
@@ -608,6 +608,17 @@ def shared_pool(workers: int):
             pool.join()
 
 
+def _wants_pool(backend: str, workers: int) -> bool:
+    """Whether a run keeps a pool of local worker processes (the local backend with workers > 1)."""
+    return backend == "local" and workers > 1
+
+
+def _serves(workers: int) -> bool:
+    """Whether the active :func:`shared_pool` is of ``workers`` processes (a run of another size
+    starts its own, or runs in-process)."""
+    return bool(_SHARED) and _SHARED.get("workers") == workers
+
+
 def _is_model_file(spec: str) -> bool:
     """Whether a spec string names a zoo entry or a model file (loading it may import torch)."""
     return spec.startswith("zoo:") or spec.endswith(".zip") or "/" in spec or os.sep in spec
@@ -640,7 +651,7 @@ def _shared_pool_instance(mp_context):
 def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
     import multiprocessing as mp
 
-    shared = bool(_SHARED) and _SHARED["workers"] == workers
+    shared = _serves(workers)
     pool = _shared_pool_instance(mp_context) if shared else _context(mp_context).Pool(
         min(workers, len(chunks)), initializer=_init_worker)
     try:

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import FormationConfig
+from ..core import FormationConfig, relabel_policy, reset_policy
 from .sb3 import SB3Policy, load_sb3_model
 
 BUILTIN = ("baseline", "zero", "random")
@@ -94,21 +94,6 @@ def policy_label(spec) -> str:
         label = getattr(spec, "name", None) or getattr(spec, "__name__", None) or type(spec).__name__
     label = re.sub(r"[^A-Za-z0-9._:+#=-]", "_", str(label)).lstrip("._")
     return label or "policy"
-
-
-def reset_policy(policy, seed: int | None) -> None:
-    """``policy.reset(seed=seed)`` if it takes a seed, else ``policy.reset()``
-    (:func:`baselines._base.reset_policy`)."""
-    from baselines._base import reset_policy as reset
-
-    reset(policy, seed)
-
-
-def relabel_policy(policy, order) -> None:
-    """``policy.relabel(order)`` for a policy that has it (:func:`baselines._base.relabel_policy`)."""
-    from baselines._base import relabel_policy as relabel
-
-    relabel(policy, order)
 
 
 def load_policy(spec, config: FormationConfig, seed: int | None = None, trust_pickle: bool = False):

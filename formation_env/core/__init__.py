@@ -22,6 +22,7 @@ Nothing in this package imports Gymnasium or PettingZoo. Arrays are batched
 | ``accel`` | the numba switch; ``_numba_kernels`` the compiled twins of the numpy references |
 | ``kernel_layout`` | the named slots of what the compiled kernels and their callers exchange |
 | ``safety`` | the decentralised CBF safety filter's barriers and exact 2-D QP |
+| ``hooks`` | a policy's optional ``reset`` / ``relabel``, called where it may lack them |
 """
 
 from . import (
@@ -45,6 +46,7 @@ from .config import ControllerGains, FormationConfig
 from .dynamics import RobotModel, register_robot_model, robot_model
 from .formations import Formation, make_formation, paper_triangle
 from .geometry import Obstacle
+from .hooks import relabel_policy, reset_policy
 from .observation import OBSERVATION_FIELDS, ObservationLayout
 from .plan import StepResult
 from .rewards import (
@@ -65,4 +67,5 @@ __all__ = [
     "RewardTerm", "register_reward_term", "unregister_reward_term", "ControllerGains", "FormationConfig", "RewardWeights", "Formation",
     "make_formation", "paper_triangle", "Obstacle", "Circle", "Lemniscate", "Line", "Sine",
     "StaticGoal", "Trajectory", "Waypoints", "FormationWorld", "ObservationLayout", "StepResult",
+    "relabel_policy", "reset_policy",
 ]

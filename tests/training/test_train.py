@@ -249,6 +249,28 @@ def test_exit_penalty_charges_every_robot_of_a_world_that_leaves_the_arena():
         ResidualShaping(FormationVecEnv("Tracking", 1, seed=2, **short), exit_penalty=float("nan"))
 
 
+def test_team_reward_mixes_each_robot_with_its_worlds_mean():
+    plain, shaped = _plain_and_shaped("Tracking", 3, 5, team_reward=0.25)
+    a = np.random.default_rng(1).uniform(-1, 1, (18, 2)).astype(np.float32)
+    for _ in range(3):
+        r_plain, r_shaped = _step_both(plain, shaped, a, a)
+        own = r_plain.reshape(3, 6).astype(np.float64)
+        assert np.ptp(own, axis=1).min() > 0  # the robots' own rewards differ (the leader's tracking)
+        want = 0.75 * own + 0.25 * own.mean(axis=1, keepdims=True)  # per world, not across worlds
+        np.testing.assert_allclose(r_shaped.reshape(3, 6), want, rtol=1e-6)
+        np.testing.assert_allclose(r_shaped.reshape(3, 6).sum(1), own.sum(1), rtol=1e-5)  # the team's total kept
+    plain, full = _plain_and_shaped("Tracking", 2, 5, team_reward=1.0)
+    r_plain, r_full = _step_both(plain, full, a[:12], a[:12])
+    np.testing.assert_allclose(r_full.reshape(2, 6), np.repeat(r_plain.reshape(2, 6).mean(1, keepdims=True), 6, 1),
+                               rtol=1e-6)
+    assert Recipe(variant="Tracking", team_reward=0.5).to_dict()["team_reward"] == 0.5
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="team_reward must be a finite number a share in"):
+            Recipe(variant="Tracking", team_reward=bad)
+    with pytest.raises(ValueError, match=r"team_reward must be a share in \[0, 1\]"):
+        _plain_and_shaped("Tracking", 1, 5, team_reward=2.0)
+
+
 def test_effort_cost_pair_weighs_v_and_omega_separately():
     plain, shaped = _plain_and_shaped("ObstacleTracking", 1, 4, effort_cost=[0.0, 0.2])
     zero = np.zeros((6, 2), np.float32)
