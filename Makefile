@@ -83,6 +83,7 @@ browser:
 # SIMD dispatch above its baseline switched off, numba compiled for a generic x86-64 CPU,
 # glibc's FMA/AVX builds of its maths deselected. Every number must come out the same.
 PORTABLE_TESTS := tests/core/test_math.py tests/benchmark/test_reference.py \
+                  tests/core/test_metrics.py::test_the_compiled_shape_fit_gives_numpys_numbers \
                   tests/test_reproduce.py::test_the_stored_reproduction_table_is_reproduced_exactly \
                   tests/core/test_fast_paths.py tests/baselines/test_numba_policy.py \
                   tests/baselines/test_safety.py::test_the_compiled_filter_gives_the_numpy_numbers

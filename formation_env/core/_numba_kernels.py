@@ -1161,6 +1161,40 @@ def pair_metrics(p, ei, ej, delta, ai, aj, two_r, sq, same):
     return over, dmin
 
 
+@njit(cache=_CACHE)
+def centred(p):
+    """``p − p.mean(-2, keepdims=True)`` of ``p`` (M, N, 2) (``metrics.shape_fit``), bit for bit:
+    numpy sums over the middle axis robot after robot, then divides by N."""
+    M, N = p.shape[0], p.shape[1]
+    out = np.empty((M, N, 2))
+    for m in range(M):
+        for k in range(2):
+            acc = p[m, 0, k]
+            for n in range(1, N):
+                acc += p[m, n, k]
+            mean = acc / N
+            for n in range(N):
+                out[m, n, k] = p[m, n, k] - mean
+    return out
+
+
+@njit(cache=_CACHE)
+def fit_residuals(pc, cc, c, s):
+    """(M, N) (pc_x − fx)² + (pc_y − fy)², f = the shape ``cc`` (N, 2) turned by the angle of
+    (``c``, ``s``) (M,) (``metrics._procrustes``), each operation as numpy's, in its order."""
+    M, N = pc.shape[0], pc.shape[1]
+    out = np.empty((M, N))
+    for m in range(M):
+        cm, sm = c[m], s[m]
+        for n in range(N):
+            fx = cm * cc[n, 0] - sm * cc[n, 1]
+            fy = sm * cc[n, 0] + cm * cc[n, 1]
+            dx = pc[m, n, 0] - fx
+            dy = pc[m, n, 1] - fy
+            out[m, n] = dx * dx + dy * dy
+    return out
+
+
 # ------------------------------------------------------------------ the CBF safety filter
 @njit(cache=_CACHE, inline="always")
 def _cbf_violates(Ax, Ay, b, act, K, ux, uy, tol):

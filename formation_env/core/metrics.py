@@ -56,7 +56,7 @@ def squared_pair_errors(d: np.ndarray, distances: np.ndarray, edges, n: int) -> 
 def _procrustes(p: np.ndarray, coords: np.ndarray, pc: np.ndarray | None = None):
     """Best rotation angle (B,) and RMS residual (B,) mapping ``coords`` onto ``p`` (``pc``:
     ``p`` already centred, when several shapes are fitted to the same states)."""
-    pc = p - p.mean(-2, keepdims=True) if pc is None else pc
+    pc = _centred(p) if pc is None else pc
     cc = coords - coords.mean(-2, keepdims=True)
     # 2-D rotation that best maps cc onto pc: angle of Σ (c × p, c · p).
     dot = np.einsum("...nk,...nk->...", cc, pc)
@@ -65,11 +65,36 @@ def _procrustes(p: np.ndarray, coords: np.ndarray, pc: np.ndarray | None = None)
     )
     ang = atan2(crs, dot)
     s, c = sin_cos(ang)
+    if _compiled(pc):  # the same operations per element, without numpy's temporaries
+        from . import accel
+
+        res = accel.kernels().fit_residuals(pc, np.ascontiguousarray(cc, dtype=float), c, s)
+        return ang, np.sqrt(res.mean(-1))
     c, s = c[..., None], s[..., None]
     fx = c * cc[..., 0] - s * cc[..., 1]
     fy = s * cc[..., 0] + c * cc[..., 1]
     res = (pc[..., 0] - fx) ** 2 + (pc[..., 1] - fy) ** 2
     return ang, np.sqrt(res.mean(-1))
+
+
+def _compiled(p) -> bool:
+    """Whether the compiled twins take the states ``p``: numba on, ``p`` a C-contiguous (M, N, 2)
+    float64 array of many states (below 64 states, calling a kernel costs more than numpy)."""
+    if not (isinstance(p, np.ndarray) and p.ndim == 3 and p.shape[-1] == 2 and p.shape[0] >= 64
+            and p.dtype == np.float64 and p.flags.c_contiguous):
+        return False
+    from . import accel
+
+    return accel.numba_enabled()
+
+
+def _centred(p: np.ndarray) -> np.ndarray:
+    """``p − p.mean(-2, keepdims=True)``: the states centred on their centroid."""
+    if _compiled(p):
+        from . import accel
+
+        return accel.kernels().centred(p)
+    return p - p.mean(-2, keepdims=True)
 
 
 def shape_error(p: np.ndarray, coords: np.ndarray) -> np.ndarray:
@@ -82,7 +107,7 @@ def shape_fit(p: np.ndarray, coords: np.ndarray, mirror: bool):
     :func:`formation_heading`, :func:`shape_error` and, with ``mirror``,
     :func:`shape_error_up_to_reflection` (without, the shape error again), the same numbers
     with ``p`` centred once."""
-    pc = p - p.mean(-2, keepdims=True)
+    pc = _centred(p)
     heading, shape = _procrustes(p, coords, pc)
     if not mirror:
         return heading, shape, shape

@@ -95,3 +95,26 @@ def test_shape_fit_gives_the_numbers_of_the_separate_metrics(n):
     assert np.array_equal(metrics.shape_fit(p, coords, mirror=False)[2], shape)
     orient = np.abs(metrics.wrap_angle(heading - 0.3))
     assert np.array_equal(orient, metrics.orientation_error(p, coords, 0.3))
+
+
+@pytest.mark.parametrize("n", [3, 6, 24, 200])
+def test_the_compiled_shape_fit_gives_numpys_numbers(n, restore_switch):
+    """From 64 states on the fit centres the states and forms its residuals in compiled loops:
+    heading, shape and fit error bit for bit as numpy's operations give them."""
+    from formation_env.core import accel, make_formation
+
+    if not accel.numba_available():
+        pytest.skip("numba is not installed")
+    coords = make_formation("disc", n).coords
+    rng = np.random.default_rng(n)
+    p = (coords[None] * rng.uniform(0.5, 2.0, (300, 1, 1)) + rng.normal(0, 0.3, (300, n, 2))
+         + rng.uniform(-50, 50, (300, 1, 2)))
+    p[:5] = coords  # formed: residuals at round-off level
+    for mirror in (False, True):
+        accel.use_numba(False)
+        want = metrics.shape_fit(p, coords, mirror)
+        accel.use_numba(True)
+        got = metrics.shape_fit(p, coords, mirror)
+        for a, b in zip(want, got):
+            assert a.tobytes() == b.tobytes()
+    assert got[1][:5].max() < 1e-12 and got[1][5:].min() > 1e-3
