@@ -300,6 +300,9 @@ def _safe_load(path: str, algorithm: str, config: FormationConfig, data: dict, s
     if algorithm in ("PPO", "A2C") and isinstance(data.get("use_sde"), bool):
         kwargs.setdefault("use_sde", data["use_sde"])
     cls = getattr(sb3, algorithm).policy_aliases["MlpPolicy"]
+    # A loaded policy only acts: it gets no optimizer (torch's first optimizer imports torch._dynamo,
+    # seconds per process).
+    kwargs["optimizer_class"] = _no_optimizer
     try:
         policy = cls(obs_space, act_space, lambda _: 0.0, **kwargs)
     except (TypeError, ValueError, AssertionError) as exc:
@@ -315,7 +318,14 @@ def _safe_load(path: str, algorithm: str, config: FormationConfig, data: dict, s
     return policy
 
 
+def _no_optimizer(params, lr=None, **kwargs) -> None:
+    """The ``optimizer_class`` of a policy rebuilt to act: none (its ``optimizer`` is None)."""
+    return None
+
+
+#: The models a process loaded last (a leaderboard's worker scores each entry's seeds in turn).
 _MODEL_CACHE: dict[tuple, object] = {}
+MODEL_CACHE_SIZE = 8
 
 
 def load_sb3_model(path: str | Path, config: FormationConfig, trust_pickle: bool = False):
@@ -339,8 +349,11 @@ def load_sb3_model(path: str | Path, config: FormationConfig, trust_pickle: bool
             model = _full_load(getattr(sb3, algorithm), path)
         else:
             model = _safe_load(path, algorithm, config, data, side)
-        _MODEL_CACHE.clear()  # keep one model per worker
+        while len(_MODEL_CACHE) >= MODEL_CACHE_SIZE:
+            _MODEL_CACHE.pop(next(iter(_MODEL_CACHE)))  # the oldest
         _MODEL_CACHE[key] = model
+    else:
+        _MODEL_CACHE[key] = _MODEL_CACHE.pop(key)  # the newest again
     return _MODEL_CACHE[key], side
 
 

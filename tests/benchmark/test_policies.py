@@ -169,6 +169,36 @@ def test_safe_load_acts_exactly_like_the_full_sb3_load(tmp_path, algo):
     np.testing.assert_array_equal(safe.act_batch(obs), full.act_batch(obs))
 
 
+def test_a_safely_loaded_model_only_acts_and_stays_cached(tmp_path):
+    """The safe load builds no optimizer (torch's first one imports torch._dynamo: seconds per
+    worker process), and a process keeps the models it loaded last: a leaderboard's worker that
+    scores three seeds in turn loads each once."""
+    pytest.importorskip("stable_baselines3")
+    import subprocess
+    import sys
+
+    from formation_env.benchmark import sb3 as sb3_module
+
+    cfg = _cfg()
+    for k in range(3 + sb3_module.MODEL_CACHE_SIZE):
+        (tmp_path / f"s{k}").mkdir()
+    paths = [_save_model(tmp_path / f"s{k}", FormationWorld(cfg).obs_dim) for k in range(3)]
+    code = ("import sys; from formation_env.benchmark.policies import load_policy; "
+            "from formation_env.registration import make_config; "
+            f"p = load_policy({str(paths[0])!r}, make_config('Tracking', max_cycles=5)); "
+            "print(p.model.optimizer is None, 'torch._dynamo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "False"], out.stdout + out.stderr
+    sb3_module._MODEL_CACHE.clear()
+    first = [load_policy(str(p), cfg).model for p in paths]
+    again = [load_policy(str(p), cfg).model for p in paths]
+    assert all(a is b for a, b in zip(first, again)) and len({id(m) for m in first}) == 3
+    for k in range(sb3_module.MODEL_CACHE_SIZE):  # the oldest make way
+        load_policy(str(_save_model(tmp_path / f"s{3 + k}", FormationWorld(cfg).obs_dim)), cfg)
+    assert len(sb3_module._MODEL_CACHE) == sb3_module.MODEL_CACHE_SIZE
+    assert load_policy(str(paths[0]), cfg).model is not first[0]
+
+
 @pytest.mark.parametrize("spec", ["zoo:Tracking/residual_smooth/seed0", "zoo:OrientedAggregation/ppo_scratch/seed0",
                                   "PPO", "A2C", "SAC"])
 def test_the_mean_action_path_gives_predicts_actions(spec, tmp_path):
