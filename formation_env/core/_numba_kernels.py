@@ -635,10 +635,11 @@ def observe(obs, template, pose, command, others, nbr, desired, goal, has_goal, 
 
 
 @njit(cache=_CACHE)
-def _grid(x, n, h, G, x0, y0, cell, start, members):
+def _grid(x, n, h, G, x0, y0, cell, start, members, fill):
     """Bucket the points ``x`` (n, 2) into a G × G grid of cells ``h`` wide from (x0, y0):
-    ``members[start[c]:start[c + 1]]`` are the points of cell c."""
-    start[:] = 0
+    ``members[start[c]:start[c + 1]]`` are the points of cell c (``fill``: a buffer as long as
+    ``start``, so that a call allocates nothing)."""
+    start[:G * G + 1] = 0
     for i in range(n):
         cx = min(int((x[i, 0] - x0) / h), G - 1)
         cy = min(int((x[i, 1] - y0) / h), G - 1)
@@ -646,7 +647,7 @@ def _grid(x, n, h, G, x0, y0, cell, start, members):
         start[cell[i] + 1] += 1
     for c in range(G * G):
         start[c + 1] += start[c]
-    fill = start[:-1].copy()
+    fill[:G * G] = start[:G * G]
     for i in range(n):
         members[fill[cell[i]]] = i
         fill[cell[i]] += 1
@@ -678,14 +679,14 @@ def _block(c, G, start, members, out):
 
 
 @njit(cache=_CACHE)
-def _closest_over_cells(x, N, x0, y0, span, h, G0, cell, start, members, near):
+def _closest_over_cells(x, N, x0, y0, span, h, G0, cell, start, members, near, fill):
     """The smallest ‖x_i − x_j‖ over the pairs in adjacent cells of a grid of cells ``h`` wide
     (at most G0 × G0 of them): exact when under ``h`` (a closer pair is in adjacent cells),
     else coarser grids (cells twice as wide) until it is, all pairs at one cell."""
     while True:
         G = max(1, min(int(span / h), G0)) if span > 0 else 1
         h = max(h, span / G) if span > 0 else 1.0
-        _grid(x, N, h, G, x0, y0, cell, start, members)
+        _grid(x, N, h, G, x0, y0, cell, start, members, fill)
         best = np.inf
         for i in range(N):
             for q in range(_block(cell[i], G, start, members, near)):
@@ -716,6 +717,7 @@ def pair_summary(p, two_r, count):
     members = np.empty(N, np.int64)
     near = np.empty(N, np.int64)  # the points of a 3 × 3 block of cells
     start = np.empty(G0 * G0 + 1, np.int64)
+    fill = np.empty(G0 * G0 + 1, np.int64)
     prev = np.empty(0, np.int64)
     codes = np.empty(4 * N + 16, np.int64)
     closest = np.empty(T)
@@ -726,27 +728,32 @@ def pair_summary(p, two_r, count):
         h = max(two_r * (1.0 + 1e-9), span / G0)
         G = max(1, min(G0, int(span / h))) if span > 0 else 1
         h = max(h, span / G) if span > 0 else 1.0
-        _grid(x, N, h, G, x0, y0, cell, start, members)
+        _grid(x, N, h, G, x0, y0, cell, start, members, fill)
         n = 0
         best = np.inf
-        for i in range(N):
-            for q in range(_block(cell[i], G, start, members, near)):
-                j = near[q]
-                if j > i:
-                    dx = x[i, 0] - x[j, 0]
-                    dy = x[i, 1] - x[j, 1]
-                    d = math.sqrt(dx * dx + dy * dy)
-                    if d < best:
-                        best = d
-                    if count and d < two_r:
-                        if n == codes.shape[0]:
-                            bigger = np.empty(2 * n, np.int64)
-                            bigger[:n] = codes
-                            codes = bigger
-                        codes[n] = i * N + j
-                        n += 1
+        for i in range(N):  # _block's loops inline (its copy cost this kernel ~40 %)
+            xi, yi = x[i, 0], x[i, 1]
+            cx, cy = cell[i] % G, cell[i] // G
+            for gy in range(max(cy - 1, 0), min(cy + 2, G)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, G)):
+                    g = gy * G + gx
+                    for q in range(start[g], start[g + 1]):
+                        j = members[q]
+                        if j > i:
+                            dx = xi - x[j, 0]
+                            dy = yi - x[j, 1]
+                            d = math.sqrt(dx * dx + dy * dy)
+                            if d < best:
+                                best = d
+                            if count and d < two_r:
+                                if n == codes.shape[0]:
+                                    bigger = np.empty(2 * n, np.int64)
+                                    bigger[:n] = codes
+                                    codes = bigger
+                                codes[n] = i * N + j
+                                n += 1
         if not (best < h * (1.0 - 1e-9) or G <= 2):  # a pair farther apart than a cell may be nearer
-            best = _closest_over_cells(x, N, x0, y0, span, 2.0 * h, G0, cell, start, members, near)
+            best = _closest_over_cells(x, N, x0, y0, span, 2.0 * h, G0, cell, start, members, near, fill)
         closest[t] = best
         if count:
             now = np.sort(codes[:n])
@@ -776,12 +783,13 @@ def overlap_counts(pose, two_r, cap, ahits):
     cell = np.empty(N, np.int64)
     members = np.empty(N, np.int64)
     start = np.empty(G0 * G0 + 1, np.int64)
+    fill = np.empty(G0 * G0 + 1, np.int64)
     for b in range(B):
         x0, y0, span = _extent(pose[b], N)
         # Cells a hair wider than 2r: a touching pair's cells are adjacent despite rounding.
         G = max(1, min(G0, int(span / (two_r * (1.0 + 1e-9))))) if two_r > 0 else 1
         h = span / G if span > 0 else 1.0
-        _grid(pose[b], N, h, G, x0, y0, cell, start, members)
+        _grid(pose[b], N, h, G, x0, y0, cell, start, members, fill)
         for i in range(N):  # _block's loops inline: its copy costs this per-step kernel ~20 %
             xi, yi = pose[b, i, 0], pose[b, i, 1]
             cx, cy = cell[i] % G, cell[i] // G
