@@ -191,7 +191,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variants", default=None, help="comma-separated (default: every variant)")
     p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--skip-split", action="store_true", help="only the per-variant table")
+    p.add_argument("--skip-split", action="store_true", help="no split run (the SB3 part runs unless --sb3 '')")
     p.add_argument("--sb3", default="zoo:Tracking/residual_smooth", help="a zoo entry ('' to skip)")
     p.add_argument("--out", default="results/batched_scoring")
     p.add_argument("--json", default=None)
@@ -214,9 +214,9 @@ def main(argv=None) -> int:
     if not args.skip_split:
         small = [v for v in variants if make_config(v).n_agents <= 24]
         report["split"] = split_runs(small, out)
-        if args.sb3:
-            report["sb3"] = sb3_runs(args.sb3, out)
-            report["eval_callback"] = eval_share(args.sb3)
+    if args.sb3:
+        report["sb3"] = sb3_runs(args.sb3, out)
+        report["eval_callback"] = eval_share(args.sb3)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
     return 0
