@@ -65,5 +65,3 @@ def _as_config(config):
     raise ValueError(
         f"Expected a FormationConfig or a formation env, got {type(config).__name__}."
     )
-
-

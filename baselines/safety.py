@@ -20,11 +20,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from formation_env.core import ObservationLayout, accel, atan2, robot_model
+from formation_env.core import (
+    ObservationLayout,
+    accel,
+    atan2,
+    relabel_policy,
+    reset_policy,
+    robot_model,
+)
 from formation_env.core import dynamics as _dynamics
 from formation_env.core import safety as _cbf
 
-from ._base import BatchPolicy, _as_config, relabel_policy, reset_policy
+from ._base import BatchPolicy, _as_config
 
 
 class SafetyFilter(BatchPolicy):

@@ -271,7 +271,7 @@ class Recipe:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost a pair "
                                  f"of them), got {v!r}.")
-        _number("team_reward", self.team_reward, "a share in [0, 1]", lambda v: 0.0 <= v <= 1.0)
+        _number("team_reward", self.team_reward, "in [0, 1]", lambda v: 0.0 <= v <= 1.0)
         if not self.residual_scale > 0:
             raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
         if self.residual_cost and not self.residual:

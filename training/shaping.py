@@ -7,7 +7,6 @@
 | ``residual_scale`` s | the policy's action a ∈ [-1, 1] reaches the env as s · a, so a residual policy moves the baseline's normalised action by at most ± s |
 | ``residual_cost`` r | each robot's reward gets −r · ‖a‖² of the policy's own action a ∈ [-1, 1]² (before the scale): a residual pays for moving its base, so it moves it only where that earns more |
 | ``exit_penalty`` P | every robot of a world gets −P on the decision one of its robots leaves the arena (the step that ends that episode; read from the row's ``episode_metrics`` info) |
-| ``team_reward`` α | each robot's reward becomes (1 − α) · its own + α · the mean over its world's robots (after the terms above): at α = 1 every robot is paid for the leader's tracking and every robot's formation error, at 0 (the default) each for its own terms |
 | ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort``. A pair (c_v, c_ω) charges −(c_v · v² + c_ω · ω²) · Δt |
 
 The world's own effort term penalises the *normalised* action (ω / ω_max
@@ -16,6 +15,11 @@ where a turn rate of a few rad/s dominates; ``effort_cost`` aligns the
 reward with the metric. On the step that ends a world's episode the world
 has already been reset when the wrapper reads its command, so that one
 decision's effort is not charged (1 of ``max_cycles``).
+
+``team_reward`` α comes last: each robot's reward becomes (1 − α) · its own + α · the mean over
+its world's robots, every term above included (the world's total is kept). At α = 1 every robot
+is paid for the leader's tracking and every robot's formation error; at 0 (the default) each for
+its own terms.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 
 class ResidualShaping(VecEnvWrapper):
-    """Scale the policy's action and/or charge the applied command's effort (see module docs)."""
+    """Scale the policy's action, charge its effort or the residual's size, penalise an exit, share
+    the reward within each world (see module docs)."""
 
     def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0, residual_cost: float = 0.0,
                  exit_penalty: float = 0.0, team_reward: float = 0.0):

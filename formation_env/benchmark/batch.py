@@ -27,9 +27,8 @@ import sys
 
 import numpy as np
 
-from ..core import FormationConfig, FormationWorld, metrics
+from ..core import FormationConfig, FormationWorld, metrics, relabel_policy, reset_policy
 from .outcome import ARRIVAL_TOL, CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
-from .policies import relabel_policy, reset_policy
 
 MEMORY_BUDGET = 512 * 2**20  # [bytes] per chunk of rows
 

@@ -340,8 +340,11 @@ def load_sb3_model(path: str | Path, config: FormationConfig, trust_pickle: bool
         import stable_baselines3  # noqa: F401
     except ImportError as exc:
         raise ValueError("Loading a model needs stable-baselines3: pip install 'formation-env[train]'.") from exc
-    key = (os.path.abspath(path), os.path.getmtime(path), algorithm, bool(trust_pickle), _layout(config).size,
-           json.dumps(side, sort_keys=True))
+    from .extractors import layout_kwargs
+
+    st = os.stat(path)  # a file written again is loaded again
+    key = (os.path.abspath(path), st.st_mtime_ns, st.st_size, algorithm, bool(trust_pickle),
+           json.dumps(layout_kwargs(config), sort_keys=True), json.dumps(side, sort_keys=True))
     if key not in _MODEL_CACHE:
         if trust_pickle:
             import stable_baselines3 as sb3

@@ -731,7 +731,7 @@ def pair_summary(p, two_r, count):
         _grid(x, N, h, G, x0, y0, cell, start, members, fill)
         n = 0
         best = np.inf
-        for i in range(N):  # _block's loops inline (its copy cost this kernel ~40 %)
+        for i in range(N):  # _block's loops inline, as in overlap_counts (its copy cost this kernel ~40 %)
             xi, yi = x[i, 0], x[i, 1]
             cx, cy = cell[i] % G, cell[i] // G
             for gy in range(max(cy - 1, 0), min(cy + 2, G)):

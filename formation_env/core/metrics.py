@@ -65,7 +65,7 @@ def _procrustes(p: np.ndarray, coords: np.ndarray, pc: np.ndarray | None = None)
     )
     ang = atan2(crs, dot)
     s, c = sin_cos(ang)
-    if _compiled(pc):  # the same operations per element, without numpy's temporaries
+    if _compiled(pc) and cc.ndim == 2 and cc.shape[0] == pc.shape[1]:  # the same operations per element
         from . import accel
 
         res = accel.kernels().fit_residuals(pc, np.ascontiguousarray(cc, dtype=float), c, s)
@@ -81,7 +81,7 @@ def _compiled(p) -> bool:
     """Whether the compiled twins take the states ``p``: numba on, ``p`` a C-contiguous (M, N, 2)
     float64 array of many states (below 64 states, calling a kernel costs more than numpy)."""
     if not (isinstance(p, np.ndarray) and p.ndim == 3 and p.shape[-1] == 2 and p.shape[0] >= 64
-            and p.dtype == np.float64 and p.flags.c_contiguous):
+            and p.shape[1] > 0 and p.dtype == np.float64 and p.flags.c_contiguous):
         return False
     from . import accel
 

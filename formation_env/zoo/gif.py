@@ -20,16 +20,10 @@ import numpy as np
 def side_by_side(variant: str, specs: list, episode: int, out, n_frames: int = 80, fps: int = 15,
                  settings: dict | None = None) -> str:
     """Write the GIF/MP4 of split episode ``episode`` of ``variant`` under each of ``specs``; returns its path."""
-    from ..benchmark.policies import (
-        load_policy,
-        policy_label,
-        recorded_settings,
-        relabel_policy,
-        reset_policy,
-    )
+    from ..benchmark.policies import load_policy, policy_label, recorded_settings
     from ..benchmark.settings import merge_overrides
     from ..benchmark.splits import make_split
-    from ..core import FormationWorld
+    from ..core import FormationWorld, relabel_policy, reset_policy
     from ..registration import make_config
     from ..rendering import Renderer, save_animation
 

@@ -1,6 +1,7 @@
 """Policy specs: built-ins, module:callable, SB3 models (spaces checked, loaded safely), residual sidecar."""
 
 import json
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -193,10 +194,16 @@ def test_a_safely_loaded_model_only_acts_and_stays_cached(tmp_path):
     first = [load_policy(str(p), cfg).model for p in paths]
     again = [load_policy(str(p), cfg).model for p in paths]
     assert all(a is b for a, b in zip(first, again)) and len({id(m) for m in first}) == 3
-    for k in range(sb3_module.MODEL_CACHE_SIZE):  # the oldest make way
+    assert load_policy(str(paths[0]), cfg).model is first[0]  # used last: the newest again
+    for k in range(sb3_module.MODEL_CACHE_SIZE - 1):  # the others make way, the one used last stays
         load_policy(str(_save_model(tmp_path / f"s{3 + k}", FormationWorld(cfg).obs_dim)), cfg)
     assert len(sb3_module._MODEL_CACHE) == sb3_module.MODEL_CACHE_SIZE
-    assert load_policy(str(paths[0]), cfg).model is not first[0]
+    assert load_policy(str(paths[0]), cfg).model is first[0]
+    assert load_policy(str(paths[1]), cfg).model is not first[1]
+    st = paths[2].stat()
+    paths[2].write_bytes(paths[2].read_bytes())  # written again (same bytes, a new time)
+    os.utime(paths[2], ns=(st.st_atime_ns, st.st_mtime_ns + 1))
+    assert load_policy(str(paths[2]), cfg).model is not first[2]
 
 
 @pytest.mark.parametrize("spec", ["zoo:Tracking/residual_smooth/seed0", "zoo:OrientedAggregation/ppo_scratch/seed0",

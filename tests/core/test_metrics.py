@@ -110,6 +110,8 @@ def test_the_compiled_shape_fit_gives_numpys_numbers(n, restore_switch):
     p = (coords[None] * rng.uniform(0.5, 2.0, (300, 1, 1)) + rng.normal(0, 0.3, (300, n, 2))
          + rng.uniform(-50, 50, (300, 1, 2)))
     p[:5] = coords  # formed: residuals at round-off level
+    accel.use_numba(True)
+    assert metrics._compiled(p)  # the states take the compiled path
     for mirror in (False, True):
         accel.use_numba(False)
         want = metrics.shape_fit(p, coords, mirror)
@@ -118,3 +120,5 @@ def test_the_compiled_shape_fit_gives_numpys_numbers(n, restore_switch):
         for a, b in zip(want, got):
             assert a.tobytes() == b.tobytes()
     assert got[1][:5].max() < 1e-12 and got[1][5:].min() > 1e-3
+    batched = metrics.shape_fit(p, coords[None], True)  # a batch of one shape: numpy's broadcasting
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(batched, got))

@@ -265,7 +265,7 @@ def test_team_reward_mixes_each_robot_with_its_worlds_mean():
                                rtol=1e-6)
     assert Recipe(variant="Tracking", team_reward=0.5).to_dict()["team_reward"] == 0.5
     for bad in (-0.1, 1.5, float("nan")):
-        with pytest.raises(ValueError, match="team_reward must be a finite number a share in"):
+        with pytest.raises(ValueError, match=r"team_reward must be a finite number in \[0, 1\]"):
             Recipe(variant="Tracking", team_reward=bad)
     with pytest.raises(ValueError, match=r"team_reward must be a share in \[0, 1\]"):
         _plain_and_shaped("Tracking", 1, 5, team_reward=2.0)

@@ -6,12 +6,12 @@
 # reward holds the tracking term; the seeds of the earlier ObstacleTracking recipes that failed kept the leader
 # behind the Pi (mean tracking error 4-15 m), where a follower with rewards of its own pays nothing for it.
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
-# Design figure (30 min): 27 M agent-steps in 30 min on one core (15.3 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_exit_obstacle_tracking.yaml: the same network, env and filter); total_timesteps is 24 M.
+# Design figure (30 min): 27 M agent-steps in 30 min on one core (15.3 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_exit_obstacle_tracking.yaml: the same network, env and filter); total_timesteps is 20 M.
 
 variant: ObstacleTracking
 algo: ppo
 extractor: formation
-total_timesteps: 24000000
+total_timesteps: 20000000
 n_envs: 64
 net_arch: [64, 64]
 learning_rate: 0.0003

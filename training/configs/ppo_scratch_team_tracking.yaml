@@ -6,12 +6,12 @@
 # the leader reaching its goal: the seed of ppo_scratch_exit_tracking that failed formed with its leader held
 # 2.8 m off the goal. With the team share every robot pays for that gap.
 # Selected on the final distance error, on split episodes 0-9; the leaderboard scores it on 10-59.
-# Design figure (30 min): 17-29 M agent-steps in 30 min on one core (9.2 and 16.4 k agent-steps/s end to end without evaluations in two runs of benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_exit_tracking.yaml: the same network, env and filter; the team share is one reshape per step); total_timesteps is 28 M (the three seeds were still improving at 20 M: selection final distance error 0.069, 0.093 and 0.083 m there).
+# Design figure (30 min): 17-29 M agent-steps in 30 min on one core (9.2 and 16.4 k agent-steps/s end to end without evaluations in two runs of benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_exit_tracking.yaml: the same network, env and filter; the team share is one reshape per step); total_timesteps is 24 M (the three seeds were still improving at 20 M: selection final distance error 0.069, 0.093 and 0.083 m there; resumed from their 20 M checkpoints).
 
 variant: Tracking
 algo: ppo
 extractor: formation
-total_timesteps: 28000000
+total_timesteps: 24000000
 n_envs: 64
 net_arch: [64, 64]
 learning_rate: 0.0003
