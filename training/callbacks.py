@@ -58,8 +58,9 @@ class FormationEvalCallback(BaseCallback):
     """
 
     def __init__(self, recipe: Recipe, out_dir: str | Path, eval_freq: int, verbose: int = 0,
-                 resume: bool = False):
+                 resume: bool = False, wall_offset: float = 0.0):
         super().__init__(verbose)
+        self.wall_offset = float(wall_offset)  # [s] the run's wall time before a resume
         self.recipe = recipe
         self.out = Path(out_dir)
         self.eval_freq = int(eval_freq)
@@ -71,7 +72,7 @@ class FormationEvalCallback(BaseCallback):
         self.history: list[dict] = []
 
     def _on_training_start(self) -> None:
-        self._t0 = time.time()
+        self._t0 = time.time() - self.wall_offset  # a resumed run's wall time goes on from its checkpoint's
         self._last = self.num_timesteps
         if self.baseline is None:
             self.baseline = baseline_scores(self.config, self.recipe.eval_episodes, 0, self.recipe.baseline)

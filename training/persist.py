@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import time
 import zipfile
 from pathlib import Path
 
@@ -193,8 +194,11 @@ def save_vecnormalize(vn, path: str | Path) -> Path:
     return atomic_write_text(path, json.dumps(vecnormalize_state(vn)))
 
 
-def make_checkpoint_callback(save_freq: int, save_path: str | Path, save_vecnormalize_stats: bool = True):
-    """An SB3 callback that checkpoints every ``save_freq`` calls (env steps of the VecEnv)."""
+def make_checkpoint_callback(save_freq: int, save_path: str | Path, save_vecnormalize_stats: bool = True,
+                             wall_offset: float = 0.0):
+    """An SB3 callback that checkpoints every ``save_freq`` calls (env steps of the VecEnv);
+    ``latest.json`` names the newest with its env-steps and the run's wall time then [s]
+    (``wall_offset``: the wall time before a resume)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class AtomicCheckpointCallback(BaseCallback):
@@ -204,6 +208,9 @@ def make_checkpoint_callback(save_freq: int, save_path: str | Path, save_vecnorm
             super().__init__()
             self.save_freq = int(save_freq)
             self.save_path = Path(save_path)
+
+        def _on_training_start(self) -> None:
+            self._t0 = time.time() - float(wall_offset)
 
         def _on_step(self) -> bool:
             if self.n_calls % self.save_freq == 0:
@@ -216,8 +223,9 @@ def make_checkpoint_callback(save_freq: int, save_path: str | Path, save_vecnorm
             vn = self.model.get_vec_normalize_env()
             if save_vecnormalize_stats and vn is not None:
                 save_vecnormalize(vn, vecnormalize_path(path))
-            atomic_write_text(self.save_path / "latest.json",
-                              json.dumps({"model": name, "num_timesteps": int(self.num_timesteps)}))
+            wall = round(time.time() - getattr(self, "_t0", time.time()), 1)
+            atomic_write_text(self.save_path / "latest.json", json.dumps(
+                {"model": name, "num_timesteps": int(self.num_timesteps), "wall_time_s": wall}))
             return path
 
     return AtomicCheckpointCallback()

@@ -26,6 +26,7 @@ A run directory holds:
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 import zipfile
@@ -178,7 +179,32 @@ def behaviour_clone(model, obs: np.ndarray, actions: np.ndarray, epochs: int, lr
 
 
 # ----------------------------------------------------------------- callbacks
-def _callbacks(recipe: Recipe, out: Path, resume: bool):
+def wall_time_before(out: Path, timesteps: int, ckpt: Path | None = None) -> float:
+    """[s] the wall time a run had trained when it reached ``timesteps`` (its checkpoint ``ckpt``),
+    so that a resumed run's evaluations and models count the wall time on from there, not from 0:
+    what ``latest.json`` recorded with that checkpoint, else the time of the run's last evaluation
+    at or before ``timesteps`` (``evaluations.jsonl``; short by the time since it), else 0."""
+    if ckpt is not None:
+        try:
+            latest = json.loads((Path(ckpt).parent / "latest.json").read_text())
+            if latest.get("model") == Path(ckpt).name and "wall_time_s" in latest:
+                return float(latest["wall_time_s"])
+        except (OSError, ValueError, AttributeError):
+            pass
+    prior = 0.0
+    path = out / "evaluations.jsonl"
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue  # a line cut short by an interrupted write
+            if isinstance(row, dict) and row.get("timesteps", math.inf) <= timesteps:
+                prior = max(prior, float(row.get("wall_time_s", 0.0)))
+    return prior
+
+
+def _callbacks(recipe: Recipe, out: Path, resume: bool, wall_offset: float = 0.0):
     from stable_baselines3.common.callbacks import CallbackList
 
     cbs = []
@@ -186,14 +212,15 @@ def _callbacks(recipe: Recipe, out: Path, resume: bool):
     if recipe.near_starts is not None:
         cbs.append(NearStartsOff(recipe.near_starts["until"] * recipe.total_timesteps))
     if recipe.checkpoint_freq:
-        cbs.append(make_checkpoint_callback(max(1, recipe.checkpoint_freq // rows), out / "checkpoints"))
+        cbs.append(make_checkpoint_callback(max(1, recipe.checkpoint_freq // rows), out / "checkpoints",
+                                            wall_offset=wall_offset))
     if recipe.eval_freq:
         if recipe.critic == "central":
             from .mappo import ActorEvalCallback
 
-            cbs.append(ActorEvalCallback(recipe, out, recipe.eval_freq, resume=resume))
+            cbs.append(ActorEvalCallback(recipe, out, recipe.eval_freq, resume=resume, wall_offset=wall_offset))
         else:
-            cbs.append(FormationEvalCallback(recipe, out, recipe.eval_freq, resume=resume))
+            cbs.append(FormationEvalCallback(recipe, out, recipe.eval_freq, resume=resume, wall_offset=wall_offset))
     return CallbackList(cbs)
 
 
@@ -270,6 +297,7 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
         for cfg in dict.fromkeys((out / "config.yaml", ckpt.parent.parent / "config.yaml")):
             check_same_run(recipe, cfg)
     tb = str(out / "tb")
+    prior = 0.0  # [s] the run's wall time before this resume
     env = make_env(recipe)
     try:
         if ckpt is not None:
@@ -284,6 +312,8 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
     write_versions(out)
     if ckpt is not None:
         remaining = max(0, recipe.total_timesteps - model.num_timesteps)
+        prior = wall_time_before(out, model.num_timesteps, ckpt)
+        t_start -= prior
     else:
         if recipe.bc_steps:
             t0 = time.time()
@@ -296,7 +326,8 @@ def train(recipe: Recipe, out_dir: str | Path, *, resume: str | Path | None = No
         remaining = recipe.total_timesteps
     if recipe.near_starts is not None and model.num_timesteps < recipe.near_starts["until"] * recipe.total_timesteps:
         env.set_attr("near_starts", (recipe.near_starts["noise"], recipe.near_starts["share"]))
-    model.learn(remaining, callback=_callbacks(recipe, out, ckpt is not None), progress_bar=progress_bar,
+    model.learn(remaining, callback=_callbacks(recipe, out, ckpt is not None, prior),
+                progress_bar=progress_bar,
                 reset_num_timesteps=ckpt is None, tb_log_name="run")
     if recipe.critic == "central":
         from .mappo import save_actor

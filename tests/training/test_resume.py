@@ -331,3 +331,35 @@ def test_evaluate_cli_errors_are_one_line(tmp_path, capsys):
     assert evaluate_main([str(tmp_path / "nope.zip")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "No config.yaml next to" in err
+
+
+def test_a_resumed_runs_wall_time_goes_on_from_its_checkpoints(tmp_path, monkeypatch):
+    """The evaluations and the final model of a resumed run count the wall time trained before the
+    checkpoint (``latest.json`` records it; without it, the last evaluation at or before the
+    checkpoint's env-steps), so curves against wall time do not restart at a resume."""
+    r = tiny(eval_freq=1152)
+    with monkeypatch.context() as m:
+        m.setattr(callbacks_mod, "evaluate", _scripted([0.3, 0.2]))
+        _killed_after_checkpoints(r, tmp_path, monkeypatch)
+    rows = [json.loads(x) for x in (tmp_path / "evaluations.jsonl").read_text().splitlines()]
+    latest_path = tmp_path / "checkpoints" / "latest.json"
+    latest = json.loads(latest_path.read_text())
+    ckpt, name = latest["num_timesteps"], tmp_path / "checkpoints" / latest["model"]
+    assert 0.0 < latest["wall_time_s"] <= rows[-1]["wall_time_s"]
+    assert train_mod.wall_time_before(tmp_path, ckpt, name) == latest["wall_time_s"]
+    # Without the record: the last evaluation at or before the checkpoint (a line cut short skipped).
+    (tmp_path / "evaluations.jsonl").write_text("".join(
+        json.dumps({**x, "wall_time_s": x["wall_time_s"] + 7200.0}) + "\n" for x in rows) + '{"timesteps": 1, "wall\n')
+    before = max(x["wall_time_s"] for x in rows if x["timesteps"] <= ckpt) + 7200.0
+    assert train_mod.wall_time_before(tmp_path, ckpt, tmp_path / "checkpoints" / "other.zip") == before
+    assert train_mod.wall_time_before(tmp_path, 0) == 0.0
+    # Pretend the run had trained an hour before its checkpoint.
+    latest_path.write_text(json.dumps({**latest, "wall_time_s": 3600.0}))
+    with monkeypatch.context() as m:
+        m.setattr(callbacks_mod, "evaluate", _scripted([0.5]))
+        train_mod.train(r.replace(total_timesteps=3072), tmp_path, resume="last", progress_bar=False)
+    new = [json.loads(x) for x in (tmp_path / "evaluations.jsonl").read_text().splitlines()[len(rows) + 1:]]
+    assert new and all(3600.0 <= x["wall_time_s"] < 7200.0 for x in new)
+    final = json.loads((tmp_path / "final_model.json").read_text())["training"]["wall_time_s"]
+    assert 3600.0 <= final < 7200.0
+    assert json.loads(latest_path.read_text())["wall_time_s"] >= 3600.0  # its checkpoints too
