@@ -59,7 +59,7 @@ def evaluate(policy, config: FormationConfig, n_episodes: int, start: int = 0) -
         raise ValueError(f"start must be an integer >= 0 (the first split episode), got {start!r}.")
     split = make_split(config.name, start + n_episodes)
     results = run_episodes(config, policy, split.seeds[start:], split.policy_seeds[start:], policy_name="eval",
-                           indices=range(start, start + n_episodes))
+                           indices=range(start, start + n_episodes), trajectories=False)
     out = {}
     for name in REPORTED:
         vals = np.array([r.metrics[name] for r in results], float)

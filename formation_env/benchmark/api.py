@@ -145,7 +145,8 @@ def run_chunk(tasks: list[Task], should_stop=None) -> list[EpisodeResult]:
         results = run_episodes(cfg, policy, [t.seed for t in group], [t.policy_seed for t in group],
                                policy_name=first.label, indices=[t.index for t in group],
                                shape_tol=first.shape_tol, orientation_tol=first.orientation_tol,
-                               should_stop=should_stop)
+                               should_stop=should_stop,
+                               trajectories=[t.traj_path is not None or t.keep_trajectory for t in group])
         for t, res in zip(group, results):
             if t.traj_path is not None:
                 save_trajectory(t.traj_path, res, t.overrides)

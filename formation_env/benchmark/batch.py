@@ -30,7 +30,7 @@ import numpy as np
 from ..core import FormationConfig, FormationWorld, metrics, relabel_policy, reset_policy
 from .outcome import ARRIVAL_TOL, CURVE_POINTS, CURVES, ORIENTATION_TOL, SHAPE_TOL, EpisodeResult
 
-MEMORY_BUDGET = 512 * 2**20  # [bytes] per chunk of rows
+MEMORY_BUDGET = 2**30  # [bytes] per chunk of rows
 
 
 class Abandoned(Exception):
@@ -112,30 +112,34 @@ def _safety_metrics(actors, B: int) -> list[dict]:
 def run_episodes(config: FormationConfig, policy, seeds, policy_seeds=None, *, policy_name: str = "policy",
                  indices=None, shape_tol: float = SHAPE_TOL, orientation_tol: float = ORIENTATION_TOL,
                  options: dict | None = None, budget: int = MEMORY_BUDGET,
-                 should_stop=None) -> list[EpisodeResult]:
+                 should_stop=None, trajectories=True) -> list[EpisodeResult]:
     """Run and score one episode per seed (reset seed ``seeds[k]``, policy seed
     ``policy_seeds[k]``, split index ``indices[k]``) as rows of batched worlds.
 
     ``options`` go to every row's reset. Returns the :class:`EpisodeResult` of each seed,
     in order, as :func:`~.episode.run_episode` gives it for that seed alone.
     ``should_stop()`` (optional) is asked before each decision; True raises :class:`Abandoned`.
+    ``trajectories``: whether each result holds its trajectory (a bool for all, or one per
+    seed); without, ``trajectory`` is ``{}`` (the metrics and curves are the same).
     """
     seeds = [int(s) for s in seeds]
     policy_seeds = [None] * len(seeds) if policy_seeds is None else list(policy_seeds)
     indices = list(range(len(seeds))) if indices is None else [int(i) for i in indices]
-    if not (len(seeds) == len(policy_seeds) == len(indices)):
-        raise ValueError(f"run_episodes takes as many policy seeds and indices as seeds, got {len(seeds)} "
-                         f"seeds, {len(policy_seeds)} policy seeds and {len(indices)} indices.")
+    keep = [bool(trajectories)] * len(seeds) if np.ndim(trajectories) == 0 else [bool(k) for k in trajectories]
+    if not (len(seeds) == len(policy_seeds) == len(indices) == len(keep)):
+        raise ValueError(f"run_episodes takes as many policy seeds, indices and trajectory flags as seeds, got "
+                         f"{len(seeds)} seeds, {len(policy_seeds)} policy seeds, {len(indices)} indices and "
+                         f"{len(keep)} trajectory flags.")
     n = chunk_rows(config, budget)
     out: list[EpisodeResult] = []
     for lo in range(0, len(seeds), n):
         out.extend(_run_rows(config, policy, seeds[lo:lo + n], policy_seeds[lo:lo + n], indices[lo:lo + n],
-                             policy_name, shape_tol, orientation_tol, options, should_stop))
+                             policy_name, shape_tol, orientation_tol, options, should_stop, keep[lo:lo + n]))
     return out
 
 
 def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_tol, orientation_tol,
-              options, should_stop=None) -> list[EpisodeResult]:
+              options, should_stop=None, keep=None) -> list[EpisodeResult]:
     B, T, N = len(seeds), config.max_cycles, config.n_agents
     world = FormationWorld(config, B, row_seeds=seeds)
     world.reset(options=options)
@@ -216,7 +220,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     # Every row's step count is k·substeps at record k (rows that ended step on).
     goal[:t + 1] = world._goal_at(np.arange(t + 1) * config.substeps)[:, None]
     out = _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
-                 clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol, robots)
+                 clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol, robots, keep)
     ended(alive)
     for e, extra in zip(out, safety):
         e.metrics.update(extra or {})
@@ -298,6 +302,30 @@ def _per_state(config, poses: np.ndarray, goals: np.ndarray):
     return out, overlap, closest
 
 
+def _row_sums(pose: np.ndarray, command: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row b, over its states 0 … ends[b] of ``pose`` (S, B, N, 3) and its decisions of
+    ``command`` (T, B, N, 2): (path lengths (B, N) [m]: ``metrics.path_length`` of the row's
+    positions, Σ_i v_i² + ω_i² per decision (T, B): ``metrics.control_effort``), for all rows
+    at once in blocks of states. The same numbers: the steps' lengths and the per-decision sums
+    are numpy's elementwise ones, and each robot's lengths are added in time order, as numpy's
+    sum over the time axis adds them (a row's steps after its end count as +0.0)."""
+    S, B, N = pose.shape[0], pose.shape[1], pose.shape[2]
+    size = max(1, BLOCK_POINTS // max(1, B * N))
+    length = np.zeros((B, N))
+    for lo in range(0, S - 1, size):
+        hi = min(S - 1, lo + size)
+        steps = np.diff(pose[lo:hi + 1, :, :, :2], axis=0)
+        d = np.sqrt(np.einsum("t...k,t...k->t...", steps, steps))
+        d[np.arange(lo, hi)[:, None] >= ends[None, :]] = 0.0
+        length = np.concatenate([length[None], d]).sum(axis=0)  # length + d[0] + d[1] + … in order
+    T = command.shape[0]
+    effort = np.empty((T, B))
+    for lo in range(0, T, size):
+        c = command[lo:lo + size]
+        effort[lo:lo + size] = metrics.control_effort(c[..., 0], c[..., 1])
+    return length, effort
+
+
 def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
     """``x`` (S, N, ...) held in slot order as held by robot: row k's ``robots[k, i]`` gets ``x[k, i]``."""
     out = np.empty_like(x)
@@ -306,7 +334,7 @@ def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
 
 
 def _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact, clearance,
-           ends, left, invalid, n_obst, shape_tol, orientation_tol, robots=None) -> list[EpisodeResult]:
+           ends, left, invalid, n_obst, shape_tol, orientation_tol, robots=None, keep=None) -> list[EpisodeResult]:
     """Each row's :class:`EpisodeResult`: the per-state errors over every row's states at once,
     then each row's own over its states 0 … ends[b]. With ``robots`` (S, B, N: which robot held
     each slot) the errors are of the slots, and what follows one robot through time (contact
@@ -323,6 +351,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
     per_state = {k: v.reshape(S, B) for k, v in per_state.items()}
     ddt = config.decision_dt
     stride = max(1, -(-T // CURVE_POINTS))
+    lengths, per_decision = _row_sums(pose[:S], command[:S - 1], ends)
     out = []
     for b in range(B):
         t = int(ends[b])
@@ -330,10 +359,9 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
         nan = np.full(t + 1, np.nan)
         dist_err, shape_err, fit_err = row["dist"], row["shape"], row["fit"]
         orient_err, track_err = row.get("orient", nan), row.get("track", nan)
-        p = np.ascontiguousarray(pose[:t + 1, b, :, :2])
-        cmd = np.ascontiguousarray(command[:t, b])
         touch = contact[:t + 1, b]
         moved = robots is not None and bool((robots[:t + 1, b] != np.arange(N)).any())
+        p = np.ascontiguousarray(pose[:t + 1, b, :, :2]) if sparse or moved else None
         if moved:  # the robots' own tracks
             p = np.ascontiguousarray(_by_robot(p, robots[:t + 1, b]))
             touch = _by_robot(touch, robots[:t + 1, b])
@@ -347,7 +375,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             in_formation = in_formation and orient_err[-1] <= orientation_tol
         if config.trajectory is not None:  # and the fleet got there: the leader at its goal
             in_formation = in_formation and track_err[-1] <= ARRIVAL_TOL
-        effort = float(metrics.control_effort(cmd[..., 0], cmd[..., 1]).sum() * ddt) if t else 0.0
+        effort = float(np.ascontiguousarray(per_decision[:t, b]).sum() * ddt) if t else 0.0
         lft, inv = bool(left[b]), int(invalid[b])
         m = {
             "success": float(in_formation and not lft and not inv and agent_coll == 0 and obst_coll == 0),
@@ -364,7 +392,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             "obstacle_collisions": float(obst_coll),
             "min_interagent_distance": float(row_closest.min()),
             "min_clearance": float(clearance[:t + 1, b].min()) if n_obst else float("nan"),
-            "path_length": float(metrics.path_length(p).mean()),
+            "path_length": float((metrics.path_length(p) if moved else lengths[b]).mean()),
             "control_effort": effort,
             "return": float(np.ascontiguousarray(reward[:t, b]).sum()),
             "left_arena": float(lft),
@@ -377,6 +405,9 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             s = series[::stride]
             c[: len(s)] = s
             curves[name] = c
+        if keep is not None and not keep[b]:
+            out.append(EpisodeResult(policy_name, config.name, int(indices[b]), int(seeds[b]), m, curves, stride, {}))
+            continue
         trajectory = {
             "pose": pose[:t + 1, b].astype(np.float32),
             "command": command[:t, b].astype(np.float32),

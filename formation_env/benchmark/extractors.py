@@ -114,10 +114,15 @@ def _formation_class():
                 pooled = torch.cat((pooled, h.mean(1), h.max(1).values), -1)
             obst = self.field(obs, "obstacles").reshape(B, -1, 3)
             valid = obst[..., 2:3]
-            uo, do = polar(body(obst[..., :2]))
-            g = self.psi(torch.cat((uo, torch.log1p(do), torch.exp(-(do - self.r).clamp_min(0.0) / 0.1) * valid,
-                                    valid), -1))
-            g = torch.where(valid > 0.5, g, torch.full_like(g, -1.0)).max(1).values
+            # Acting (no gradients) with no obstacle in sight in the whole batch, every slot pools to -1;
+            # training always runs ψ (its optimizer state then sees the same zero gradients as before).
+            if torch.is_grad_enabled() or bool((valid > 0.5).any()):
+                uo, do = polar(body(obst[..., :2]))
+                g = self.psi(torch.cat((uo, torch.log1p(do), torch.exp(-(do - self.r).clamp_min(0.0) / 0.1) * valid,
+                                        valid), -1))
+                g = torch.where(valid > 0.5, g, torch.full_like(g, -1.0)).max(1).values
+            else:
+                g = obs.new_full((B, self.psi[-2].out_features), -1.0)
             cmd = self.field(obs, "command")
             ul, dl = polar(body(self.field(obs, "leader")))
             ug, dg = polar(body(self.field(obs, "goal")))

@@ -49,7 +49,8 @@ def reference_lines(entry, metric: str) -> dict[str, float]:
     out = {}
     for name, make in policies.items():
         vals = [e.metrics[metric] for e in run_episodes(config, make(), split.seeds[lo:hi],
-                                                          split.policy_seeds[lo:hi], indices=range(lo, hi))]
+                                                          split.policy_seeds[lo:hi], indices=range(lo, hi),
+                                                          trajectories=False)]
         out[name] = float(np.nanmean(vals))
     return out
 

@@ -131,7 +131,7 @@ def test_row_bytes_bound_what_each_further_row_takes(variant, monkeypatch):
 
 def test_mismatched_seed_lists_are_refused():
     cfg = VARIANTS["Aggregation"](max_cycles=5)
-    with pytest.raises(ValueError, match="as many policy seeds and indices as seeds"):
+    with pytest.raises(ValueError, match="as many policy seeds, indices and trajectory flags as seeds"):
         run_episodes(cfg, PotentialFieldPolicy(cfg), [1, 2], [3])
 
 
@@ -174,3 +174,41 @@ def test_the_errors_in_blocks_of_states_are_those_of_the_whole(variant, monkeypa
         assert np.array_equal(whole[0][k], blocks[0][k], equal_nan=True), k
     for a, b in zip(whole[1:], blocks[1:]):
         assert (a is None and b is None) or np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("shape", [(601, 7, 6), (130, 3, 24), (40, 2, 1000)])
+def test_the_rows_path_lengths_and_efforts_are_the_metrics_of_each_row(shape, monkeypatch):
+    """``_row_sums`` (all rows at once, in blocks of states, rows of different lengths) gives,
+    bit for bit, ``metrics.path_length`` and ``metrics.control_effort`` of each row alone."""
+    from formation_env.benchmark import batch
+    from formation_env.core import metrics
+
+    S, B, N = shape
+    rng = np.random.default_rng(3)
+    pose = rng.normal(0, 0.05, (S, B, N, 3)).cumsum(0)
+    command = rng.normal(0, 1, (S - 1, B, N, 2))
+    ends = rng.integers(1, S, B)
+    ends[0] = S - 1
+    for block in (batch.BLOCK_POINTS, 7 * B * N):  # one block, and uneven blocks of 7 states
+        monkeypatch.setattr(batch, "BLOCK_POINTS", block)
+        lengths, per_decision = batch._row_sums(pose, command, ends)
+        for b in range(B):
+            t = int(ends[b])
+            p, c = np.ascontiguousarray(pose[:t + 1, b, :, :2]), np.ascontiguousarray(command[:t, b])
+            assert np.array_equal(lengths[b], metrics.path_length(p))
+            assert np.ascontiguousarray(per_decision[:t, b]).sum() == metrics.control_effort(
+                c[..., 0], c[..., 1]).sum()
+
+
+def test_rows_without_a_trajectory_keep_their_metrics():
+    cfg = VARIANTS["ObstacleTracking"](max_cycles=40)
+    full = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5, 6])
+    some = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5, 6], trajectories=[False, True, False])
+    assert [bool(e.trajectory) for e in some] == [False, True, False]
+    for a, b in zip(full, some):
+        assert a.metrics == b.metrics or all(a.metrics[k] == b.metrics[k] or (np.isnan(a.metrics[k])
+                                             and np.isnan(b.metrics[k])) for k in a.metrics)
+        assert all(np.array_equal(a.curves[k], b.curves[k], equal_nan=True) for k in a.curves)
+    assert all(np.array_equal(full[1].trajectory[k], some[1].trajectory[k]) for k in full[1].trajectory)
+    with pytest.raises(ValueError, match="trajectory flags"):
+        run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5], trajectories=[True])
