@@ -7,7 +7,7 @@ Three parts, each timed in this process (torch on one thread), nothing else runn
 
 | part | what is timed |
 |---|---|
-| per variant | one policy row of the standard split (``--episodes``; 2 for the 1000-robot variants) scored as one batch (``run_episodes``), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
+| per variant | one policy row of the standard split (``--episodes``; 2 for the 1000-robot variants) scored as one batch (``run_episodes`` as the benchmark API calls it without an output folder: every metric and curve, no trajectory kept), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
 | the split | ``formation-env benchmark`` of the baseline on the variants with ≤ 24 robots (or ``--variants``), ``--workers 2``, batched and per episode (``--batch 1``, the path every evaluation took before), and the same command on one episode per row: the fixed cost (imports, process starts, plots) that neither path batches |
 | an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched, per episode and on one episode (``--sb3``) |
 
@@ -66,7 +66,7 @@ def per_variant(variants, episodes, repeats=2):
         scored = bare = float("inf")
         for _ in range(1 if cfg.n_agents >= 128 else repeats):  # the swarms: one run each
             t = time.perf_counter()
-            res = run_episodes(cfg, PotentialFieldPolicy(cfg), seeds, pseeds)
+            res = run_episodes(cfg, PotentialFieldPolicy(cfg), seeds, pseeds, trajectories=False)
             scored = min(scored, time.perf_counter() - t)
             ends = [round(e.metrics["duration"] / cfg.decision_dt) for e in res]
             t = time.perf_counter()
