@@ -9,7 +9,7 @@ Three parts, each timed in this process (torch on one thread), nothing else runn
 |---|---|
 | per variant | one policy row of the standard split (``--episodes``; 2 for the 1000-robot variants) scored as one batch (``run_episodes`` as the benchmark API calls it without an output folder: every metric and curve, no trajectory kept), the **bare cost** of the same rows (the same worlds stepped and the same policy called for the same decisions, nothing recorded or scored) and the ratio of the two (the target: ≤ 1.5) |
 | the split | ``formation-env benchmark`` of the baseline on the variants with ≤ 24 robots (or ``--variants``), ``--workers 2``, batched and per episode (``--batch 1``, the path every evaluation took before), and the same command on one episode per row: the fixed cost (imports, process starts, plots) that neither path batches |
-| an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched, per episode and on one episode (``--sb3``) |
+| an SB3 zoo entry | its seeds on its variant's held-out episodes at its settings, batched, per episode and on one episode (``--sb3``), from the command line and in this process through one warm shared pool (the leaderboard's way) |
 
 The figures go to the performance page with the date, the commit and the machine.
 """
@@ -140,6 +140,33 @@ def sb3_runs(entry, out):
             "identical": same, "one_episode_s": fixed}
 
 
+def sb3_warm(entry):
+    """``entry`` scored in this process through one shared pool of 2 workers, after a first call
+    that imported torch and loaded the models in them (what the leaderboard does for its entries):
+    the same episodes batched and per episode (``batch=1``), without the fixed cost of a command."""
+    from formation_env.benchmark import benchmark
+    from formation_env.benchmark.api import shared_pool
+    from formation_env.zoo import find
+    from formation_env.zoo.leaderboard import held_out_start
+
+    e, _ = find(entry.removeprefix("zoo:"))
+    kw = dict(variants=[e.variant], start=held_out_start(e), workers=2, progress=False)
+    with shared_pool(2):
+        benchmark(entry, episodes=2, **kw)  # warm: the workers import torch and load the models
+        t = time.perf_counter()
+        a = benchmark(entry, episodes=50, **kw)
+        batched = time.perf_counter() - t
+        t = time.perf_counter()
+        b = benchmark(entry, episodes=50, batch=1, **kw)
+        single = time.perf_counter() - t
+    same = _same(*([{"policy": x.policy, "variant": x.variant, "index": x.index, "metrics": x.metrics}
+                     for x in r.episodes] for r in (a, b)))
+    print(f"{entry} in a warm process (shared pool of 2): batched {batched:.1f} s, per episode {single:.1f} s, "
+          f"{single / batched:.1f}x; equal: {same}", flush=True)
+    return {"entry": entry, "batched_s": batched, "per_episode_s": single, "speedup": single / batched,
+            "identical": same}
+
+
 def eval_share(entry):
     """The training evaluation callback's cost for ``entry``'s recipe: ``evaluate`` of one of its
     models on the recipe's eval episodes at its settings, batched and per episode (as before), and
@@ -216,6 +243,7 @@ def main(argv=None) -> int:
         report["split"] = split_runs(small, out)
     if args.sb3:
         report["sb3"] = sb3_runs(args.sb3, out)
+        report["sb3_warm"] = sb3_warm(args.sb3)
         report["eval_callback"] = eval_share(args.sb3)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
