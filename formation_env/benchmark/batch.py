@@ -45,7 +45,7 @@ def row_bytes(config: FormationConfig) -> int:
     T, N = config.max_cycles + 1, config.n_agents
     O = len(config.obstacles) + config.random_obstacles
     pairs = N * (N - 1) // 2 + 8 if N < metrics.SPARSE_PAIRS_MIN_AGENTS else 0
-    return T * (N * 3 * 8 * 3 + N * 2 * 8 + 40 + N * O * 2 + pairs)
+    return T * (N * 3 * 8 * 3 + N * 2 * 4 + 48 + N * O * 2 + pairs)
 
 
 def chunk_rows(config: FormationConfig, budget: int = MEMORY_BUDGET) -> int:
@@ -155,7 +155,9 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
     pose = np.empty((T + 1, B, N, 3))
     goal = np.empty((T + 1, B, 2))
-    command = np.empty((T, B, N, 2))
+    per_decision = np.empty((T, B))  # Σ_i v_i² + ω_i² of each decision (metrics.control_effort)
+    # The commands themselves only for the trajectories kept (float32, as a trajectory holds them).
+    command = np.empty((T, B, N, 2), np.float32) if keep is None or any(keep) else None
     reward = np.empty((T, B))
     contact = np.empty((T + 1, B, N, n_obst), bool)
     clearance = np.empty((T + 1, B))
@@ -203,7 +205,10 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             res = world.step(action)
             if world.relabelled is not None:
                 _relabel(actors, world.relabelled)
-            command[t] = world.command
+            c = world.command
+            per_decision[t] = metrics.control_effort(c[..., 0], c[..., 1])
+            if command is not None:
+                command[t] = c
             reward[t] = res.rewards.sum(-1)
             t += 1
             record(t)
@@ -219,7 +224,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             obs = world.observe()
     # Every row's step count is k·substeps at record k (rows that ended step on).
     goal[:t + 1] = world._goal_at(np.arange(t + 1) * config.substeps)[:, None]
-    out = _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact,
+    out = _score(config, world, policy_name, seeds, indices, pose, goal, per_decision, command, reward, contact,
                  clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol, robots, keep)
     ended(alive)
     for e, extra in zip(out, safety):
@@ -302,13 +307,11 @@ def _per_state(config, poses: np.ndarray, goals: np.ndarray):
     return out, overlap, closest
 
 
-def _row_sums(pose: np.ndarray, command: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per row b, over its states 0 … ends[b] of ``pose`` (S, B, N, 3) and its decisions of
-    ``command`` (T, B, N, 2): (path lengths (B, N) [m]: ``metrics.path_length`` of the row's
-    positions, Σ_i v_i² + ω_i² per decision (T, B): ``metrics.control_effort``), for all rows
-    at once in blocks of states. The same numbers: the steps' lengths and the per-decision sums
-    are numpy's elementwise ones, and each robot's lengths are added in time order, as numpy's
-    sum over the time axis adds them (a row's steps after its end count as +0.0)."""
+def _path_lengths(pose: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """(B, N) each robot's path length [m] over its row's states 0 … ends[b] of ``pose``
+    (S, B, N, 3): ``metrics.path_length`` of each row alone, for all rows at once in blocks of
+    states. The same numbers: the steps' lengths are numpy's elementwise ones, added in time
+    order as numpy's sum over the time axis adds them (a row's steps after its end count as +0.0)."""
     S, B, N = pose.shape[0], pose.shape[1], pose.shape[2]
     size = max(1, BLOCK_POINTS // max(1, B * N))
     length = np.zeros((B, N))
@@ -318,12 +321,7 @@ def _row_sums(pose: np.ndarray, command: np.ndarray, ends: np.ndarray) -> tuple[
         d = np.sqrt(np.einsum("t...k,t...k->t...", steps, steps))
         d[np.arange(lo, hi)[:, None] >= ends[None, :]] = 0.0
         length = np.concatenate([length[None], d]).sum(axis=0)  # length + d[0] + d[1] + … in order
-    T = command.shape[0]
-    effort = np.empty((T, B))
-    for lo in range(0, T, size):
-        c = command[lo:lo + size]
-        effort[lo:lo + size] = metrics.control_effort(c[..., 0], c[..., 1])
-    return length, effort
+    return length
 
 
 def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
@@ -333,14 +331,14 @@ def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
     return out
 
 
-def _score(config, world, policy_name, seeds, indices, pose, goal, command, reward, contact, clearance,
+def _score(config, world, policy_name, seeds, indices, pose, goal, per_decision, command, reward, contact, clearance,
            ends, left, invalid, n_obst, shape_tol, orientation_tol, robots=None, keep=None) -> list[EpisodeResult]:
     """Each row's :class:`EpisodeResult`: the per-state errors over every row's states at once,
     then each row's own over its states 0 … ends[b]. With ``robots`` (S, B, N: which robot held
     each slot) the errors are of the slots, and what follows one robot through time (contact
     onsets, path length) is counted per robot: a pair that swapped slots while touching has one
     onset, not a new one."""
-    T, B, N = command.shape[0], len(seeds), config.n_agents
+    T, B, N = config.max_cycles, len(seeds), config.n_agents
     S = int(ends.max()) + 1  # states any row has
     sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
     per_state, overlap, closest = _per_state(config, pose[:S].reshape(S * B, N, 3), goal[:S].reshape(S * B, 2))
@@ -351,7 +349,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
     per_state = {k: v.reshape(S, B) for k, v in per_state.items()}
     ddt = config.decision_dt
     stride = max(1, -(-T // CURVE_POINTS))
-    lengths, per_decision = _row_sums(pose[:S], command[:S - 1], ends)
+    lengths = _path_lengths(pose[:S], ends)
     out = []
     for b in range(B):
         t = int(ends[b])
@@ -410,7 +408,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, command, rewa
             continue
         trajectory = {
             "pose": pose[:t + 1, b].astype(np.float32),
-            "command": command[:t, b].astype(np.float32),
+            "command": command[:t, b].copy(),
             "reward": reward[:t, b].astype(np.float32),
             "goal": goal[:t + 1, b].astype(np.float32),
             "parts": world.parts[b].copy(),

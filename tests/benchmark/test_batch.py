@@ -177,27 +177,23 @@ def test_the_errors_in_blocks_of_states_are_those_of_the_whole(variant, monkeypa
 
 
 @pytest.mark.parametrize("shape", [(601, 7, 6), (130, 3, 24), (40, 2, 1000)])
-def test_the_rows_path_lengths_and_efforts_are_the_metrics_of_each_row(shape, monkeypatch):
-    """``_row_sums`` (all rows at once, in blocks of states, rows of different lengths) gives,
-    bit for bit, ``metrics.path_length`` and ``metrics.control_effort`` of each row alone."""
+def test_the_rows_path_lengths_are_those_of_each_row(shape, monkeypatch):
+    """``_path_lengths`` (all rows at once, in blocks of states, rows of different lengths) gives,
+    bit for bit, ``metrics.path_length`` of each row alone."""
     from formation_env.benchmark import batch
     from formation_env.core import metrics
 
     S, B, N = shape
     rng = np.random.default_rng(3)
     pose = rng.normal(0, 0.05, (S, B, N, 3)).cumsum(0)
-    command = rng.normal(0, 1, (S - 1, B, N, 2))
     ends = rng.integers(1, S, B)
     ends[0] = S - 1
     for block in (batch.BLOCK_POINTS, 7 * B * N):  # one block, and uneven blocks of 7 states
         monkeypatch.setattr(batch, "BLOCK_POINTS", block)
-        lengths, per_decision = batch._row_sums(pose, command, ends)
+        lengths = batch._path_lengths(pose, ends)
         for b in range(B):
-            t = int(ends[b])
-            p, c = np.ascontiguousarray(pose[:t + 1, b, :, :2]), np.ascontiguousarray(command[:t, b])
+            p = np.ascontiguousarray(pose[:int(ends[b]) + 1, b, :, :2])
             assert np.array_equal(lengths[b], metrics.path_length(p))
-            assert np.ascontiguousarray(per_decision[:t, b]).sum() == metrics.control_effort(
-                c[..., 0], c[..., 1]).sum()
 
 
 def test_rows_without_a_trajectory_keep_their_metrics():
