@@ -125,7 +125,8 @@ def run_episodes(config: FormationConfig, policy, seeds, policy_seeds=None, *, p
     seeds = [int(s) for s in seeds]
     policy_seeds = [None] * len(seeds) if policy_seeds is None else list(policy_seeds)
     indices = list(range(len(seeds))) if indices is None else [int(i) for i in indices]
-    keep = [bool(trajectories)] * len(seeds) if np.ndim(trajectories) == 0 else [bool(k) for k in trajectories]
+    keep = ([bool(trajectories)] * len(seeds) if isinstance(trajectories, (bool, np.bool_))
+            else [bool(k) for k in trajectories])
     if not (len(seeds) == len(policy_seeds) == len(indices) == len(keep)):
         raise ValueError(f"run_episodes takes as many policy seeds, indices and trajectory flags as seeds, got "
                          f"{len(seeds)} seeds, {len(policy_seeds)} policy seeds, {len(indices)} indices and "

@@ -176,7 +176,7 @@ def test_the_errors_in_blocks_of_states_are_those_of_the_whole(variant, monkeypa
         assert (a is None and b is None) or np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("shape", [(601, 7, 6), (130, 3, 24), (40, 2, 1000)])
+@pytest.mark.parametrize("shape", [(601, 7, 6), (300, 1, 3), (130, 3, 24), (40, 2, 1000)])
 def test_the_rows_path_lengths_are_those_of_each_row(shape, monkeypatch):
     """``_path_lengths`` (all rows at once, in blocks of states, rows of different lengths) gives,
     bit for bit, ``metrics.path_length`` of each row alone."""
@@ -186,9 +186,9 @@ def test_the_rows_path_lengths_are_those_of_each_row(shape, monkeypatch):
     S, B, N = shape
     rng = np.random.default_rng(3)
     pose = rng.normal(0, 0.05, (S, B, N, 3)).cumsum(0)
-    ends = rng.integers(1, S, B)
+    ends = rng.integers(0, S, B)  # a row may end at its first state
     ends[0] = S - 1
-    for block in (batch.BLOCK_POINTS, 7 * B * N):  # one block, and uneven blocks of 7 states
+    for block in (batch.BLOCK_POINTS, 7 * B * N, B * N):  # one block, uneven blocks of 7 states, one state each
         monkeypatch.setattr(batch, "BLOCK_POINTS", block)
         lengths = batch._path_lengths(pose, ends)
         for b in range(B):
@@ -200,11 +200,19 @@ def test_rows_without_a_trajectory_keep_their_metrics():
     cfg = VARIANTS["ObstacleTracking"](max_cycles=40)
     full = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5, 6])
     some = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5, 6], trajectories=[False, True, False])
-    assert [bool(e.trajectory) for e in some] == [False, True, False]
-    for a, b in zip(full, some):
-        assert a.metrics == b.metrics or all(a.metrics[k] == b.metrics[k] or (np.isnan(a.metrics[k])
-                                             and np.isnan(b.metrics[k])) for k in a.metrics)
-        assert all(np.array_equal(a.curves[k], b.curves[k], equal_nan=True) for k in a.curves)
+    none = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5, 6], trajectories=False)  # no command record at all
+    assert [bool(e.trajectory) for e in some] == [False, True, False] and not any(e.trajectory for e in none)
+    for a, b, c in zip(full, some, none):
+        for x in (b, c):
+            assert all(a.metrics[k] == x.metrics[k] or (np.isnan(a.metrics[k]) and np.isnan(x.metrics[k]))
+                       for k in a.metrics)
+            assert all(np.array_equal(a.curves[k], x.curves[k], equal_nan=True) for k in a.curves)
+        # The effort summed decision by decision is ∫ Σ v² + ω² dt of the commands the trajectory keeps.
+        cmd = a.trajectory["command"].astype(float)
+        assert np.isclose(a.metrics["control_effort"], (cmd ** 2).sum() * cfg.decision_dt, rtol=1e-6)
+        assert a.metrics["control_effort"] > 0
     assert all(np.array_equal(full[1].trajectory[k], some[1].trajectory[k]) for k in full[1].trajectory)
     with pytest.raises(ValueError, match="trajectory flags"):
         run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5], trajectories=[True])
+    gen = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5], trajectories=(k == 1 for k in range(2)))
+    assert [bool(e.trajectory) for e in gen] == [False, True]

@@ -40,9 +40,12 @@ def test_acting_gives_the_features_of_the_full_pass(variant):
     valid = ext.field(obs, "obstacles").reshape(obs.shape[0], -1, 3)[..., 2]
     assert bool((valid > 0.5).any()) == (variant != "Tracking")
     full = ext(obs).detach()
+    calls = []
+    ext.psi.register_forward_hook(lambda module, args, out: calls.append(1))
     with torch.no_grad():
         acting = ext(obs)
     assert torch.equal(full, acting)
+    assert bool(calls) == (variant != "Tracking")  # ψ skipped only where no slot is valid
     if variant == "Tracking":
         hidden = ext.psi[-2].out_features
         assert torch.equal(acting[:, 2 * hidden:3 * hidden], torch.full((obs.shape[0], hidden), -1.0))
