@@ -13,6 +13,10 @@ was selected on (from the largest ``selected_on`` end of the entry's seeds,
 | base alone | for a residual entry whose base is not the paper's controller (its sidecars' ``baseline`` arguments, e.g. ``k_sep``): that base without the learned residual, scored on the same episodes at the same settings, and entry / base; "—" for entries over the paper's controller |
 | best hand-made | the best of the hand-made controllers :data:`HANDMADE` (``detour_policy``, ``separated_policy``, ``swarm_policy``) on the same episodes at the same settings (IQM; success: mean), which one, and entry / it: every learned row's margin over the best controller written by hand |
 
+Below each entry's rows come the rows of each hand-made controller on the entry's episodes at its
+settings (its estimate and CI as above, its ratio to the baseline), so every learned row's margin over
+each of them is read off the same table.
+
 Nothing is retrained; the numbers depend only on the shipped files and the
 split. ``formation-env zoo leaderboard --readme docs/zoo.md`` writes the table
 between the ``<!-- zoo-leaderboard:start -->`` and ``<!-- zoo-leaderboard:end -->``
@@ -190,6 +194,7 @@ def markdown(rows: list[dict]) -> str:
                 + (f" {c['best_handmade'].removesuffix('_policy')}: {_num(c['best_handmade_value'])} "
                    f"[{_num(c['best_handmade_ci'][0])}, {_num(c['best_handmade_ci'][1])}] "
                    f"({_num(c['ratio_to_handmade'])}) |" if "best_handmade" in c else " — |"))
+        lines += _handmade_rows(r)
     lines += ["", "| variant | entry | seeds | held-out split episodes | decision interval [s] | horizon [decisions] "
               "| settings | env-steps per run (of the selected model) | training wall time per run [min] |",
               "|---|---|---|---|---|---|---|---|---|"]
@@ -205,6 +210,25 @@ def markdown(rows: list[dict]) -> str:
     if warn:
         lines += [""] + [f"- ⚠ {v} / {e}: {w}" for v, e, w in warn]
     return "\n".join(lines) + "\n"
+
+
+def _handmade_rows(r: dict) -> list[str]:
+    """The rows of the hand-made controllers (:data:`HANDMADE`) on the episodes and at the settings of
+    the entry ``r`` (its leaderboard row): each controller's estimate and CI per metric, and its ratio
+    to the baseline's, below the entry's own rows."""
+    lines = []
+    for name in HANDMADE:
+        for m in METRICS:
+            c = r["metrics"].get(m)
+            if c is None or name not in c.get("handmade", {}):
+                continue
+            h, (lo, hi) = c["handmade"][name]
+            b = c["baseline"]
+            ratio = h / b if b != 0 and math.isfinite(b) else None
+            lines.append(f"| {r['variant']} | {name} (hand-made; {r['entry']}'s episodes) | {m} ({c['aggregate']}) "
+                         f"| {_num(b)} [{_num(c['baseline_ci'][0])}, {_num(c['baseline_ci'][1])}] "
+                         f"| {_num(h)} [{_num(lo)}, {_num(hi)}] | {_num(ratio)} | — | — | — |")
+    return lines
 
 
 def _last(training: dict, key: str):

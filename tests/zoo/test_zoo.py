@@ -91,6 +91,18 @@ def test_leaderboard_from_the_zoo_alone(tiny_zoo, monkeypatch, tmp_path, capsys)
     assert set(row["metrics"]) == set(METRICS)
     table = markdown([row])
     assert "| Tracking | tiny | final_distance_error (IQM) |" in table
+    # the hand-made controllers as rows of their own, on the entry's episodes at its settings
+    from scipy.stats import trim_mean  # rliable's IQM
+
+    side = benchmark(["zoo:Tracking/tiny/seed0", "baselines.potential_field:detour_policy"], variants=VARIANT,
+                     episodes=3, start=2, workers=1, progress=False)
+    detour = [e.metrics["final_distance_error"] for e in side.episodes if e.policy.startswith("baselines")]
+    assert len(detour) == 3 and fde["handmade"]["detour_policy"][0] == pytest.approx(trim_mean(detour, 0.25))
+    for name in ("detour_policy", "separated_policy", "swarm_policy"):
+        h = fde["handmade"][name][0]
+        line = next(x for x in table.splitlines()
+                    if x.startswith(f"| Tracking | {name} (hand-made; tiny's episodes) | final_distance_error (IQM) |"))
+        assert f"| {h:.3g} [" in line and f"| {h / fde['baseline']:.3g} |" in line
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- zoo-leaderboard:start -->\nold\n<!-- zoo-leaderboard:end -->\noutro\n")
     write_readme(readme, table)
