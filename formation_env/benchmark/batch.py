@@ -140,7 +140,7 @@ def run_episodes(config: FormationConfig, policy, seeds, policy_seeds=None, *, p
 
 
 def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_tol, orientation_tol,
-              options, should_stop=None, keep=None) -> list[EpisodeResult]:
+              options, should_stop, keep) -> list[EpisodeResult]:
     B, T, N = len(seeds), config.max_cycles, config.n_agents
     world = FormationWorld(config, B, row_seeds=seeds)
     world.reset(options=options)
@@ -158,7 +158,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
     goal = np.empty((T + 1, B, 2))
     per_decision = np.empty((T, B))  # Σ_i v_i² + ω_i² of each decision (metrics.control_effort)
     # The commands themselves only for the trajectories kept (float32, as a trajectory holds them).
-    command = np.empty((T, B, N, 2), np.float32) if keep is None or any(keep) else None
+    command = np.empty((T, B, N, 2), np.float32) if any(keep) else None
     reward = np.empty((T, B))
     contact = np.empty((T + 1, B, N, n_obst), bool)
     clearance = np.empty((T + 1, B))
@@ -333,7 +333,7 @@ def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
 
 
 def _score(config, world, policy_name, seeds, indices, pose, goal, per_decision, command, reward, contact, clearance,
-           ends, left, invalid, n_obst, shape_tol, orientation_tol, robots=None, keep=None) -> list[EpisodeResult]:
+           ends, left, invalid, n_obst, shape_tol, orientation_tol, robots, keep) -> list[EpisodeResult]:
     """Each row's :class:`EpisodeResult`: the per-state errors over every row's states at once,
     then each row's own over its states 0 … ends[b]. With ``robots`` (S, B, N: which robot held
     each slot) the errors are of the slots, and what follows one robot through time (contact
@@ -404,7 +404,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, per_decision,
             s = series[::stride]
             c[: len(s)] = s
             curves[name] = c
-        if keep is not None and not keep[b]:
+        if not keep[b]:
             out.append(EpisodeResult(policy_name, config.name, int(indices[b]), int(seeds[b]), m, curves, stride, {}))
             continue
         trajectory = {

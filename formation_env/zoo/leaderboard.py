@@ -130,7 +130,7 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
         b, x = rep.iqm["baseline"], rep.iqm["entry"]
         out["metrics"][m] = {
             "baseline": b, "baseline_ci": list(rep.iqm_ci["baseline"]), "entry": x,
-            "entry_ci": list(rep.iqm_ci["entry"]), "ratio": x / b if b != 0 and math.isfinite(b) else None,
+            "entry_ci": list(rep.iqm_ci["entry"]), "ratio": _ratio(x, b),
             "p_better": rep.improvement.get("entry"), "p_better_ci": list(rep.improvement_ci.get("entry", ())),
             "per_seed": [float(r.mean()) for r in runs],
             "aggregate": rep.aggregate_name}
@@ -145,12 +145,12 @@ def score_entry(entry: Entry, episodes: int = 50, workers: int | None = None, pr
             h = hand[best][0]
             out["metrics"][m].update(handmade={k: list(v) for k, v in hand.items()}, best_handmade=best,
                                      best_handmade_value=h, best_handmade_ci=hand[best][1],
-                                     ratio_to_handmade=x / h if h != 0 and math.isfinite(h) else None)
+                                     ratio_to_handmade=_ratio(x, h))
         if base_labels:  # the entry's base without the residual, on the same episodes
             a, a_ci = alone(np.array([[e.metrics[m] for e in eps[base_labels[0]]]], float))
             out["metrics"][m].update(
                 base_alone=a, base_alone_ci=a_ci,
-                ratio_to_base=x / a if a != 0 and math.isfinite(a) else None)
+                ratio_to_base=_ratio(x, a))
     return out
 
 
@@ -163,6 +163,11 @@ def leaderboard(variants=None, episodes: int = 50, workers: int | None = None, p
     with shared_pool(workers or os.cpu_count() or 1):  # one pool for every entry's benchmark
         return [score_entry(e, episodes, workers or os.cpu_count() or 1, progress, reps) for e in entries()
                 if wanted is None or e.variant in wanted]
+
+
+def _ratio(x: float, ref: float) -> float | None:
+    """x / ref, None (shown "—") when ref is 0 or not finite."""
+    return x / ref if ref != 0 and math.isfinite(ref) else None
 
 
 def _num(x, digits=3) -> str:
@@ -223,11 +228,9 @@ def _handmade_rows(r: dict) -> list[str]:
             if c is None or name not in c.get("handmade", {}):
                 continue
             h, (lo, hi) = c["handmade"][name]
-            b = c["baseline"]
-            ratio = h / b if b != 0 and math.isfinite(b) else None
             lines.append(f"| {r['variant']} | {name} (hand-made; {r['entry']}'s episodes) | {m} ({c['aggregate']}) "
-                         f"| {_num(b)} [{_num(c['baseline_ci'][0])}, {_num(c['baseline_ci'][1])}] "
-                         f"| {_num(h)} [{_num(lo)}, {_num(hi)}] | {_num(ratio)} | — | — | — |")
+                         f"| {_num(c['baseline'])} [{_num(c['baseline_ci'][0])}, {_num(c['baseline_ci'][1])}] "
+                         f"| {_num(h)} [{_num(lo)}, {_num(hi)}] | {_num(_ratio(h, c['baseline']))} | — | — | — |")
     return lines
 
 
