@@ -6,7 +6,9 @@ what a batch-of-one world seeded with its seed draws, at reset and in the episod
 actuator and sensor noise, dropouts), calls the policy once per decision on the whole
 batch, keeps stepping finished rows with zero actions (their records end where their
 episode ended) until the last row ends, and scores every row with the metrics of
-:mod:`.episode`, computed over all rows' states at once. Each episode's metrics,
+:mod:`.episode`, computed over all rows' states a block of states at a time as the rows step
+(:class:`_Blocks`: the whole trajectory is recorded only where a result keeps it or the scoring
+needs it). Each episode's metrics,
 curves and trajectory are those of running it alone, bit for bit
 (``tests/benchmark/test_batch.py``).
 
@@ -15,8 +17,8 @@ curves and trajectory are those of running it alone, bit for bit
 | ``batch_rows = True`` (the baseline family, the zero policy, SB3 models, exported BenchMARL actors) | one ``act_batch`` call per decision on all rows: row b's actions depend only on row b's observations and on the policy's state for row b |
 | anything else (a stochastic policy, a user's callable) | one copy per row (``copy.deepcopy``), each reset with its row's policy seed and called on its row |
 
-Rows are run in chunks that fit :data:`MEMORY_BUDGET` (what one row holds over its horizon:
-:func:`row_bytes`; the metrics' temporaries come in blocks of states, whatever the rows).
+Rows are run in chunks that fit :data:`MEMORY_BUDGET` (at most what one row holds over its horizon:
+:func:`row_bytes`; the blocks of states and their temporaries take about the same, whatever the rows).
 """
 
 from __future__ import annotations
@@ -153,30 +155,13 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             now = _safety_metrics(actors, B)
             for b in np.flatnonzero(rows):
                 safety[b] = now[b]
-    n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
-    pose = np.empty((T + 1, B, N, 3))
-    goal = np.empty((T + 1, B, 2))
-    per_decision = np.empty((T, B))  # Σ_i v_i² + ω_i² of each decision (metrics.control_effort)
+    ends = np.full(B, T)  # decisions each row took
+    blocks = _Blocks(config, world, ends, keep)
     # The commands themselves only for the trajectories kept (float32, as a trajectory holds them).
     command = np.empty((T, B, N, 2), np.float32) if any(keep) else None
     reward = np.empty((T, B))
-    contact = np.empty((T + 1, B, N, n_obst), bool)
-    clearance = np.empty((T + 1, B))
-    # Which robot held each slot at each state (an unlabelled formation's re-assignment).
-    robots = np.empty((T + 1, B, N), np.int64) if config.reassign_every is not None else None
-
-    def record(k):  # (the goals follow from the step counts, all rows' the same: after the loop)
-        pose[k] = world.pose
-        if robots is not None:
-            robots[k] = world.robots
-        if n_obst:
-            d = world.sense()["obstacle_dist"]
-            contact[k] = d < config.robot_radius
-            clearance[k] = d.reshape(B, -1).min(-1)
-
-    record(0)
+    blocks.record(0)
     alive = np.ones(B, bool)
-    ends = np.full(B, T)  # decisions each row took
     left = np.zeros(B, bool)
     invalid = np.zeros(B, np.int64)
     t = 0
@@ -206,13 +191,12 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             res = world.step(action)
             if world.relabelled is not None:
                 _relabel(actors, world.relabelled)
-            c = world.command
-            per_decision[t] = metrics.control_effort(c[..., 0], c[..., 1])
+            blocks.decided(t, world.command)
             if command is not None:
-                command[t] = c
+                command[t] = world.command
             reward[t] = res.rewards.sum(-1)
             t += 1
-            record(t)
+            blocks.record(t)
             if res.terminated.any():
                 term = alive & res.terminated
                 left[term] = res.left_arena[term]
@@ -221,16 +205,140 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
                 ended(term)
                 if not alive.any():
                     break
+            blocks.flush(full_only=True)  # a full block, now that this state's row ends are known
             finished = not alive.all()
             obs = world.observe()
-    # Every row's step count is k·substeps at record k (rows that ended step on).
-    goal[:t + 1] = world._goal_at(np.arange(t + 1) * config.substeps)[:, None]
-    out = _score(config, world, policy_name, seeds, indices, pose, goal, per_decision, command, reward, contact,
-                 clearance, ends, left, invalid, n_obst, shape_tol, orientation_tol, robots, keep)
+    blocks.flush()
+    out = _score(config, world, policy_name, seeds, indices, blocks, command, reward, ends, left, invalid,
+                 shape_tol, orientation_tol, keep)
     ended(alive)
     for e, extra in zip(out, safety):
         e.metrics.update(extra or {})
     return out
+
+
+class _Blocks:
+    """What the metrics take of each state, in blocks of states as the rows step: the per-state
+    errors of :func:`_per_state`, the path lengths, the contact onsets and the closest distance and
+    clearance of each row over its states 0 … ends[b] (``ends`` is the runner's array, read at each
+    flush: a row's end is known before its last state is flushed), and each decision's effort. The
+    whole trajectory is recorded only where the scoring needs it: trajectories kept, swarms of
+    ``SPARSE_PAIRS_MIN_AGENTS`` robots and more (their contacts per row, from the whole track), and
+    the re-assigning formations (what follows a robot through its slots).
+
+    | attribute | shape | what |
+    |---|---|---|
+    | series | name -> (T + 1, B) | the per-state errors of :func:`_per_state` |
+    | lengths | (B, N) | path lengths [m] (:func:`_path_lengths`) |
+    | onsets, closest | (B,) | robot-robot contact onsets, smallest distance [m] (below ``SPARSE_PAIRS_MIN_AGENTS``) |
+    | obstacle_onsets, clearance | (B,) | robot-obstacle contact onsets, smallest clearance [m] |
+    | per_decision | (T, B) | Σ_i v_i² + ω_i² of each decision (``metrics.control_effort``) |
+    | pose, contact, robots | (T + 1, B, ...) or None | the whole records, where needed |
+    | goal | (T + 1, 2) | the leader's goal at each state (every row's the same) |
+    """
+
+    def __init__(self, config, world, ends, keep):
+        T, B, N = config.max_cycles, len(ends), config.n_agents
+        self.config, self.world, self.ends = config, world, ends
+        self.sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
+        reassign = config.reassign_every is not None
+        # States per block (the swarms' contacts are searched row by row, a block at a time: 64 at least).
+        self.K = max(64 if self.sparse else 1, BLOCK_POINTS // (B * N))
+        self.n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
+        self.buf = np.empty((self.K + 1, B, N, 3))  # [0]: the previous block's last state
+        self.obst = np.empty((self.K, B, N, self.n_obst))
+        self.cmd = np.empty((self.K, B, N, 2))
+        self.lo = self.clo = 0  # the first state / decision not flushed
+        self.hi = self.chi = 0  # states / decisions recorded
+        self.pose = np.empty((T + 1, B, N, 3)) if (any(keep) or reassign) else None
+        self.robots = np.empty((T + 1, B, N), np.int64) if reassign else None
+        self.contact = np.empty((T + 1, B, N, self.n_obst), bool) if reassign else None
+        self.goal = world._goal_at(np.arange(T + 1) * config.substeps)  # step count k·substeps at state k
+        names = ["dist", "shape", "fit"] + ["orient"] * (config.theta_ref is not None) + [
+            "track"] * (config.trajectory is not None)
+        self.series = {k: np.empty((T + 1, B)) for k in names}
+        self.per_decision = np.empty((T, B))
+        self.lengths = np.zeros((B, N))
+        self.onsets, self.obstacle_onsets = np.zeros(B, np.int64), np.zeros(B, np.int64)
+        self.closest, self.clearance = np.full(B, np.inf), np.full(B, np.inf)
+        self._over = self._touch = None  # the last flushed state's overlapping pairs / obstacle contacts
+
+    def record(self, k: int) -> None:
+        """State k (the world as it is now)."""
+        w, j = self.world, k - self.lo
+        self.buf[j + 1] = w.pose
+        if self.pose is not None:
+            self.pose[k] = w.pose
+        if self.robots is not None:
+            self.robots[k] = w.robots
+        if self.n_obst:
+            self.obst[j] = w.sense()["obstacle_dist"]
+            if self.contact is not None:
+                self.contact[k] = self.obst[j] < self.config.robot_radius
+        self.hi = k + 1
+
+    def decided(self, t: int, command: np.ndarray) -> None:
+        """Decision t's applied commands (B, N, 2)."""
+        self.cmd[t - self.clo] = command
+        self.chi = t + 1
+        if self.chi - self.clo == self.K:
+            self._efforts()
+
+    def _efforts(self) -> None:
+        if self.chi > self.clo:
+            c = self.cmd[:self.chi - self.clo]
+            self.per_decision[self.clo:self.chi] = metrics.control_effort(c[..., 0], c[..., 1])
+        self.clo = self.chi
+
+    def flush(self, full_only: bool = False) -> None:
+        """Score the states recorded since the last flush (only a full block with ``full_only``)."""
+        n, lo, hi = self.hi - self.lo, self.lo, self.hi
+        if full_only and n < self.K:
+            return
+        if not full_only:
+            self._efforts()
+        if n == 0:
+            return
+        cfg, B, N = self.config, self.buf.shape[1], self.buf.shape[2]
+        valid = np.arange(lo, hi)[:, None] <= self.ends[None, :]  # (n, B): states the rows count
+        first = 1 if lo else 0  # the previous block's last state is buf[0]
+        goals = np.ascontiguousarray(np.broadcast_to(self.goal[lo:hi, None], (n, B, 2))).reshape(n * B, 2)
+        out, over, near = _per_state(cfg, self.buf[1:n + 1].reshape(n * B, N, 3), goals)
+        for k, v in out.items():
+            self.series[k][lo:hi] = v.reshape(n, B)
+        if over is not None:
+            over = over.reshape(n, B, -1)
+            self.onsets += _onsets(over, self._over, valid)
+            self._over = over[-1].copy()
+            self.closest = np.minimum(self.closest, np.where(valid, near.reshape(n, B), np.inf).min(0))
+        if self.sparse and self.robots is None:  # each row's grid search over its states of the block
+            for b in np.flatnonzero(valid[0]):
+                m = int(valid[:, b].sum())  # states lo … lo + m − 1 (a row's valid states are the first)
+                p = np.ascontiguousarray(self.buf[1 - first:m + 1, b, :, :2])
+                on, near = metrics.contact_onsets_and_closest(p, cfg.robot_radius)
+                if first:  # the previous state's contacts began before this block
+                    on -= metrics.contact_onsets_and_closest(p[:1], cfg.robot_radius)[0]
+                self.onsets[b] += on
+                self.closest[b] = min(self.closest[b], near.min())
+        if self.n_obst:
+            d = self.obst[:n]
+            touch = d < cfg.robot_radius
+            self.obstacle_onsets += _onsets(touch.reshape(n, B, -1), self._touch, valid)
+            self._touch = touch[-1].reshape(B, -1).copy()
+            self.clearance = np.minimum(self.clearance, np.where(valid, d.reshape(n, B, -1).min(-1), np.inf).min(0))
+        # The steps into this block's states (from the previous block's last one, after the first block).
+        self.lengths = _path_lengths(self.buf[1 - first:n + 1], self.ends, start=lo - first, length=self.lengths)
+        self.buf[0] = self.buf[n]
+        self.lo = hi
+
+
+def _onsets(active: np.ndarray, before, valid: np.ndarray) -> np.ndarray:
+    """(B,) the onsets (``metrics.count_onsets``) in ``active`` (n, B, P) bool of each row's valid
+    states (``valid`` (n, B)), the state before the first ``before`` (B, P) (None: this is state 0)."""
+    prev = np.empty_like(active)
+    prev[0] = False if before is None else before
+    prev[1:] = active[:-1]
+    return ((active & ~prev).sum(-1) * valid).sum(0)
 
 
 def _pair_stats(config, p, sparse: bool):
@@ -308,19 +416,21 @@ def _per_state(config, poses: np.ndarray, goals: np.ndarray):
     return out, overlap, closest
 
 
-def _path_lengths(pose: np.ndarray, ends: np.ndarray) -> np.ndarray:
+def _path_lengths(pose: np.ndarray, ends: np.ndarray, start: int = 0, length: np.ndarray | None = None) -> np.ndarray:
     """(B, N) each robot's path length [m] over its row's states 0 … ends[b] of ``pose``
     (S, B, N, 3): ``metrics.path_length`` of each row alone, for all rows at once in blocks of
     states. The same numbers: the steps' lengths are numpy's elementwise ones, added in time
-    order as numpy's sum over the time axis adds them (a row's steps after its end count as +0.0)."""
+    order as numpy's sum over the time axis adds them (a row's steps after its end count as +0.0).
+    With ``start`` and ``length``: ``pose`` holds states start … start + S − 1 and their steps are
+    added to ``length``, the lengths up to state ``start`` (block after block, the same numbers)."""
     S, B, N = pose.shape[0], pose.shape[1], pose.shape[2]
     size = max(1, BLOCK_POINTS // max(1, B * N))
-    length = np.zeros((B, N))
+    length = np.zeros((B, N)) if length is None else length
     for lo in range(0, S - 1, size):
         hi = min(S - 1, lo + size)
         steps = np.diff(pose[lo:hi + 1, :, :, :2], axis=0)
         d = np.sqrt(np.einsum("t...k,t...k->t...", steps, steps))
-        d[np.arange(lo, hi)[:, None] >= ends[None, :]] = 0.0
+        d[np.arange(start + lo, start + hi)[:, None] >= ends[None, :]] = 0.0
         length = np.concatenate([length[None], d]).sum(axis=0)  # length + d[0] + d[1] + … in order
     return length
 
@@ -332,49 +442,43 @@ def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
     return out
 
 
-def _score(config, world, policy_name, seeds, indices, pose, goal, per_decision, command, reward, contact, clearance,
-           ends, left, invalid, n_obst, shape_tol, orientation_tol, robots, keep) -> list[EpisodeResult]:
-    """Each row's :class:`EpisodeResult`: the per-state errors over every row's states at once,
-    then each row's own over its states 0 … ends[b]. With ``robots`` (S, B, N: which robot held
-    each slot) the errors are of the slots, and what follows one robot through time (contact
-    onsets, path length) is counted per robot: a pair that swapped slots while touching has one
-    onset, not a new one."""
+def _score(config, world, policy_name, seeds, indices, blocks, command, reward, ends, left, invalid,
+           shape_tol, orientation_tol, keep) -> list[EpisodeResult]:
+    """Each row's :class:`EpisodeResult` from the per-state errors and the counts of ``blocks``
+    (:class:`_Blocks`), each row's own over its states 0 … ends[b]. With ``blocks.robots``
+    (S, B, N: which robot held each slot) the errors are of the slots, and what follows one robot
+    through time (contact onsets, path length) is counted per robot: a pair that swapped slots
+    while touching has one onset, not a new one."""
     T, B, N = config.max_cycles, len(seeds), config.n_agents
-    S = int(ends.max()) + 1  # states any row has
-    sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
-    per_state, overlap, closest = _per_state(config, pose[:S].reshape(S * B, N, 3), goal[:S].reshape(S * B, 2))
-    if overlap is not None:
-        overlap = overlap.reshape((S, B) + overlap.shape[1:])
-    if closest is not None:
-        closest = closest.reshape(S, B)
-    per_state = {k: v.reshape(S, B) for k, v in per_state.items()}
+    pose, goal, robots, n_obst = blocks.pose, blocks.goal, blocks.robots, blocks.n_obst
+    sparse = blocks.sparse
     ddt = config.decision_dt
     stride = max(1, -(-T // CURVE_POINTS))
-    lengths = _path_lengths(pose[:S], ends)
     out = []
     for b in range(B):
         t = int(ends[b])
-        row = {k: np.ascontiguousarray(v[:t + 1, b]) for k, v in per_state.items()}
+        row = {k: np.ascontiguousarray(v[:t + 1, b]) for k, v in blocks.series.items()}
         nan = np.full(t + 1, np.nan)
         dist_err, shape_err, fit_err = row["dist"], row["shape"], row["fit"]
         orient_err, track_err = row.get("orient", nan), row.get("track", nan)
-        touch = contact[:t + 1, b]
         moved = robots is not None and bool((robots[:t + 1, b] != np.arange(N)).any())
-        p = np.ascontiguousarray(pose[:t + 1, b, :, :2]) if sparse or moved else None
+        whole = moved or (sparse and robots is not None)  # contacts from the row's whole track
+        p = np.ascontiguousarray(pose[:t + 1, b, :, :2]) if whole else None
+        obst_coll, clearance = int(blocks.obstacle_onsets[b]), blocks.clearance[b]
         if moved:  # the robots' own tracks
             p = np.ascontiguousarray(_by_robot(p, robots[:t + 1, b]))
-            touch = _by_robot(touch, robots[:t + 1, b])
-        if sparse or moved:
+            obst_coll = metrics.count_onsets(_by_robot(blocks.contact[:t + 1, b], robots[:t + 1, b]))
+        if whole:
             agent_coll, row_closest = metrics.contact_onsets_and_closest(p, config.robot_radius)
+            row_closest = row_closest.min()
         else:
-            agent_coll, row_closest = metrics.count_onsets(overlap[:t + 1, b]), closest[:t + 1, b]
-        obst_coll = metrics.count_onsets(touch)
+            agent_coll, row_closest = int(blocks.onsets[b]), blocks.closest[b]
         in_formation = fit_err[-1] <= shape_tol
         if config.theta_ref is not None:
             in_formation = in_formation and orient_err[-1] <= orientation_tol
         if config.trajectory is not None:  # and the fleet got there: the leader at its goal
             in_formation = in_formation and track_err[-1] <= ARRIVAL_TOL
-        effort = float(np.ascontiguousarray(per_decision[:t, b]).sum() * ddt) if t else 0.0
+        effort = float(np.ascontiguousarray(blocks.per_decision[:t, b]).sum() * ddt) if t else 0.0
         lft, inv = bool(left[b]), int(invalid[b])
         m = {
             "success": float(in_formation and not lft and not inv and agent_coll == 0 and obst_coll == 0),
@@ -389,9 +493,9 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, per_decision,
             "settling_time": metrics.settling_time(fit_err, shape_tol, ddt),
             "agent_collisions": float(agent_coll),
             "obstacle_collisions": float(obst_coll),
-            "min_interagent_distance": float(row_closest.min()),
-            "min_clearance": float(clearance[:t + 1, b].min()) if n_obst else float("nan"),
-            "path_length": float((metrics.path_length(p) if moved else lengths[b]).mean()),
+            "min_interagent_distance": float(row_closest),
+            "min_clearance": float(clearance) if n_obst else float("nan"),
+            "path_length": float((metrics.path_length(p) if moved else blocks.lengths[b]).mean()),
             "control_effort": effort,
             "return": float(np.ascontiguousarray(reward[:t, b]).sum()),
             "left_arena": float(lft),
@@ -411,7 +515,7 @@ def _score(config, world, policy_name, seeds, indices, pose, goal, per_decision,
             "pose": pose[:t + 1, b].astype(np.float32),
             "command": command[:t, b].copy(),
             "reward": reward[:t, b].astype(np.float32),
-            "goal": goal[:t + 1, b].astype(np.float32),
+            "goal": goal[:t + 1].astype(np.float32),
             "parts": world.parts[b].copy(),
             "part_mask": world.part_mask[b].copy(),
             "appear_step": world.appear_step[b].copy(),

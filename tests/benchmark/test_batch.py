@@ -66,6 +66,22 @@ class NaNAtRow:
         return a
 
 
+class EndsAt(NaNAtRow):
+    """The baseline, but a NaN action at decision ``stops[policy seed]`` in those episodes."""
+
+    def __init__(self, config, stops):
+        super().__init__(config)
+        self.stops = stops
+
+    def act_batch(self, obs):
+        a = self.inner.act_batch(obs)
+        self.t += 1
+        if self.stops.get(self.seed) == self.t:
+            a = a.copy()
+            a[:, 1, 0] = np.nan
+        return a
+
+
 def test_rows_of_different_lengths_and_invalid_actions():
     batch = _check("Tracking", NaNAtRow, episodes=6, max_cycles=80)
     durations = {e.metrics["duration"] for e in batch}
@@ -216,3 +232,54 @@ def test_rows_without_a_trajectory_keep_their_metrics():
         run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5], trajectories=[True])
     gen = run_episodes(cfg, PotentialFieldPolicy(cfg), [4, 5], trajectories=(k == 1 for k in range(2)))
     assert [bool(e.trajectory) for e in gen] == [False, True]
+
+
+@pytest.mark.parametrize("variant, cycles, random", [
+    ("ObstacleTracking", 160, False), ("Swarm", 160, False), ("UnlabelledSwarm", 160, False),
+    ("LargeSwarm", 150, False), ("FollowerFailure", 160, False),
+    ("RandomObstacles", 150, True), ("LargeSwarm", 150, True)])  # random actions: contacts
+def test_states_scored_block_by_block_give_each_episode_alone(variant, cycles, random, monkeypatch):
+    """The runner scores the states in blocks as the rows step (here blocks of 7 states, 64 for the
+    swarms' row-by-row contact search, against rows that end at different decisions): every number
+    is the one of the episode alone, whose states make one block; contacts across block edges count once."""
+    from formation_env.benchmark import batch
+
+    cfg = VARIANTS[variant](max_cycles=cycles)
+    split = make_split(variant, 4)
+    seeds, pseeds = [int(s) for s in split.seeds[:4]], [int(s) for s in split.policy_seeds[:4]]
+    keep = [True, False, False, True]
+    stops = {pseeds[1]: 23, pseeds[2]: 50}  # mid-block: the blocks hold states 0-6, 7-13, …
+
+    def policy():
+        return RandomPolicy(cfg) if random else EndsAt(cfg, stops)
+    alone = [run_episodes(cfg, policy(), [s], [p], indices=[k], trajectories=keep[k])[0]
+             for k, (s, p) in enumerate(zip(seeds, pseeds))]
+    monkeypatch.setattr(batch, "BLOCK_POINTS", 7 * 4 * cfg.n_agents)
+    blocks = run_episodes(cfg, policy(), seeds, pseeds, indices=range(4), trajectories=keep)
+    for a, b in zip(alone, blocks):
+        _same(a, b)
+    if random:  # contacts, some of them on and off across blocks
+        assert sum(e.metrics["agent_collisions"] + e.metrics["obstacle_collisions"] for e in blocks) >= 3
+    else:
+        assert len({e.metrics["duration"] for e in blocks}) == 3  # rows of three lengths
+
+
+@pytest.mark.parametrize("block", [1, 2, 5, 64])
+def test_onsets_block_by_block_are_those_of_the_whole(block):
+    """``_onsets`` over blocks of states (carrying the last state of each) adds up to
+    ``metrics.count_onsets`` of each row's valid states."""
+    from formation_env.benchmark import batch
+    from formation_env.core import metrics
+
+    rng = np.random.default_rng(5)
+    S, B, P = 40, 5, 7
+    active = rng.random((S, B, P)) < 0.4
+    ends = np.array([39, 0, 12, 13, 27])
+    total, before = np.zeros(B, np.int64), None
+    for lo in range(0, S, block):
+        hi = min(S, lo + block)
+        valid = np.arange(lo, hi)[:, None] <= ends[None, :]
+        total += batch._onsets(active[lo:hi], before, valid)
+        before = active[hi - 1]
+    assert total.tolist() == [metrics.count_onsets(active[:e + 1, b]) for b, e in enumerate(ends)]
+    assert total.min() > 0
