@@ -86,7 +86,7 @@ def make_model(recipe: Recipe, env, tensorboard_log: str | None = None):
         policy_kwargs=policy_kwargs, **kwargs,
     )
     if recipe.init_from is not None:
-        init_weights(model, recipe.init_from)
+        init_weights(model, recipe.init_from.replace("{seed}", str(recipe.seed)))
     elif recipe.residual:
         with torch.no_grad():
             zero_mean_action(model)

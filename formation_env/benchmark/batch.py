@@ -222,9 +222,10 @@ class _Blocks:
     errors of :func:`_per_state`, the path lengths, the contact onsets and the closest distance and
     clearance of each row over its states 0 … ends[b] (``ends`` is the runner's array, read at each
     flush: a row's end is known before its last state is flushed), and each decision's effort. The
-    whole trajectory is recorded only where the scoring needs it: trajectories kept, swarms of
-    ``SPARSE_PAIRS_MIN_AGENTS`` robots and more (their contacts per row, from the whole track), and
-    the re-assigning formations (what follows a robot through its slots).
+    whole trajectory is recorded only where the scoring needs it: trajectories kept and the
+    re-assigning formations (what follows a robot through its slots). From
+    ``SPARSE_PAIRS_MIN_AGENTS`` robots on, each row's contacts are searched a block of states at a
+    time (``metrics.contact_onsets_and_closest``).
 
     | attribute | shape | what |
     |---|---|---|
@@ -242,9 +243,12 @@ class _Blocks:
         self.config, self.world, self.ends = config, world, ends
         self.sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
         reassign = config.reassign_every is not None
-        # States per block (the swarms' contacts are searched row by row, a block at a time: 64 at least).
-        self.K = max(64 if self.sparse else 1, BLOCK_POINTS // (B * N))
         self.n_obst = world.sense()["obstacle_dist"].shape[-1]  # 0 without obstacles
+        # States per block: BLOCK_POINTS robot-states (the swarms' contacts are searched row by row, a
+        # block at a time: 64 states), within BLOCK_BYTES of buffers, 2 at least, T + 1 at most.
+        state_bytes = B * N * (3 + 2 + self.n_obst) * 8
+        K = min(max(64 if self.sparse else 0, BLOCK_POINTS // (B * N)), BLOCK_BYTES // state_bytes)
+        self.K = min(max(2, K), T + 1)
         self.buf = np.empty((self.K + 1, B, N, 3))  # [0]: the previous block's last state
         self.obst = np.empty((self.K, B, N, self.n_obst))
         self.cmd = np.empty((self.K, B, N, 2))
@@ -302,8 +306,15 @@ class _Blocks:
         cfg, B, N = self.config, self.buf.shape[1], self.buf.shape[2]
         valid = np.arange(lo, hi)[:, None] <= self.ends[None, :]  # (n, B): states the rows count
         first = 1 if lo else 0  # the previous block's last state is buf[0]
-        goals = np.ascontiguousarray(np.broadcast_to(self.goal[lo:hi, None], (n, B, 2))).reshape(n * B, 2)
-        out, over, near = _per_state(cfg, self.buf[1:n + 1].reshape(n * B, N, 3), goals)
+        # One state alone would sum its pairs' errors in another order than a block of them
+        # (_pair_stats' memory order): scored beside the one before it, whose numbers are dropped.
+        pad = 1 if n * B == 1 and lo else 0
+        goals = np.ascontiguousarray(np.broadcast_to(self.goal[lo - pad:hi, None], (n + pad, B, 2)))
+        out, over, near = _per_state(cfg, self.buf[1 - pad:n + 1].reshape((n + pad) * B, N, 3),
+                                     goals.reshape((n + pad) * B, 2))
+        if pad:
+            out = {k: v[1:] for k, v in out.items()}
+            over, near = (None, None) if over is None else (over[1:], near[1:])
         for k, v in out.items():
             self.series[k][lo:hi] = v.reshape(n, B)
         if over is not None:
@@ -382,6 +393,8 @@ def _pair_stats(config, p, sparse: bool):
 #: so they stay in the cache and in memory the allocator reuses (a block as large as a whole chunk
 #: is mapped afresh, page by page, for every temporary).
 BLOCK_POINTS = 2**17
+#: Bytes of the runner's per-block buffers (poses, commands, obstacle distances) at most, but for 2 states.
+BLOCK_BYTES = 2**26
 
 
 def _per_state(config, poses: np.ndarray, goals: np.ndarray):

@@ -283,3 +283,16 @@ def test_onsets_block_by_block_are_those_of_the_whole(block):
         before = active[hi - 1]
     assert total.tolist() == [metrics.count_onsets(active[:e + 1, b]) for b, e in enumerate(ends)]
     assert total.min() > 0
+
+
+@pytest.mark.parametrize("points", [7 * 24, 1])  # blocks of 7, 7 and 1 states; of 2 states (the least)
+def test_a_last_block_of_one_state_gives_the_numbers_of_one_block(points, monkeypatch):
+    """A row alone whose last block holds one state: that state's errors are those it has in a
+    block of many (a single state would sum its 276 pairs' errors in another order: on Swarm,
+    in most states a last bit apart)."""
+    from formation_env.benchmark import batch
+
+    cfg = VARIANTS["Swarm"](max_cycles=14)  # states 0 … 14
+    whole = run_episodes(cfg, PotentialFieldPolicy(cfg), [3], [4])[0]
+    monkeypatch.setattr(batch, "BLOCK_POINTS", points)
+    _same(whole, run_episodes(cfg, PotentialFieldPolicy(cfg), [3], [4])[0])

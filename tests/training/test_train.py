@@ -519,6 +519,13 @@ def test_init_from_starts_a_run_from_a_saved_models_weights(tmp_path):
         make_model(missing, make_env(missing))
     with pytest.raises(ValueError, match="init_from needs bc_steps: 0"):
         tiny("Tracking", init_from=str(final), bc_steps=10)
+    # {seed}: each seed from its own model (here seed 3 from a copy named for seed 3; seed 4 has none)
+    (tmp_path / "seed3.zip").write_bytes(final.read_bytes())
+    per_seed = tiny("ObstacleTracking", residual=True, residual_scale=0.5, init_from=str(tmp_path / "seed{seed}.zip"))
+    got = make_model(per_seed.replace(seed=3), make_env(per_seed)).policy.state_dict()
+    assert all(torch.equal(got[k], saved[k]) for k in saved)
+    with pytest.raises(ValueError, match="seed4.zip.*no such model file"):
+        make_model(per_seed.replace(seed=4), make_env(per_seed))
 
 
 def test_near_starts_curriculum_starts_in_the_formation_then_as_the_variant(tmp_path):
