@@ -1,6 +1,6 @@
 """What scoring costs: the batched episode runner against stepping alone and the per-episode path.
 
-    python benchmarks/batched_scoring.py [--variants Tracking,...] [--episodes 50] [--skip-split]
+    python benchmarks/batched_scoring.py [--variants Tracking,...] [--episodes 50] [--repeats 2] [--skip-split]
                                          [--sb3 zoo:Tracking/residual_smooth] [--json out.json]
 
 Three parts, each timed in this process (torch on one thread), nothing else running:
@@ -218,6 +218,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variants", default=None, help="comma-separated (default: every variant)")
     p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--repeats", type=int, default=2, help="runs of each variant up to 24 robots, the fastest kept")
     p.add_argument("--skip-split", action="store_true", help="no split run (the SB3 part runs unless --sb3 '')")
     p.add_argument("--sb3", default="zoo:Tracking/residual_smooth", help="a zoo entry ('' to skip)")
     p.add_argument("--out", default="results/batched_scoring")
@@ -235,7 +236,7 @@ def main(argv=None) -> int:
     print(f"{time.strftime('%Y-%m-%d')}, commit {commit}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
     print("| variant | episodes | robots | scored [s] | bare [s] | ratio |\n|---|---|---|---|---|---|")
-    report = {"commit": commit, "date": time.strftime("%Y-%m-%d"), "per_variant": per_variant(variants, args.episodes)}
+    report = {"commit": commit, "date": time.strftime("%Y-%m-%d"), "per_variant": per_variant(variants, args.episodes, args.repeats)}
     out = ROOT / args.out
     out.mkdir(parents=True, exist_ok=True)
     if not args.skip_split:
