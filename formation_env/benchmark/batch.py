@@ -157,8 +157,6 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
                 safety[b] = now[b]
     ends = np.full(B, T)  # decisions each row took
     blocks = _Blocks(config, world, ends, keep)
-    # The commands themselves only for the trajectories kept (float32, as a trajectory holds them).
-    command = np.empty((T, B, N, 2), np.float32) if any(keep) else None
     reward = np.empty((T, B))
     blocks.record(0)
     alive = np.ones(B, bool)
@@ -192,8 +190,6 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             if world.relabelled is not None:
                 _relabel(actors, world.relabelled)
             blocks.decided(t, world.command)
-            if command is not None:
-                command[t] = world.command
             reward[t] = res.rewards.sum(-1)
             t += 1
             blocks.record(t)
@@ -209,7 +205,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             finished = not alive.all()
             obs = world.observe()
     blocks.flush()
-    out = _score(config, world, policy_name, seeds, indices, blocks, command, reward, ends, left, invalid,
+    out = _score(config, world, policy_name, seeds, indices, blocks, reward, ends, left, invalid,
                  shape_tol, orientation_tol, keep)
     ended(alive)
     for e, extra in zip(out, safety):
@@ -235,6 +231,7 @@ class _Blocks:
     | obstacle_onsets, clearance | (B,) | robot-obstacle contact onsets, smallest clearance [m] |
     | per_decision | (T, B) | Σ_i v_i² + ω_i² of each decision (``metrics.control_effort``) |
     | pose, contact, robots | (T + 1, B, ...) or None | the whole records, where needed |
+    | command | (T, B, N, 2) float32 or None | the applied commands, for the trajectories kept (float32, as a trajectory holds them) |
     | goal | (T + 1, 2) | the leader's goal at each state (every row's the same) |
     """
 
@@ -257,10 +254,9 @@ class _Blocks:
         self.pose = np.empty((T + 1, B, N, 3)) if (any(keep) or reassign) else None
         self.robots = np.empty((T + 1, B, N), np.int64) if reassign else None
         self.contact = np.empty((T + 1, B, N, self.n_obst), bool) if reassign else None
+        self.command = np.empty((T, B, N, 2), np.float32) if any(keep) else None
         self.goal = world._goal_at(np.arange(T + 1) * config.substeps)  # step count k·substeps at state k
-        names = ["dist", "shape", "fit"] + ["orient"] * (config.theta_ref is not None) + [
-            "track"] * (config.trajectory is not None)
-        self.series = {k: np.empty((T + 1, B)) for k in names}
+        self.series = {k: np.empty((T + 1, B)) for k in _series_names(config)}
         self.per_decision = np.empty((T, B))
         self.lengths = np.zeros((B, N))
         self.onsets, self.obstacle_onsets = np.zeros(B, np.int64), np.zeros(B, np.int64)
@@ -277,8 +273,6 @@ class _Blocks:
             self.robots[k] = w.robots
         if self.n_obst:
             self.obst[j] = w.sense()["obstacle_dist"]
-            if self.contact is not None:
-                self.contact[k] = self.obst[j] < self.config.robot_radius
         self.hi = k + 1
 
     def decided(self, t: int, command: np.ndarray) -> None:
@@ -292,6 +286,8 @@ class _Blocks:
         if self.chi > self.clo:
             c = self.cmd[:self.chi - self.clo]
             self.per_decision[self.clo:self.chi] = metrics.control_effort(c[..., 0], c[..., 1])
+            if self.command is not None:
+                self.command[self.clo:self.chi] = c
         self.clo = self.chi
 
     def flush(self, full_only: bool = False) -> None:
@@ -334,6 +330,8 @@ class _Blocks:
         if self.n_obst:
             d = self.obst[:n]
             touch = d < cfg.robot_radius
+            if self.contact is not None:
+                self.contact[lo:hi] = touch
             self.obstacle_onsets += _onsets(touch.reshape(n, B, -1), self._touch, valid)
             self._touch = touch[-1].reshape(B, -1).copy()
             self.clearance = np.minimum(self.clearance, np.where(valid, d.reshape(n, B, -1).min(-1), np.inf).min(0))
@@ -397,6 +395,12 @@ BLOCK_POINTS = 2**17
 BLOCK_BYTES = 2**26
 
 
+def _series_names(config) -> list[str]:
+    """The per-state errors :func:`_per_state` gives for ``config``: orientation with θ_ref, tracking with a goal."""
+    return ["dist", "shape", "fit"] + ["orient"] * (config.theta_ref is not None) + [
+        "track"] * (config.trajectory is not None)
+
+
 def _per_state(config, poses: np.ndarray, goals: np.ndarray):
     """The errors of every state of ``poses`` (M, N, 3) (the leader's goal ``goals`` (M, 2)):
     ({"dist", "shape", "fit"[, "orient"][, "track"]: (M,)}, overlapping pairs (M, P) or None,
@@ -407,9 +411,7 @@ def _per_state(config, poses: np.ndarray, goals: np.ndarray):
     sparse = N >= metrics.SPARSE_PAIRS_MIN_AGENTS
     size = max(64, BLOCK_POINTS // N)
     cuts = np.linspace(0, M, max(1, M // size) + 1).round().astype(int)
-    names = ["dist", "shape", "fit"] + ["orient"] * (config.theta_ref is not None) + [
-        "track"] * (config.trajectory is not None)
-    out = {k: np.empty(M) for k in names}
+    out = {k: np.empty(M) for k in _series_names(config)}
     overlap = closest = None
     for lo, hi in zip(cuts[:-1], cuts[1:]):
         p = np.ascontiguousarray(poses[lo:hi, :, :2])
@@ -455,7 +457,7 @@ def _by_robot(x: np.ndarray, robots: np.ndarray) -> np.ndarray:
     return out
 
 
-def _score(config, world, policy_name, seeds, indices, blocks, command, reward, ends, left, invalid,
+def _score(config, world, policy_name, seeds, indices, blocks, reward, ends, left, invalid,
            shape_tol, orientation_tol, keep) -> list[EpisodeResult]:
     """Each row's :class:`EpisodeResult` from the per-state errors and the counts of ``blocks``
     (:class:`_Blocks`), each row's own over its states 0 … ends[b]. With ``blocks.robots``
@@ -526,7 +528,7 @@ def _score(config, world, policy_name, seeds, indices, blocks, command, reward, 
             continue
         trajectory = {
             "pose": pose[:t + 1, b].astype(np.float32),
-            "command": command[:t, b].copy(),
+            "command": blocks.command[:t, b].copy(),
             "reward": reward[:t, b].astype(np.float32),
             "goal": goal[:t + 1].astype(np.float32),
             "parts": world.parts[b].copy(),

@@ -7,7 +7,7 @@ from baselines import PotentialFieldPolicy, RandomPolicy
 from formation_env.benchmark.batch import chunk_rows, row_bytes, run_episodes
 from formation_env.benchmark.policies import load_policy
 from formation_env.benchmark.splits import make_split
-from formation_env.core import FormationWorld, accel
+from formation_env.core import FormationWorld, Obstacle, accel
 from formation_env.variants import VARIANTS
 
 
@@ -234,17 +234,23 @@ def test_rows_without_a_trajectory_keep_their_metrics():
     assert [bool(e.trajectory) for e in gen] == [False, True]
 
 
+# Slots re-assigned every 0.5 s, and two walls across the aggregation's start area: robots touch them.
+WALLS = {"reassign_every": 0.5, "obstacles": (Obstacle.segment((-3.0, 0.0), (3.0, 0.0), name="w1"),
+                                              Obstacle.segment((0.0, -3.0), (0.0, 3.0), name="w2"))}
+
+
 @pytest.mark.parametrize("variant, cycles, random", [
     ("ObstacleTracking", 160, False), ("Swarm", 160, False), ("UnlabelledSwarm", 160, False),
     ("LargeSwarm", 150, False), ("FollowerFailure", 160, False),
-    ("RandomObstacles", 150, True), ("LargeSwarm", 150, True)])  # random actions: contacts
+    ("RandomObstacles", 150, True), ("LargeSwarm", 150, True),  # random actions: contacts
+    ("UnlabelledAggregation", 160, False)])  # with WALLS
 def test_states_scored_block_by_block_give_each_episode_alone(variant, cycles, random, monkeypatch):
     """The runner scores the states in blocks as the rows step (here blocks of 7 states, 64 for the
     swarms' row-by-row contact search, against rows that end at different decisions): every number
     is the one of the episode alone, whose states make one block; contacts across block edges count once."""
     from formation_env.benchmark import batch
 
-    cfg = VARIANTS[variant](max_cycles=cycles)
+    cfg = VARIANTS[variant](max_cycles=cycles, **(WALLS if variant == "UnlabelledAggregation" else {}))
     split = make_split(variant, 4)
     seeds, pseeds = [int(s) for s in split.seeds[:4]], [int(s) for s in split.policy_seeds[:4]]
     keep = [True, False, False, True]
@@ -262,6 +268,9 @@ def test_states_scored_block_by_block_give_each_episode_alone(variant, cycles, r
         assert sum(e.metrics["agent_collisions"] + e.metrics["obstacle_collisions"] for e in blocks) >= 3
     else:
         assert len({e.metrics["duration"] for e in blocks}) == 3  # rows of three lengths
+    if variant == "UnlabelledAggregation":  # a row whose robots swapped slots touched a wall (counted per robot)
+        assert any((e.trajectory["robots"] != np.arange(cfg.n_agents)).any() and e.metrics["obstacle_collisions"] >= 1
+                   for e in blocks if e.trajectory)
 
 
 @pytest.mark.parametrize("block", [1, 2, 5, 64])
