@@ -14,14 +14,16 @@ from formation_env.benchmark.policies import load_sb3_policy
 
 from .evaluate import baseline_scores, evaluate, model_policy
 from .persist import read_best, save_best, save_model
-from .recipe import Recipe
+from .recipe import FLOORS, Recipe
 
 
 def admissible(scores: dict, baseline: dict, constraints: dict) -> bool:
-    """True if ``scores[m] <= ratio · baseline[m]`` for every ``m: ratio`` of ``constraints`` (NaN fails)."""
+    """True if ``scores[m] <= ratio · baseline[m]`` for every ``m: ratio`` of ``constraints``, and for
+    the metrics where higher is better (:data:`~training.recipe.FLOORS`: the success rate)
+    ``scores[m] >= ratio · baseline[m]``; NaN fails."""
     for m, ratio in constraints.items():
         s, b = scores.get(m, math.nan), baseline.get(m, math.nan)
-        if not s <= float(ratio) * b:
+        if not (s >= float(ratio) * b if m in FLOORS else s <= float(ratio) * b):
             return False
     return True
 

@@ -39,7 +39,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | eval_episodes | episodes of the variant's evaluation split per evaluation | 5 |
 | best_metric | metric kept minimal for ``best_model.zip`` | final_distance_error |
 | best_tiebreak | a second metric, kept minimal among the evaluations with the same ``best_metric`` (e.g. ``final_distance_error`` when ``best_metric`` is a contact count that is often 0); null: the first of them is kept | null |
-| best_constraints | {metric: ratio}: an evaluation can become ``best_model.zip`` only if each metric ≤ ratio · the baseline's on the same episodes | {} |
+| best_constraints | {metric: ratio}: an evaluation can become ``best_model.zip`` only if each metric ≤ ratio · the baseline's on the same episodes (``success``: ≥ ratio · the baseline's, e.g. ``{success: 1.0, obstacle_collisions: 1.0}`` keeps only evaluations that succeed as often as the baseline and touch no more obstacles) | {} |
 | checkpoint_freq | env-steps between checkpoints (0 = never) | 50000 |
 """
 
@@ -59,6 +59,8 @@ MAX_SEED = 2**32 - 1  # numpy's and SB3's set_random_seed limit
 REPORTED = ("final_distance_error", "mean_distance_error", "final_orientation_error",
             "final_tracking_error", "mean_tracking_error", "agent_collisions", "obstacle_collisions", "control_effort",
             "success", "return")
+# The reported metrics where higher is better: a best_constraints ratio is a floor for them.
+FLOORS = ("success",)
 # Keyword arguments the trainer sets itself, or that are recipe keys of their own.
 TOP_LEVEL = {"learning_rate": "learning_rate", "gamma": "gamma", "seed": "seed", "policy_kwargs": "net_arch / log_std_init",
              "policy": None, "env": None, "device": None, "verbose": None, "tensorboard_log": None,

@@ -548,44 +548,44 @@ def run_tasks(tasks: list[Task], workers: int = 1, progress: bool = False, mp_co
 
     The tasks run in chunks (:func:`make_chunks`), each as one batched world
     (:func:`run_chunk`). ``workers == 1`` runs them in this process, else in a pool
-    of that many processes. ``on_result(result)`` is called in this process, in
-    task order, for each episode as its chunk completes (the journal). Ctrl-C raises
+    of that many processes (the costliest chunks first). ``on_result(result)`` is called in this
+    process for each episode as its chunk completes (the journal): in task order in-process, in
+    the order the chunks end in a pool. Ctrl-C raises
     :class:`BenchmarkInterrupted` with ``done`` results delivered: a pool stops
     at once, an in-process run at the running chunk's next decision, dropping that
     chunk (a KeyboardInterrupt inside the compiled kernels could not be raised cleanly).
     """
     bar = _progress(len(tasks), progress)
     chunks = make_chunks(tasks, workers, batch)
-    results: list[EpisodeResult] = []
+    done: dict[int, list[EpisodeResult]] = {}  # chunk index -> its results (chunks are slices of tasks)
 
-    def deliver(r):
-        if on_result is not None:
-            on_result(r)
-        results.append(r)
-        if bar is not None:
-            bar.update(1)
+    def deliver(i: int, chunk_results: list[EpisodeResult]) -> None:
+        for r in chunk_results:
+            if on_result is not None:
+                on_result(r)
+            if bar is not None:
+                bar.update(1)
+        done[i] = chunk_results
 
     try:
         with _DeferredInterrupt() as stop:
             if workers == 1 or len(chunks) <= 1:
-                for c in chunks:
+                for i, c in enumerate(chunks):
                     if stop.hit:
                         break
                     try:  # Ctrl-C drops the running chunk at the next decision
-                        done = run_chunk(c, should_stop=lambda: stop.hit)
+                        deliver(i, run_chunk(c, should_stop=lambda: stop.hit))
                     except Abandoned:
                         break
-                    for r in done:
-                        deliver(r)
             else:
                 _run_pool(chunks, workers, mp_context, deliver, stop)
     finally:
         if bar is not None:
             bar.close()
-    if len(results) < len(tasks):
-        raise BenchmarkInterrupted(f"Interrupted: {len(results)} of {len(tasks)} episodes finished.",
-                                   len(results), len(tasks))
-    return results
+    n_done = sum(map(len, done.values()))
+    if n_done < len(tasks):
+        raise BenchmarkInterrupted(f"Interrupted: {n_done} of {len(tasks)} episodes finished.", n_done, len(tasks))
+    return [r for i in range(len(chunks)) for r in done[i]]
 
 
 _SHARED: dict = {}  # the pool of an active shared_pool(): {"workers": n, "pool": Pool or None}
@@ -649,25 +649,43 @@ def _shared_pool_instance(mp_context):
     return _SHARED["pool"]
 
 
+def _run_indexed(job: tuple[int, list[Task]]) -> tuple[int, list[EpisodeResult]]:
+    """``(i, run_chunk(chunk))`` for ``(i, chunk)``: a pool's worker entry point that says which
+    chunk it ran."""
+    i, chunk = job
+    return i, run_chunk(chunk)
+
+
+def chunk_cost(chunk: list[Task]) -> float:
+    """A rough relative cost of running ``chunk`` as one batch: its decisions times (a fixed part
+    per decision, the Python around the kernels, plus one growing with rows x robots x (robots +
+    obstacles)). Only the order in which a pool takes the chunks depends on it."""
+    cfg = make_config(chunk[0].variant, **chunk[0].overrides)
+    n = cfg.n_agents
+    return float(cfg.max_cycles) * (1.0 + len(chunk) * n * (n + len(cfg.obstacles) + 4) / 256.0)
+
+
 def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
+    """``chunks`` run by a pool, the costliest first (:func:`chunk_cost`: a long chunk taken last
+    would leave the other workers idle), each delivered as it completes."""
     import multiprocessing as mp
 
     shared = _serves(workers)
     pool = _shared_pool_instance(mp_context) if shared else _context(mp_context).Pool(
         min(workers, len(chunks)), initializer=_init_worker)
+    order = sorted(range(len(chunks)), key=lambda i: -chunk_cost(chunks[i]))
     try:
-        it = pool.imap(run_chunk, chunks, chunksize=1)
+        it = pool.imap_unordered(_run_indexed, [(i, chunks[i]) for i in order], chunksize=1)
         for _ in range(len(chunks)):
             while True:
                 if stop.hit:
                     return
                 try:
-                    r = it.next(timeout=0.1)
+                    i, r = it.next(timeout=0.1)
                     break
                 except mp.TimeoutError:
                     continue
-            for e in r:
-                deliver(e)
+            deliver(i, r)
         if not shared:
             pool.close()
     finally:

@@ -398,8 +398,9 @@ def write_all(result, out, render: int = 0, pool=None) -> dict:
     paths["json"] = str(out / "episodes.json")
     (out / "plots").mkdir(parents=True, exist_ok=True)
     bars, curves = _bar_jobs(result, out / "plots"), _curve_jobs(result, out / "plots")
-    drawn = _draw_all(bars + curves, pool)  # one map: the two kinds share the pool's processes
-    paths["bars"], paths["curves"] = drawn[:len(bars)], drawn[len(bars):]
+    # One map, the costlier curve figures first: the two kinds share the pool's processes.
+    drawn = _draw_all(curves + bars, pool)
+    paths["curves"], paths["bars"] = drawn[:len(curves)], drawn[len(curves):]
     gifs = []
     for p in result.policies:
         for v in result.variants:

@@ -281,3 +281,28 @@ def _has_sb3() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("stable_baselines3") is not None
+
+
+def test_a_pool_takes_the_costliest_chunks_first_and_returns_task_order():
+    from formation_env.benchmark.api import Task, chunk_cost, make_chunks, run_tasks
+    from formation_env.benchmark.splits import make_split
+
+    def tasks(variant, n, max_cycles):
+        split = make_split(variant, n)
+        return [Task("baseline", "baseline", variant, {"max_cycles": max_cycles}, k, int(split.seeds[k]),
+                     int(split.policy_seeds[k]), 0.1, 0.1, None) for k in range(n)]
+
+    small, big = tasks("Aggregation", 1, 3), tasks("Swarm", 3, 6)
+    assert chunk_cost(big) > chunk_cost(small)  # more rows, robots and decisions
+    todo = big + small  # the short chunk most likely ends first: results still come in task order
+    assert [len(c) for c in make_chunks(todo, 2)] == [3, 1]
+    seen = []
+    out = run_tasks(todo, workers=2, on_result=seen.append)
+    assert [(e.variant, e.index) for e in out] == [(t.variant, t.index) for t in todo]
+    assert sorted((e.variant, e.index) for e in seen) == sorted((t.variant, t.index) for t in todo)
+    alone = run_tasks(todo, workers=1)
+    assert _numbers_of(out) == _numbers_of(alone)
+
+
+def _numbers_of(episodes):
+    return json.dumps([(e.policy, e.variant, e.index, e.metrics) for e in episodes])

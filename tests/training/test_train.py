@@ -333,6 +333,11 @@ def test_best_model_respects_the_constraints():
     assert admissible({"final_distance_error": 0.021}, base, {"final_distance_error": 1.1})
     assert not admissible({"final_distance_error": float("nan")}, base, {"final_distance_error": 1.0})
     assert admissible({}, base, {})
+    # success is a floor: at least ratio x the baseline's
+    assert admissible({"success": 0.8}, {"success": 0.8}, {"success": 1.0})
+    assert not admissible({"success": 0.7}, {"success": 0.8}, {"success": 1.0})
+    assert admissible({"success": 0.7}, {"success": 0.8}, {"success": 0.85})
+    assert not admissible({"success": float("nan")}, {"success": 0.8}, {"success": 1.0})
 
 
 def test_compare_prints_learned_against_baseline(tmp_path):
