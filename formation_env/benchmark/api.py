@@ -41,6 +41,7 @@ from .batch import Abandoned, chunk_rows, run_episodes
 from .episode import METRICS, ORIENTATION_TOL, SAFETY_METRICS, SHAPE_TOL, EpisodeResult
 from .journal import Journal, OutLock, check_out_dir, config_digest, inside
 from .policies import expand_spec, load_policy, model_file, policy_label, recorded_settings
+from .pools import WorkerDied, wait, worker_pids
 from .report import markdown_report, save_trajectory, write_all
 from .settings import (
     canonical,
@@ -415,13 +416,19 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
                 else:
                     here.append((row.spec, cfg))
         own_pool = _wants_pool(backend, workers) and _serves(workers)
-        pending = (_shared_pool_instance(mp_context).map_async(_check_spec, checks, chunksize=1)
-                   if own_pool and checks else None)
+        pool = _shared_pool_instance(mp_context) if own_pool and checks else None
+        pids = worker_pids(pool) if pool is not None else set()
+        pending = pool.map_async(_check_spec, checks, chunksize=1) if pool is not None else None
         for spec, cfg in here:
             load_policy(spec if isinstance(spec, str) else copy.deepcopy(spec), cfg, seed=0,
                         trust_pickle=trust_pickle)
         if pending is not None:
-            pending.get()
+            try:
+                wait(pending, pool, pids)
+            except WorkerDied:
+                pool.terminate()
+                _SHARED["pool"] = None
+                raise
         else:
             for check in checks:
                 _check_spec(check)
@@ -668,28 +675,23 @@ def chunk_cost(chunk: list[Task]) -> float:
 def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
     """``chunks`` run by a pool, the costliest first (:func:`chunk_cost`: a long chunk taken last
     would leave the other workers idle), each delivered as it completes."""
-    import multiprocessing as mp
-
     shared = _serves(workers)
     pool = _shared_pool_instance(mp_context) if shared else _context(mp_context).Pool(
         min(workers, len(chunks)), initializer=_init_worker)
     order = sorted(range(len(chunks)), key=lambda i: -chunk_cost(chunks[i]))
+    pids, broken = worker_pids(pool), True
     try:
         it = pool.imap_unordered(_run_indexed, [(i, chunks[i]) for i in order], chunksize=1)
         for _ in range(len(chunks)):
-            while True:
-                if stop.hit:
-                    return
-                try:
-                    i, r = it.next(timeout=0.1)
-                    break
-                except mp.TimeoutError:
-                    continue
-            deliver(i, r)
+            got = wait(it, pool, pids, stop)
+            if got is None:
+                return
+            deliver(*got)
         if not shared:
             pool.close()
+        broken = False
     finally:
-        if not shared or stop.hit:  # (an interrupted shared pool is not used again)
+        if not shared or stop.hit or broken:  # (an interrupted or broken shared pool is not used again)
             pool.terminate()
             pool.join()
             if shared:

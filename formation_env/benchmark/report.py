@@ -343,7 +343,10 @@ def draw_figure(job: tuple) -> str:
 def _draw_all(jobs: list[tuple], pool=None) -> list[str]:
     """The jobs drawn in this process, or by ``pool`` (a ``multiprocessing`` pool) side by side."""
     if pool is not None and len(jobs) > 1:
-        return pool.map(draw_figure, jobs, chunksize=1)
+        from .pools import wait, worker_pids
+
+        pids = worker_pids(pool)
+        return wait(pool.map_async(draw_figure, jobs, chunksize=1), pool, pids)
     return [draw_figure(j) for j in jobs]
 
 

@@ -306,3 +306,44 @@ def test_a_pool_takes_the_costliest_chunks_first_and_returns_task_order():
 
 def _numbers_of(episodes):
     return json.dumps([(e.policy, e.variant, e.index, e.metrics) for e in episodes])
+
+
+def test_a_dead_worker_stops_the_run_instead_of_hanging(tmp_path):
+    # A spawned worker re-runs an unguarded script's top level, fails in its bootstrap and is
+    # replaced by the pool, forever: without the watch the benchmark waits for its chunk for ever.
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text("from formation_env.benchmark import benchmark\n"
+                      "benchmark('baseline', variants=['Aggregation'], episodes=2, horizon=5, workers=2,\n"
+                      "          mp_context='spawn', progress=False)\n")
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0
+    assert "WorkerDied" in r.stderr and 'if __name__ == "__main__":' in r.stderr, r.stderr[-2000:]
+
+
+def test_check_workers_names_an_ended_or_replaced_worker():
+    import multiprocessing as mp
+    import time
+    from types import SimpleNamespace
+
+    from formation_env.benchmark.pools import WorkerDied, check_workers, worker_pids
+
+    ctx = mp.get_context("fork")
+    alive, ended = ctx.Process(target=time.sleep, args=(30,)), ctx.Process(target=int)
+    for p in (alive, ended):
+        p.start()
+    ended.join()
+    try:
+        pool = SimpleNamespace(_pool=[alive])  # a pool's workers, as multiprocessing keeps them
+        pids = worker_pids(pool)
+        check_workers(pool, pids)  # all there: nothing raised
+        with pytest.raises(WorkerDied, match="replaced"):
+            check_workers(pool, set())
+        pool._pool.append(ended)
+        with pytest.raises(WorkerDied, match="exit code 0"):
+            check_workers(pool, pids | {ended.pid})
+    finally:
+        alive.kill()
+        alive.join()
