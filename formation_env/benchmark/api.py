@@ -426,8 +426,7 @@ def benchmark(policies, variants="paper", episodes: int = SPLIT_SIZE, horizon=No
             try:
                 wait(pending, pool, pids)
             except WorkerDied:
-                pool.terminate()
-                _SHARED["pool"] = None
+                _drop_shared_pool(pool)
                 raise
         else:
             for check in checks:
@@ -649,6 +648,14 @@ def _context(mp_context):
     return mp.get_context(mp_context)
 
 
+def _drop_shared_pool(pool) -> None:
+    """Stop the active :func:`shared_pool`'s ``pool`` (interrupted or broken: not used again); the
+    next run in it starts another."""
+    pool.terminate()
+    pool.join()
+    _SHARED["pool"] = None
+
+
 def _shared_pool_instance(mp_context):
     """The pool of the active :func:`shared_pool`, started on first use."""
     if _SHARED["pool"] is None:
@@ -663,11 +670,13 @@ def _run_indexed(job: tuple[int, list[Task]]) -> tuple[int, list[EpisodeResult]]
     return i, run_chunk(chunk)
 
 
-def chunk_cost(chunk: list[Task]) -> float:
+def chunk_cost(chunk: list[Task], cfg=None) -> float:
     """A rough relative cost of running ``chunk`` as one batch: its decisions times (a fixed part
     per decision, the Python around the kernels, plus one growing with rows x robots x (robots +
-    obstacles)). Only the order in which a pool takes the chunks depends on it."""
-    cfg = make_config(chunk[0].variant, **chunk[0].overrides)
+    obstacles)). Only the order in which a pool takes the chunks depends on it. ``cfg``: the
+    chunk's config, if already made."""
+    if cfg is None:
+        cfg = make_config(chunk[0].variant, **chunk[0].overrides)
     n = cfg.n_agents
     return float(cfg.max_cycles) * (1.0 + len(chunk) * n * (n + len(cfg.obstacles) + 4) / 256.0)
 
@@ -678,7 +687,10 @@ def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
     shared = _serves(workers)
     pool = _shared_pool_instance(mp_context) if shared else _context(mp_context).Pool(
         min(workers, len(chunks)), initializer=_init_worker)
-    order = sorted(range(len(chunks)), key=lambda i: -chunk_cost(chunks[i]))
+    # One config per variant and settings (a per-episode run has hundreds of chunks).
+    keys = [(c[0].variant, canonical(c[0].overrides)) for c in chunks]
+    configs = {k: make_config(c[0].variant, **c[0].overrides) for k, c in dict(zip(keys, chunks)).items()}
+    order = sorted(range(len(chunks)), key=lambda i: -chunk_cost(chunks[i], configs[keys[i]]))
     pids, broken = worker_pids(pool), True
     try:
         it = pool.imap_unordered(_run_indexed, [(i, chunks[i]) for i in order], chunksize=1)
@@ -691,8 +703,8 @@ def _run_pool(chunks, workers, mp_context, deliver, stop) -> None:
             pool.close()
         broken = False
     finally:
-        if not shared or stop.hit or broken:  # (an interrupted or broken shared pool is not used again)
+        if shared and (stop.hit or broken):
+            _drop_shared_pool(pool)
+        elif not shared:
             pool.terminate()
             pool.join()
-            if shared:
-                _SHARED["pool"] = None
