@@ -22,11 +22,11 @@ def make_vec_env(recipe, seed: int | None = None):
                           seed=recipe.seed if seed is None else seed,
                           action_filter=recipe.safety_filter(recipe.train_config()))
     if (recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)) or recipe.residual_cost
-            or recipe.exit_penalty or recipe.team_reward):
+            or recipe.exit_penalty or recipe.team_reward or any(np.atleast_1d(recipe.command_change_cost))):
         from .shaping import ResidualShaping
 
         env = ResidualShaping(env, recipe.residual_scale, recipe.effort_cost, recipe.residual_cost,
-                              recipe.exit_penalty, recipe.team_reward)
+                              recipe.exit_penalty, recipe.team_reward, recipe.command_change_cost)
     env = VecMonitor(env)
     if recipe.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=recipe.gamma)

@@ -16,6 +16,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | baseline | keyword arguments of the paper's controller :class:`~baselines.PotentialFieldPolicy` (e.g. ``{shape_term: displacement, speed_mode: local}``, the swarm options): the residual's base policy in training, evaluation and the model's sidecar (so the benchmark rebuilds the same base), the reference the evaluations compare with and the behaviour-cloning teacher | {} (the paper's) |
 | residual_scale | residual only: the learned action in [-1, 1] is multiplied by this before it is added, so it can only nudge the baseline by ± this (normalised units) | 1.0 |
 | effort_cost | extra per-robot reward −c · (v² + ω²) · Δt_decision on the applied command in physical units (summed over an episode: −c · the benchmark's ``control_effort``); a pair [c_v, c_ω] weighs the two components separately | 0.0 |
+| command_change_cost | extra per-robot reward −c · ((v_t − v_{t−1})² + (ω_t − ω_{t−1})²) · Δt_decision on the change of the applied command between decisions, in physical units (the first decision of an episode counts from rest); a pair [c_v, c_ω] weighs the two components separately. It charges the chatter (a turn rate that flips sign from one decision to the next) and not a steady turn | 0.0 |
 | residual_cost | residual only: extra per-robot reward −r · ‖a‖² of the learned action a ∈ [-1, 1]² before the scale, so the residual moves its base only where that pays | 0.0 |
 | exit_penalty | extra reward −P for every robot of a world on the decision one of them leaves the arena (that ends the episode): with every reward term a cost, leaving would otherwise end the costs early and pay | 0.0 |
 | team_reward | a share α in [0, 1]: each robot's reward becomes (1 − α) · its own + α · the mean over its world's robots, so the followers are paid for the leader's tracking too (:mod:`training.shaping`) | 0.0 |
@@ -212,6 +213,7 @@ class Recipe:
     baseline: dict = field(default_factory=dict)
     residual_scale: float = 1.0
     effort_cost: float | tuple[float, float] = 0.0
+    command_change_cost: float | tuple[float, float] = 0.0
     residual_cost: float = 0.0
     exit_penalty: float = 0.0
     team_reward: float = 0.0
@@ -262,17 +264,19 @@ class Recipe:
             _number(name, getattr(self, name), "> 0", lambda v: v > 0)
         _number("gamma", self.gamma, "in (0, 1]", lambda v: 0.0 < v <= 1.0)
         _number("log_std_init", self.log_std_init, "in [-20, 2]", lambda v: -20.0 <= v <= 2.0)
-        costs = self.effort_cost
-        if isinstance(costs, (list, tuple)):
-            if len(costs) != 2:
-                raise ValueError(f"recipe effort_cost must be a number or a pair [c_v, c_omega], got {costs!r}.")
-            object.__setattr__(self, "effort_cost", tuple(costs))
+        pairs = []
+        for name in ("effort_cost", "command_change_cost"):
+            costs = getattr(self, name)
+            if isinstance(costs, (list, tuple)):
+                if len(costs) != 2:
+                    raise ValueError(f"recipe {name} must be a number or a pair [c_v, c_omega], got {costs!r}.")
+                object.__setattr__(self, name, tuple(costs))
+            pairs += [(name, c) for c in (costs if isinstance(costs, (list, tuple)) else [costs])]
         for name, v in [("residual_scale", self.residual_scale), ("residual_cost", self.residual_cost),
-                        ("exit_penalty", self.exit_penalty)] + [
-                ("effort_cost", c) for c in (costs if isinstance(costs, (list, tuple)) else [costs])]:
+                        ("exit_penalty", self.exit_penalty)] + pairs:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost a pair "
-                                 f"of them), got {v!r}.")
+                raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost and "
+                                 f"command_change_cost a pair of them), got {v!r}.")
         _number("team_reward", self.team_reward, "in [0, 1]", lambda v: 0.0 <= v <= 1.0)
         if not self.residual_scale > 0:
             raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
@@ -403,8 +407,9 @@ class Recipe:
         d = dataclasses.asdict(self)
         d["net_arch"] = list(self.net_arch)
         d["baseline"] = dict(self.baseline)
-        if isinstance(self.effort_cost, tuple):
-            d["effort_cost"] = list(self.effort_cost)
+        for name in ("effort_cost", "command_change_cost"):
+            if isinstance(getattr(self, name), tuple):
+                d[name] = list(getattr(self, name))
         return d
 
 

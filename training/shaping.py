@@ -8,6 +8,7 @@
 | ``residual_cost`` r | each robot's reward gets −r · ‖a‖² of the policy's own action a ∈ [-1, 1]² (before the scale): a residual pays for moving its base, so it moves it only where that earns more |
 | ``exit_penalty`` P | every robot of a world gets −P on the decision one of its robots leaves the arena (the step that ends that episode; read from the row's ``episode_metrics`` info) |
 | ``effort_cost`` c | each robot's reward gets −c · (v² + ω²) · Δt on the (v, ω) the world applied in physical units [m/s, rad/s] (holonomic: vx² + vy²); over an episode the sum is −c · the benchmark's ``control_effort``. A pair (c_v, c_ω) charges −(c_v · v² + c_ω · ω²) · Δt |
+| ``command_change_cost`` c | each robot's reward gets −c · (Δv² + Δω²) · Δt on the change of the applied command since the previous decision (the first decision of an episode: since rest, the command a reset leaves), or with a pair −(c_v · Δv² + c_ω · Δω²) · Δt: a turn rate flipping sign between decisions pays, a steady turn does not |
 
 The world's own effort term penalises the *normalised* action (ω / ω_max
 counts as much as v / v_max), while the benchmark measures physical units,
@@ -28,12 +29,21 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 
+def _cost_pair(name: str, cost) -> np.ndarray:
+    """``cost`` (a number, or a pair (c_v, c_ω)) as the pair, checked."""
+    costs = np.broadcast_to(np.asarray(cost, dtype=float), (2,)).copy() \
+        if np.ndim(cost) == 0 or np.shape(cost) == (2,) else None
+    if costs is None or not (np.all(np.isfinite(costs)) and np.all(costs >= 0)):
+        raise ValueError(f"{name} must be a finite number >= 0 or a pair of them, got {cost!r}.")
+    return costs
+
+
 class ResidualShaping(VecEnvWrapper):
     """Scale the policy's action, charge its effort or the residual's size, penalise an exit, share
     the reward within each world (see module docs)."""
 
     def __init__(self, venv, residual_scale: float = 1.0, effort_cost=0.0, residual_cost: float = 0.0,
-                 exit_penalty: float = 0.0, team_reward: float = 0.0):
+                 exit_penalty: float = 0.0, team_reward: float = 0.0, command_change_cost=0.0):
         super().__init__(venv)
         if not (np.isfinite(team_reward) and 0.0 <= team_reward <= 1.0):
             raise ValueError(f"team_reward must be a share in [0, 1], got {team_reward!r}.")
@@ -48,21 +58,23 @@ class ResidualShaping(VecEnvWrapper):
         self._cost_of_action = None
         if not (np.isfinite(residual_scale) and residual_scale > 0):
             raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}.")
-        costs = np.broadcast_to(np.asarray(effort_cost, dtype=float), (2,)).copy() \
-            if np.ndim(effort_cost) == 0 or np.shape(effort_cost) == (2,) else None
-        if costs is None or not (np.all(np.isfinite(costs)) and np.all(costs >= 0)):
-            raise ValueError(f"effort_cost must be a finite number >= 0 or a pair of them, got {effort_cost!r}.")
         self.residual_scale = float(residual_scale)
-        self.effort_cost = costs  # (c_v, c_ω)
+        self.effort_cost = _cost_pair("effort_cost", effort_cost)  # (c_v, c_ω)
+        self.command_change_cost = _cost_pair("command_change_cost", command_change_cost)
+        self._before = None  # the applied command before this decision (B, N, 2)
         self.decision_dt = float(venv.config.decision_dt)
 
     def reset(self):
-        return self.venv.reset()
+        obs = self.venv.reset()
+        self._before = None
+        return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
         if self.residual_cost:
             self._cost_of_action = self.residual_cost * np.square(a).reshape(len(a), -1).sum(-1)
+        if np.any(self.command_change_cost):
+            self._before = self.venv.world.command.copy()
         self.venv.step_async(self.residual_scale * a)
 
     def step_wait(self):
@@ -71,6 +83,11 @@ class ResidualShaping(VecEnvWrapper):
             cmd = self.venv.world.command  # (B, N, 2) physical units
             cost = (np.square(cmd) @ self.effort_cost).reshape(-1) * self.decision_dt  # per robot row
             rewards = (rewards - cost).astype(np.float32)
+        if np.any(self.command_change_cost):
+            change = np.square(self.venv.world.command - self._before) @ self.command_change_cost
+            change = change.reshape(-1) * self.decision_dt
+            change[dones] = 0.0  # those rows were reset: their command is the next episode's
+            rewards = (rewards - change).astype(np.float32)
         if self.residual_cost:
             rewards = (rewards - self._cost_of_action).astype(np.float32)
         if self.exit_penalty and dones.any():

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import math
 import sys
 
 import numpy as np
@@ -173,7 +174,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             if action.shape != (B, N, 2):
                 raise ValueError(f"Policy {policy_name!r} returned actions of shape {action.shape}; "
                                  f"expected ({B}, {N}, 2).")
-            if not np.isfinite(action).all():
+            if not math.isfinite(action.sum()):  # one reduction; a NaN or infinity makes the sum one
                 bad = ~np.isfinite(action).all(-1)
                 stop = alive & bad.any(-1)
                 if stop.any():  # never stepped with it: the episode ends before that decision
@@ -190,7 +191,7 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
             if world.relabelled is not None:
                 _relabel(actors, world.relabelled)
             blocks.decided(t, world.command)
-            reward[t] = res.rewards.sum(-1)
+            np.add.reduce(res.rewards, axis=-1, out=reward[t])
             t += 1
             blocks.record(t)
             if res.terminated.any():
@@ -199,10 +200,10 @@ def _run_rows(config, policy, seeds, policy_seeds, indices, policy_name, shape_t
                 ends[term] = t
                 alive &= ~term
                 ended(term)
+                finished = True
                 if not alive.any():
                     break
             blocks.flush(full_only=True)  # a full block, now that this state's row ends are known
-            finished = not alive.all()
             obs = world.observe()
     blocks.flush()
     out = _score(config, world, policy_name, seeds, indices, blocks, reward, ends, left, invalid,
@@ -272,7 +273,7 @@ class _Blocks:
         if self.robots is not None:
             self.robots[k] = w.robots
         if self.n_obst:
-            self.obst[j] = w.sense()["obstacle_dist"]
+            self.obst[j] = w.sense_field("obstacle_dist")
         self.hi = k + 1
 
     def decided(self, t: int, command: np.ndarray) -> None:

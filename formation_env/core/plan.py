@@ -41,6 +41,16 @@ class SenseRecord:
             self._dict = sense_views(*self._src)[0]
         return self._dict
 
+    def get(self, name: str) -> np.ndarray:
+        """One entry of :meth:`dict`; a float quantity of a compiled step is read from its buffer
+        without building the dict (what a caller reading one field each step needs)."""
+        if self._dict is None:
+            fbuf, _, _, (fields, starts, _, _) = self._src
+            for k, (field, shape) in enumerate(fields):
+                if field == name:
+                    return fbuf[starts[k]:starts[k + 1]].reshape(shape)
+        return self.dict()[name]
+
 
 class StepResult:
     """What :meth:`FormationWorld.step` returns (arrays over the batch).

@@ -434,6 +434,13 @@ class FormationWorld:
             self._cache = SenseRecord(self._compute_sense(None))
         return self._cache.dict()
 
+    def sense_field(self, name: str) -> np.ndarray:
+        """``sense()[name]`` without building the whole dict where the step left its sensing in
+        buffers (one field read each step, as the benchmark's runner reads ``obstacle_dist``)."""
+        if self._cache is None:
+            self._cache = SenseRecord(self._compute_sense(None))
+        return self._cache.get(name)
+
     def _compute_sense(self, ids) -> dict:
         """:meth:`sense` of the envs ``ids`` (an index array; None: all), not cached."""
         cfg = self.config

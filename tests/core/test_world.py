@@ -112,3 +112,20 @@ def test_appearing_obstacles_and_failures():
     assert np.all(w.command[0, failed] == 0)
     appear = w.appear_step[0, 1:]
     assert np.all((appear > 0) & (appear < 200))
+
+
+def test_sense_field_reads_what_the_sense_dict_holds():
+    """One field of the sensing, read without building the dict (compiled and numpy steps alike)."""
+    cfg = obstacle_tracking()
+    w = FormationWorld(cfg, 3, seed=2)
+    w.reset()
+    rng = np.random.default_rng(0)
+    names = ("obstacle_dist", "agent_hits", "obstacle_hits", "neighbours")
+    for _ in range(3):
+        w.step(rng.uniform(-1, 1, (3, cfg.n_agents, 2)))
+        fields = {k: w.sense_field(k).copy() for k in names}
+        full = w.sense()
+        for k in names:
+            np.testing.assert_array_equal(fields[k], full[k])
+    with pytest.raises(KeyError):
+        w.sense_field("no_such_field")

@@ -286,6 +286,26 @@ def test_effort_cost_pair_weighs_v_and_omega_separately():
         Recipe(variant="Tracking", effort_cost=[0.1, -1])
 
 
+def test_command_change_cost_charges_the_change_of_the_applied_command():
+    plain, shaped = _plain_and_shaped("ObstacleTracking", 2, 4, command_change_cost=[0.1, 0.3])
+    rng = np.random.default_rng(1)
+    before = np.zeros((12, 2))  # a reset leaves the robots at rest
+    np.testing.assert_array_equal(shaped.venv.world.command.reshape(-1, 2), before)
+    for _ in range(4):
+        a = rng.uniform(-1, 1, (12, 2)).astype(np.float32)
+        r_plain, r_shaped = _step_both(plain, shaped, a, a)
+        cmd = plain.world.command.reshape(-1, 2)
+        expected = r_plain - ((cmd - before) ** 2 @ [0.1, 0.3]) * 0.05
+        np.testing.assert_allclose(r_shaped, expected, rtol=1e-5, atol=1e-6)
+        before = cmd.copy()
+    r = Recipe(variant="Tracking", command_change_cost=[0.0, 0.5])
+    assert r.command_change_cost == (0.0, 0.5) and r.to_dict()["command_change_cost"] == [0.0, 0.5]
+    with pytest.raises(ValueError, match="command_change_cost"):
+        Recipe(variant="Tracking", command_change_cost=-0.1)
+    with pytest.raises(ValueError, match="command_change_cost must be a finite number"):
+        _plain_and_shaped("Tracking", 1, 5, command_change_cost=[1.0, float("nan")])
+
+
 def test_residual_scale_reaches_the_sidecar_and_the_benchmark(tmp_path):
     pytest.importorskip("formation_env.benchmark.episode", reason="needs the benchmark package")
     import torch
