@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._gc import old_objects_frozen
 from .._versions import package_versions
 from ..core.safety import parse_params as parse_safety  # ``safety`` of benchmark() checked
 from ..registration import make_config, variant_name
@@ -128,7 +129,13 @@ def run_chunk(tasks: list[Task], should_stop=None) -> list[EpisodeResult]:
     """Run tasks (also the worker entry point): consecutive tasks of one policy row, variant
     and settings as the rows of one batched world (:mod:`.batch`), the policy loaded once per
     run of them; saves each trajectory (atomically) whose ``traj_path`` is set.
-    ``should_stop`` as in :func:`.batch.run_episodes`."""
+    ``should_stop`` as in :func:`.batch.run_episodes`. The objects alive before it stay out of
+    the collector's passes while it runs (:func:`~formation_env._gc.old_objects_frozen`)."""
+    with old_objects_frozen():
+        return _run_chunk(tasks, should_stop)
+
+
+def _run_chunk(tasks: list[Task], should_stop) -> list[EpisodeResult]:
     out: list[EpisodeResult] = []
     k = 0
     while k < len(tasks):
@@ -635,7 +642,8 @@ def _check_spec(check) -> None:
     """Load the policy of a spec string on a variant at some settings, and drop it: ValueError
     (or the loader's error) when it cannot act there. Runs in a pool's process or here."""
     spec, variant, overrides, trust_pickle = check
-    load_policy(spec, make_config(variant, **overrides), seed=0, trust_pickle=trust_pickle)
+    with old_objects_frozen():  # the imports a model brings (torch) trigger full collections
+        load_policy(spec, make_config(variant, **overrides), seed=0, trust_pickle=trust_pickle)
 
 
 def _context(mp_context):

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write, atomic_write_text
+from .._gc import old_objects_frozen
 from ..core import FormationWorld
 from ..registration import make_config
 from ..rendering import Renderer, save_animation
@@ -340,14 +341,22 @@ def draw_figure(job: tuple) -> str:
     return path
 
 
+def _draw_frozen(job: tuple) -> str:
+    """:func:`draw_figure` with the objects alive before it out of the collector's passes
+    (:func:`~formation_env._gc.old_objects_frozen`: a figure's thousands of artists trigger
+    full collections that would walk every object of a process that has imported torch)."""
+    with old_objects_frozen():
+        return draw_figure(job)
+
+
 def _draw_all(jobs: list[tuple], pool=None) -> list[str]:
     """The jobs drawn in this process, or by ``pool`` (a ``multiprocessing`` pool) side by side."""
     if pool is not None and len(jobs) > 1:
         from .pools import wait, worker_pids
 
         pids = worker_pids(pool)
-        return wait(pool.map_async(draw_figure, jobs, chunksize=1), pool, pids)
-    return [draw_figure(j) for j in jobs]
+        return wait(pool.map_async(_draw_frozen, jobs, chunksize=1), pool, pids)
+    return [_draw_frozen(j) for j in jobs]
 
 
 def plot_bars(result, out_dir, pool=None) -> list[str]:
