@@ -12,5 +12,6 @@ Every policy here has the same interface as a learned one:
 from .potential_field import PotentialFieldPolicy
 from .safety import SafetyFilter
 from .simple import RandomPolicy, ZeroPolicy
+from .smoothing import CommandSmoothing
 
-__all__ = ["PotentialFieldPolicy", "RandomPolicy", "SafetyFilter", "ZeroPolicy"]
+__all__ = ["CommandSmoothing", "PotentialFieldPolicy", "RandomPolicy", "SafetyFilter", "ZeroPolicy"]

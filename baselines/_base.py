@@ -49,6 +49,17 @@ class BatchPolicy:
     __call__ = act
 
 
+def wrapper_config(policy, config, wrapper: str):
+    """The config a policy wrapper (``wrapper``: its class name) acts in: ``config``, else the
+    wrapped policy's; ValueError when there is none or ``policy`` has no ``act_batch``."""
+    cfg = _as_config(config if config is not None else getattr(policy, "config", None))
+    if cfg is None:
+        raise ValueError(f"{wrapper} needs the variant's config (config=...) to read the observations.")
+    if not hasattr(policy, "act_batch"):
+        raise ValueError(f"{wrapper} wraps a policy with act_batch, got {type(policy).__name__}.")
+    return cfg
+
+
 def _as_config(config):
     if config is None:
         return None

@@ -31,7 +31,7 @@ from formation_env.core import (
 from formation_env.core import dynamics as _dynamics
 from formation_env.core import safety as _cbf
 
-from ._base import BatchPolicy, _as_config
+from ._base import BatchPolicy, wrapper_config
 
 
 class SafetyFilter(BatchPolicy):
@@ -39,12 +39,8 @@ class SafetyFilter(BatchPolicy):
 
     def __init__(self, policy, config=None, gamma: float = 2.0, margin: float = 0.05, lookahead: float = 0.1,
                  activation: float = 0.6, slide: float = 1.0):
-        cfg = _as_config(config if config is not None else getattr(policy, "config", None))
-        if cfg is None:
-            raise ValueError("SafetyFilter needs the variant's config (config=...) to read the observations.")
+        cfg = wrapper_config(policy, config, "SafetyFilter")
         super().__init__(cfg)
-        if not hasattr(policy, "act_batch"):
-            raise ValueError(f"SafetyFilter wraps a policy with act_batch, got {type(policy).__name__}.")
         self.policy, self.params = policy, _cbf.CBFParams(gamma, margin, lookahead, activation, slide)
         self.layout = ObservationLayout.from_config(cfg)
         self.unicycle = robot_model(cfg.dynamics).control == "kanayama"

@@ -20,7 +20,7 @@ def make_vec_env(recipe, seed: int | None = None):
     env = FormationVecEnv(recipe.train_config(), recipe.n_envs,
                           base_policy=recipe.baseline_policy if recipe.residual else None,
                           seed=recipe.seed if seed is None else seed,
-                          action_filter=recipe.safety_filter(recipe.train_config()))
+                          action_filter=recipe.action_filter(recipe.train_config()))
     if (recipe.residual_scale != 1.0 or any(np.atleast_1d(recipe.effort_cost)) or recipe.residual_cost
             or recipe.exit_penalty or recipe.team_reward or any(np.atleast_1d(recipe.command_change_cost))):
         from .shaping import ResidualShaping

@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from formation_env.benchmark.policies import load_sb3_policy
 
-from .evaluate import baseline_scores, evaluate, model_policy
+from .evaluate import baseline_scores, evaluate, recipe_policy
 from .persist import read_best, save_best, save_model
 from .recipe import FLOORS, Recipe
 
@@ -125,9 +125,8 @@ class FormationEvalCallback(BaseCallback):
 
     def run_evaluation(self) -> dict:
         t_eval = time.time()
-        scores = evaluate(model_policy(self.model, self.config, self.recipe.residual,
-                                       self.recipe.residual_scale, self.recipe.baseline, self.recipe.safety),
-                          self.config, self.recipe.eval_episodes)
+        scores = evaluate(recipe_policy(self.model, self.config, self.recipe), self.config,
+                          self.recipe.eval_episodes)
         t_eval = time.time() - t_eval
         for k, v in scores.items():
             self.logger.record(f"eval/{k}", v)

@@ -20,22 +20,34 @@ from .recipe import REPORTED, load_recipe
 
 
 def model_policy(model, config: FormationConfig, residual: bool, residual_scale: float = 1.0,
-                 baseline: dict | None = None, safety: dict | None = None):
+                 baseline: dict | None = None, safety: dict | None = None, smoothing: float = 0.0):
     """The benchmark's view of an SB3 ``model`` (deterministic actions, residual if asked).
 
     ``baseline``: keyword arguments of the residual's base
     :class:`~baselines.PotentialFieldPolicy` (a recipe's ``baseline``; None: the paper's).
+    ``smoothing`` (α > 0) and ``safety``: the filters the model was trained through, in that order.
     """
     from formation_env.benchmark.policies import ResidualPolicy, SB3Policy
 
     policy = SB3Policy(model, config, "learned")
     if residual:
         policy = ResidualPolicy(policy, base_policy(config, baseline), residual_scale, "learned")
+    if smoothing:
+        from baselines import CommandSmoothing
+
+        policy = CommandSmoothing(policy, config, smoothing)
     if safety is not None:  # trained through the CBF filter: evaluated through it
         from baselines import SafetyFilter
 
         policy = SafetyFilter(policy, config, **safety)
     return policy
+
+
+def recipe_policy(model, config: FormationConfig, recipe):
+    """:func:`model_policy` of a model trained by ``recipe`` (its residual, base, smoothing and
+    safety filter), as the evaluation callback and the benchmark act with it."""
+    return model_policy(model, config, recipe.residual, recipe.residual_scale, recipe.baseline, recipe.safety,
+                        recipe.smoothing)
 
 
 def base_policy(config: FormationConfig, baseline: dict | None = None):
@@ -105,7 +117,7 @@ def compare(models: list[str], n_episodes: int, standard: bool = False, start: i
     rows = [("baseline", baseline_scores(config, n_episodes, start, recipe.baseline))]
     for m in models:
         model = _load(m, config, trust_pickle)
-        policy = model_policy(model, config, recipe.residual, recipe.residual_scale, recipe.baseline)
+        policy = recipe_policy(model, config, recipe)
         rows.append((Path(m).stem, evaluate(policy, config, n_episodes, start)))
     base = rows[0][1]
     out = [f"{recipe.variant}, split episodes {start}-{start + n_episodes - 1}, decisions every {config.decision_dt:g} s, "

@@ -62,6 +62,8 @@ def sidecar(recipe, model=None, wall_time_s: float | None = None) -> dict:
             side["baseline"] = dict(recipe.baseline)
     if recipe.safety is not None:
         side["safety"] = dict(recipe.safety)
+    if recipe.smoothing:
+        side["smoothing"] = float(recipe.smoothing)
     side["settings"] = {"variant": recipe.variant, "overrides": dict(recipe.eval_overrides or {}),
                         "train_overrides": dict(recipe.env_overrides),
                         "selected_on": [0, int(recipe.eval_episodes)]}

@@ -21,6 +21,7 @@ overrides. The recipe used is saved as ``config.yaml`` next to the run.
 | exit_penalty | extra reward −P for every robot of a world on the decision one of them leaves the arena (that ends the episode): with every reward term a cost, leaving would otherwise end the costs early and pay | 0.0 |
 | team_reward | a share α in [0, 1]: each robot's reward becomes (1 − α) · its own + α · the mean over its world's robots, so the followers are paid for the leader's tracking too (:mod:`training.shaping`) | 0.0 |
 | safety | the CBF safety filter's parameters (``{}``: its defaults; see :mod:`formation_env.core.safety`, e.g. ``{gamma: 5.0}``): every action the training env applies passes through the filter, and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; null: none | null |
+| smoothing | α in [0, 1): every action the training env applies is first low-passed against the robot's applied command, α · c / c_max + (1 − α) · a (:class:`baselines.CommandSmoothing`; before the safety filter), and the model's sidecar records it, so the evaluations and the benchmark act through the same filter; 0: none | 0.0 |
 | init_from | a trained model whose network weights start this run (fine-tuning): ``zoo:<Variant>/<entry>/<seed>`` or a ``model.zip`` path (``{seed}`` in it: the run's seed, e.g. ``zoo:Tracking/ppo_scratch_team/seed{seed}`` starts each seed from that seed), read as tensors only, its log std too (so a residual starts from that model's correction instead of 0); the recipe must build the same network (``net_arch``, ``extractor``, ``extractor_hidden``) | null |
 | near_starts | a curriculum of starts in the formation: ``{noise: σ [m], share: p, until: f}``: for the first fraction f of ``total_timesteps``, a share p of the training env's resets place the robots in the desired shape (turned by θ_ref or at random, the leader anywhere in the spawn square) with N(0, σ²) on each position; then every reset as the variant's; evaluations always start as the variant's (:attr:`formation_env.core.FormationWorld.near_starts`) | null |
 | bc_steps | decisions of baseline rollout for a behaviour-cloning warm start (0 = none) | 0 |
@@ -199,6 +200,31 @@ def safety_params(safety) -> dict:
         raise ValueError(f"recipe {exc}") from None
 
 
+class FilterChain:
+    """Action filters applied one after the other (``filter(obs, actions)`` each); reset and
+    relabelled together: a training env's ``action_filter`` when a recipe has more than one."""
+
+    def __init__(self, *filters):
+        self.filters = filters
+
+    def filter(self, obs, actions):
+        for f in self.filters:
+            actions = f.filter(obs, actions)
+        return actions
+
+    def reset(self, seed=None) -> None:
+        from formation_env.core import reset_policy
+
+        for f in self.filters:
+            reset_policy(f, seed)
+
+    def relabel(self, order) -> None:
+        from formation_env.core import relabel_policy
+
+        for f in self.filters:
+            relabel_policy(f, order)
+
+
 @dataclass(frozen=True)
 class Recipe:
     """All settings of one training run (see the module table)."""
@@ -218,6 +244,7 @@ class Recipe:
     exit_penalty: float = 0.0
     team_reward: float = 0.0
     safety: dict | None = None
+    smoothing: float = 0.0
     init_from: str | None = None
     near_starts: dict | None = None
     bc_steps: int = 0
@@ -278,6 +305,7 @@ class Recipe:
                 raise ValueError(f"recipe {name} must be a finite number >= 0 (or for effort_cost and "
                                  f"command_change_cost a pair of them), got {v!r}.")
         _number("team_reward", self.team_reward, "in [0, 1]", lambda v: 0.0 <= v <= 1.0)
+        _number("smoothing", self.smoothing, "in [0, 1) (0: none)", lambda v: 0.0 <= v < 1.0)
         if not self.residual_scale > 0:
             raise ValueError(f"recipe residual_scale must be > 0, got {self.residual_scale!r}.")
         if self.residual_cost and not self.residual:
@@ -352,6 +380,17 @@ class Recipe:
         from baselines import SafetyFilter, ZeroPolicy
 
         return SafetyFilter(ZeroPolicy(config), config, **self.safety)
+
+    def action_filter(self, config):
+        """What the training env applies to every action for ``config``: the smoothing
+        (:class:`baselines.CommandSmoothing`), then the safety filter; None without either."""
+        safety = self.safety_filter(config)
+        if not self.smoothing:
+            return safety
+        from baselines import CommandSmoothing, ZeroPolicy
+
+        smooth = CommandSmoothing(ZeroPolicy(config), config, self.smoothing)
+        return smooth if safety is None else FilterChain(smooth, safety)
 
     def baseline_policy(self, config):
         """The recipe's baseline (:class:`~baselines.PotentialFieldPolicy` with ``baseline``'s kwargs) for ``config``."""

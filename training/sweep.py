@@ -85,11 +85,10 @@ def run_seed(recipe: Recipe, seed: int, out: str | Path, progress_bar: bool = Fa
 
 def final_scores(recipe: Recipe, model_path: str | Path) -> dict[str, float]:
     """:func:`training.evaluate.evaluate` of a saved model of ``recipe`` (as the eval callback scores it)."""
-    from .evaluate import _load, evaluate, model_policy
+    from .evaluate import _load, evaluate, recipe_policy
 
     config = recipe.eval_config()
-    policy = model_policy(_load(str(model_path), config), config, recipe.residual,
-                          recipe.residual_scale, recipe.baseline)
+    policy = recipe_policy(_load(str(model_path), config), config, recipe)
     return evaluate(policy, config, recipe.eval_episodes)
 
 

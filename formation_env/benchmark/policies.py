@@ -243,6 +243,10 @@ def load_sb3_policy(path: str | Path, config: FormationConfig, trust_pickle: boo
         except TypeError as exc:
             raise ValueError(f"Sidecar of {path}: bad 'baseline' arguments ({exc}).") from exc
         policy = ResidualPolicy(policy, base, float(side.get("residual_scale", 1.0)), name)
+    if side.get("smoothing"):  # trained through the low-pass on its commands: acts through it
+        from baselines import CommandSmoothing
+
+        policy = CommandSmoothing(policy, config, float(side["smoothing"]))
     if side.get("safety") is not None:  # trained through the CBF filter: acts through it
         from baselines import SafetyFilter
 

@@ -29,6 +29,7 @@ unpickles ``data``: only for files you made or trust. The safe path covers
 | ``residual`` | the model's action is added to the baseline's, then clipped to [-1, 1] | false |
 | ``residual_scale`` | factor (> 0) on the model's action before adding it | 1.0 |
 | ``safety`` | the CBF safety filter the model was trained through (:class:`baselines.SafetyFilter`'s parameters): the benchmark acts through it too | none |
+| ``smoothing`` | α in [0, 1) of the low-pass filter on the commands the model was trained through (:class:`baselines.CommandSmoothing`, before the safety filter): the benchmark acts through it too | none |
 | ``baseline`` | keyword arguments of :class:`~baselines.PotentialFieldPolicy` | {} |
 | ``policy_kwargs`` | the network: ``net_arch``, ``log_std_init``, ``activation_fn`` (``"tanh"``, ``"relu"``, …), ``use_sde``, …, ``features_extractor_class`` (a name of :mod:`.extractors`, e.g. ``"formation"``) with plain ``features_extractor_kwargs`` | read from the zip |
 | ``settings`` | what the model was made at: ``variant``, ``overrides`` (the env settings it was evaluated and selected at; the benchmark applies them), ``train_overrides`` (the training env's), ``selected_on`` ([first, last + 1] split episodes that chose it) | none: the benchmark uses the variant's settings |
@@ -52,7 +53,7 @@ from ..core import FormationConfig, FormationWorld
 
 SB3_ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
 SIDECAR_KEYS = ("algorithm", "residual", "residual_scale", "baseline", "policy_kwargs", "settings", "training",
-                "safety")
+                "safety", "smoothing")
 SETTINGS_KEYS = ("variant", "overrides", "train_overrides", "selected_on")
 # The policy class module each algorithm saves (MlpPolicy); anything else needs trust_pickle.
 POLICY_MODULES = {"PPO": "stable_baselines3.common.policies", "A2C": "stable_baselines3.common.policies",
@@ -93,6 +94,10 @@ def read_sidecar(path: str | Path) -> dict:
         s = data["residual_scale"]
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0:
             raise ValueError(f"Sidecar {side}: residual_scale must be a finite number > 0, got {s!r}.")
+    if "smoothing" in data:
+        a = data["smoothing"]
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a) or not 0 <= a < 1:
+            raise ValueError(f"Sidecar {side}: smoothing must be a number in [0, 1), got {a!r}.")
     if "settings" in data:
         _check_settings(data["settings"], side)
     for key in ("baseline", "policy_kwargs", "training"):

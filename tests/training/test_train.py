@@ -523,6 +523,44 @@ def test_a_recipe_trains_through_the_safety_filter_and_its_model_acts_through_it
         tiny("Tracking", safety={"margin": -1.0})
 
 
+def test_a_recipe_trains_through_the_smoothing_and_its_model_acts_through_it(tmp_path):
+    from baselines import CommandSmoothing, SafetyFilter
+    from formation_env.benchmark.policies import load_policy
+    from training.recipe import FilterChain
+
+    r = tiny("Tracking", smoothing=0.6)
+    env = make_env(r)
+    core = env.unwrapped.core
+    assert isinstance(core.action_filter, CommandSmoothing)
+    # every applied command: 0.6 x the one before (normalised) + 0.4 x the action
+    limits = np.array([core.config.v_limit, core.config.omega_limit])
+    env.reset()
+    rng = np.random.default_rng(3)
+    before = core.world.command.copy()
+    for _ in range(3):
+        a = rng.uniform(-1, 1, (env.num_envs, 2)).astype(np.float32)
+        env.step(a)
+        expected = (0.6 * np.clip(before / limits, -1, 1) + 0.4 * a.reshape(before.shape)) * limits
+        np.testing.assert_allclose(core.world.command, expected, rtol=1e-5, atol=1e-5)
+        before = core.world.command.copy()
+    env.close()
+    both = tiny("Tracking", smoothing=0.6, safety={})
+    chain = both.action_filter(both.train_config())
+    assert isinstance(chain, FilterChain) and [type(f) for f in chain.filters] == [CommandSmoothing, SafetyFilter]
+    final = train(r, tmp_path, progress_bar=False)
+    assert json.loads(final.with_suffix(".json").read_text())["smoothing"] == 0.6
+    policy = load_policy(str(final), r.eval_config())
+    assert isinstance(policy, CommandSmoothing) and policy.alpha == 0.6
+    with pytest.raises(ValueError, match=r"recipe smoothing must be a finite number in \[0, 1\)"):
+        tiny("Tracking", smoothing=1.0)
+    with pytest.raises(ValueError, match=r"smoothing alpha must be a number in \[0, 1\)"):
+        CommandSmoothing(policy.policy, r.eval_config(), alpha=-0.1)
+    side = json.loads(final.with_suffix(".json").read_text())
+    final.with_suffix(".json").write_text(json.dumps({**side, "smoothing": 2}))
+    with pytest.raises(ValueError, match=r"smoothing must be a number in \[0, 1\)"):
+        load_policy(str(final), r.eval_config())
+
+
 def test_init_from_starts_a_run_from_a_saved_models_weights(tmp_path):
     import torch
 
