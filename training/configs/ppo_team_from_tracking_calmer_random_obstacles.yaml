@@ -8,6 +8,7 @@
 # Selected on the lowest control effort among the evaluations that succeed at least as often as detour_policy, touch no
 # robot or obstacle more often and end within 1.1x its final distance error (baseline: detour_policy's options, the
 # reference of these evaluations), on split episodes 0-49; the leaderboard scores it on 50-99.
+# Run 2026-12-25 (3 seeds x 4 M): no evaluation met the four bounds (the mean final distance error was 0.28-0.78 m against detour_policy's 0.112 m at all of them), so no best model was saved; the evaluations' success 0.58-0.88 against 0.76, effort 1816-4170 against 2286 (means); the final models on the held-out 50-99, pooled: success 0.627 against detour_policy's 0.70, effort IQM 1.21x its, final distance error 1.30x, mean tracking error 0.084x.
 # The chain's budget per model: the Tracking model's 16 M agent-steps, 6 M on RandomObstacles, these 4 M.
 # Design figure (30 min): 23 M agent-steps in 30 min on one core (12.8 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_team_random_obstacles.yaml: the same network, env and filter); total_timesteps is 4 M, after 16 M on Tracking (at 16.4 k agent-steps/s there) and 6 M here: about 29 min for the chain.
 variant: RandomObstacles

@@ -11,6 +11,7 @@
 # mean, which the few broken formations dominate, 0.3-0.6 m against detour_policy's 0.11 m at every evaluation of
 # the x0.5 recipe.)
 # The chain's budget per model: the Tracking model's 16 M agent-steps, 6 M on RandomObstacles, these 4 M.
+# Run 2026-12-25 (3 seeds x 4 M): effort down to 1650-2210 against detour_policy's 2286, but success 0.46-0.88 on episodes 0-49 against its 0.76 (means); seed 0's evaluations at 0.25-1 M were admissible (the kept one at 1 M: success 0.84, effort 2606), none of seeds 1 and 2.
 # Design figure (30 min): 23 M agent-steps in 30 min on one core (12.8 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_team_random_obstacles.yaml: the same network, env and filter); total_timesteps is 4 M, after 16 M on Tracking (at 16.4 k agent-steps/s there) and 6 M here: about 29 min for the chain.
 variant: RandomObstacles
 algo: ppo

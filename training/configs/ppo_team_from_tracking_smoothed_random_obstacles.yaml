@@ -9,6 +9,7 @@
 # Selected on the lowest control effort among the evaluations that succeed at least as often as detour_policy and touch
 # no robot or obstacle more often (means; baseline: detour_policy's options, the reference of these evaluations), on
 # split episodes 0-49; the leaderboard scores it on 50-99.
+# Stopped at 1.5 M of 4 M (2026-12-25): success 0.52-0.64 on episodes 0-49 against detour_policy's 0.76 at every evaluation after the first (seed 0: 0.72-0.76 up to 0.75 M), effort 2750-3490 against its 2286 (means).
 # The chain's budget per model: the Tracking model's 16 M agent-steps, 6 M on RandomObstacles, these 4 M.
 # Design figure (30 min): 23 M agent-steps in 30 min on one core (12.8 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on ppo_scratch_team_random_obstacles.yaml: the same network, env and filter); total_timesteps is 4 M, after 16 M on Tracking (at 16.4 k agent-steps/s there) and 6 M here: about 29 min for the chain.
 variant: RandomObstacles
