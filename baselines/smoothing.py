@@ -30,8 +30,7 @@ import math
 
 import numpy as np
 
-from formation_env.core import ObservationLayout
-from formation_env.core.dynamics import robot_model
+from formation_env.core import ObservationLayout, relabel_policy, reset_policy, robot_model
 
 from ._base import BatchPolicy, wrapper_config
 
@@ -58,13 +57,9 @@ class CommandSmoothing(BatchPolicy):
         self.batch_rows = bool(getattr(policy, "batch_rows", False))
 
     def reset(self, seed: int | None = None) -> None:
-        from formation_env.core import reset_policy
-
         reset_policy(self.policy, seed)
 
     def relabel(self, order: np.ndarray) -> None:
-        from formation_env.core import relabel_policy
-
         relabel_policy(self.policy, order)
 
     def filter(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
