@@ -11,8 +11,10 @@
 # the base (the standard error of a success rate over 50 episodes is about 0.06), touch nothing more often and stay
 # within 1.1x its final distance error and mean tracking error (means), on split episodes 0-49; the leaderboard
 # scores it on 50-99.
-# Run 2026-12-25 (3 seeds x 6 M): the evaluations' effort fell to 0.78-0.80x the base's with success 0.72-0.78 against its 0.76 (means on episodes 0-49); kept at 5.0, 5.5 and 6.0 M. On the held-out 50-99, pooled (IQMs): success 0.70 against detour_policy's 0.70, no contact, effort 1627 against 2008 (0.81x), final distance error 0.0813 against 0.0762 m (1.07x), mean tracking error 0.99x: 19 % less effort, short of the 20 % aimed at.
-# Design figure (30 min): 22 M agent-steps in 30 min on one core (12.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on residual_smooth_random_obstacles_finetune.yaml: the same network and base on RandomObstacles); total_timesteps is 6 M.
+# Run 2026-12-25 (3 seeds, 6 M, then resumed to 10 M: formation-train --resume last --timesteps 10000000): at 6 M the
+# kept models (5.0-6.0 M) saved 19 % of detour_policy's effort on the held-out 50-99 with its success; at 10 M the
+# kept ones (6.5, 8.0 and 9.0 M) are zoo:RandomObstacles/residual_calm.
+# Design figure (30 min): 22 M agent-steps in 30 min on one core (12.4 k agent-steps/s end to end without evaluations, benchmarks/recipe_budgets.py, 2026-12-25, on residual_smooth_random_obstacles_finetune.yaml: the same network and base on RandomObstacles); total_timesteps is 10 M (about 13 min at that rate).
 variant: RandomObstacles
 algo: ppo
 residual: true
@@ -21,7 +23,7 @@ effort_cost: [0.0, 0.2]
 command_change_cost: [0.0, 1.0]
 residual_cost: 0.05
 extractor: formation
-total_timesteps: 6000000
+total_timesteps: 10000000
 n_envs: 64
 net_arch: [64, 64]
 learning_rate: 0.0003
