@@ -27,20 +27,11 @@ def model_policy(model, config: FormationConfig, residual: bool, residual_scale:
     :class:`~baselines.PotentialFieldPolicy` (a recipe's ``baseline``; None: the paper's).
     ``smoothing`` (α > 0) and ``safety``: the filters the model was trained through, in that order.
     """
-    from formation_env.benchmark.policies import ResidualPolicy, SB3Policy
+    from formation_env.benchmark.policies import SB3Policy, acting_policy
 
-    policy = SB3Policy(model, config, "learned")
-    if residual:
-        policy = ResidualPolicy(policy, base_policy(config, baseline), residual_scale, "learned")
-    if smoothing:
-        from baselines import CommandSmoothing
-
-        policy = CommandSmoothing(policy, config, smoothing)
-    if safety is not None:  # trained through the CBF filter: evaluated through it
-        from baselines import SafetyFilter
-
-        policy = SafetyFilter(policy, config, **safety)
-    return policy
+    return acting_policy(SB3Policy(model, config, "learned"), config,
+                         base_policy(config, baseline) if residual else None, residual_scale, smoothing, safety,
+                         "learned")
 
 
 def recipe_policy(model, config: FormationConfig, recipe):

@@ -61,13 +61,11 @@ class ResidualShaping(VecEnvWrapper):
         self.residual_scale = float(residual_scale)
         self.effort_cost = _cost_pair("effort_cost", effort_cost)  # (c_v, c_ω)
         self.command_change_cost = _cost_pair("command_change_cost", command_change_cost)
-        self._before = None  # the applied command before this decision (B, N, 2)
+        self._before = None  # the applied command before this decision (B, N, 2), set by step_async
         self.decision_dt = float(venv.config.decision_dt)
 
     def reset(self):
-        obs = self.venv.reset()
-        self._before = None
-        return obs
+        return self.venv.reset()
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)

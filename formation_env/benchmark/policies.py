@@ -234,7 +234,7 @@ def load_sb3_policy(path: str | Path, config: FormationConfig, trust_pickle: boo
     """
     model, side = load_sb3_model(path, config, trust_pickle=trust_pickle)
     name = Path(path).stem
-    policy = SB3Policy(model, config, name)
+    base = None
     if side.get("residual", False):
         from baselines import PotentialFieldPolicy
 
@@ -242,15 +242,31 @@ def load_sb3_policy(path: str | Path, config: FormationConfig, trust_pickle: boo
             base = PotentialFieldPolicy(config, **dict(side.get("baseline") or {}))
         except TypeError as exc:
             raise ValueError(f"Sidecar of {path}: bad 'baseline' arguments ({exc}).") from exc
-        policy = ResidualPolicy(policy, base, float(side.get("residual_scale", 1.0)), name)
-    if side.get("smoothing"):  # trained through the low-pass on its commands: acts through it
-        from baselines import CommandSmoothing
-
-        policy = CommandSmoothing(policy, config, float(side["smoothing"]))
-    if side.get("safety") is not None:  # trained through the CBF filter: acts through it
-        from baselines import SafetyFilter
-
+    safety = None
+    if side.get("safety") is not None:
         from ..core.safety import parse_params
 
-        policy = SafetyFilter(policy, config, **parse_params(dict(side["safety"])))
+        safety = parse_params(dict(side["safety"]))
+    return acting_policy(SB3Policy(model, config, name), config, base, float(side.get("residual_scale", 1.0)),
+                         float(side.get("smoothing", 0.0)), safety, name)
+
+
+def acting_policy(learned, config: FormationConfig, base=None, residual_scale: float = 1.0,
+                  smoothing: float = 0.0, safety: dict | None = None, name: str = "residual"):
+    """A learned policy as it was trained to act, in the order the training env applies the parts:
+    added to ``base`` (a residual, × ``residual_scale``), then low-passed against the applied
+    commands (``smoothing`` α > 0, :class:`baselines.CommandSmoothing`), then through the CBF
+    safety filter (``safety``: :class:`baselines.SafetyFilter`'s parameters). The benchmark's
+    loader and the training evaluations both build it here."""
+    policy = learned
+    if base is not None:
+        policy = ResidualPolicy(policy, base, residual_scale, name)
+    if smoothing:
+        from baselines import CommandSmoothing
+
+        policy = CommandSmoothing(policy, config, smoothing)
+    if safety is not None:
+        from baselines import SafetyFilter
+
+        policy = SafetyFilter(policy, config, **safety)
     return policy
